@@ -1,0 +1,101 @@
+"""What every rclpy node of the project shares: start-up, parameters, diagnostics, shutdown.
+
+``run_node`` applies the host-only DDS configuration before ``rclpy.init``, builds the node,
+spins it, and shuts down cleanly on Ctrl-C or SIGTERM (exit status 0), so a node never leaves a
+traceback for a normal stop. Parameters come from ``--ros-args --params-file SCENARIO.yaml`` or
+``-p scenario:=NAME`` (a shipped scenario or a path), then individual ``-p key:=value`` overrides.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable, Iterable, Sequence
+from typing import Any
+
+from tow_compensation.health import Health
+from tow_compensation.middleware import apply_host_only
+from tow_compensation.scenario import ScenarioError, load_scenario
+
+apply_host_only()
+
+import rclpy  # noqa: E402  (must follow apply_host_only)
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.node import Node  # noqa: E402
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.time import Time  # noqa: E402
+
+#: QoS for sensor-like streams between our nodes: reliable, keep last 10.
+STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+
+
+def node_options() -> dict[str, Any]:
+    """Keyword arguments for ``Node`` so every key of a params file becomes a parameter."""
+    return {
+        "allow_undeclared_parameters": True,
+        "automatically_declare_parameters_from_overrides": True,
+    }
+
+
+def node_params(node: Node) -> dict[str, Any]:
+    """The node's configuration as a flat dotted mapping, ready for a core's ``from_params``.
+
+    If the node has a ``scenario`` parameter (shipped name or path), that scenario's keys for this
+    node are the base and the node's own parameters override them.
+    """
+    own = {name: param.value for name, param in node.get_parameters_by_prefix("").items()}
+    own.pop("use_sim_time", None)
+    merged: dict[str, Any] = {}
+    scenario = own.pop("scenario", None)
+    if scenario:
+        merged.update(load_scenario(str(scenario)).params(node.get_name()))
+    merged.update(own)
+    return merged
+
+
+def stamp_to_seconds(stamp: Any) -> float:
+    """builtin_interfaces/Time -> float seconds."""
+    return float(stamp.sec) + 1e-9 * float(stamp.nanosec)
+
+
+def seconds_to_stamp(seconds: float) -> Any:
+    """Float seconds -> builtin_interfaces/Time."""
+    return Time(nanoseconds=int(round(seconds * 1e9))).to_msg()
+
+
+def diagnostic_array(node: Node, items: Iterable[Health]) -> DiagnosticArray:
+    """Turn core health reports into one DiagnosticArray stamped with the node's clock."""
+    msg = DiagnosticArray()
+    msg.header.stamp = node.get_clock().now().to_msg()
+    for item in items:
+        status = DiagnosticStatus()
+        status.level = bytes([int(item.level)])
+        status.name = f"{node.get_name()}: {item.name}"
+        status.message = item.message
+        status.hardware_id = node.get_fully_qualified_name()
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in item.values.items()]
+        msg.status.append(status)
+    return msg
+
+
+def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -> int:
+    """Init rclpy with ``argv`` (``--ros-args ...``), spin the node, stop cleanly; exit status."""
+    args = ["tow", *(sys.argv[1:] if argv is None else argv)]
+    rclpy.init(args=args)
+    node: Node | None = None
+    try:
+        node = make_node()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except ScenarioError as exc:  # configuration errors name the key and value
+        print(f"tow: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        if node is not None:
+            node.destroy_node()
+        if rclpy.ok():
+            rclpy.shutdown()
+    return 0

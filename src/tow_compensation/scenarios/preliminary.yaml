@@ -1,0 +1,37 @@
+# Preliminary simulation of the paper, section III: a small vessel towing a streamlined cylinder.
+# Every value is traced to the paper (Table 1, Table 2, section III) or marked ASSUMPTION.
+/**:
+  ros__parameters:
+    sheave:
+      offset: [-5.5, 0.0, 2.5]          # Table 1: 5.5 m behind and 2.5 m above the ship CG (base_link)
+      height_above_waterline: 2.5       # ASSUMPTION: CG at the still waterline (paper gives only CG offset)
+    motion:
+      type: sinusoid                    # section III: simple sinusoidal motion, Table 2
+      surge: {amplitude: 0.25, frequency: 0.5}     # Table 2, m and Hz
+      heave: {amplitude: 0.50, frequency: 0.7}     # Table 2
+      sway: {amplitude: 0.0, frequency: 0.0}       # section I: sway neglected
+      roll: {amplitude_deg: 7.5, frequency: 0.6}   # Table 2
+      pitch: {amplitude_deg: 2.5, frequency: 0.5}  # Table 2
+      yaw: {amplitude_deg: 0.0, frequency: 0.0}    # section I: yaw neglected
+    cable:
+      length: 40.0                      # Table 1, m
+      links: 20                         # section III: twenty links
+      diameter: 0.012                   # Table 1: radius 0.006 m
+      density: 7850.0                   # Table 1, kg/m^3 (steel)
+      cd_normal: 1.0                    # Table 1: tow line drag coefficient 1.00
+      cd_tangential: 0.01               # ASSUMPTION: typical for stranded wire (paper applies one Cd per axis)
+      added_mass: 1.0                   # ASSUMPTION: potential-flow value for a circular cylinder
+      joint_stiffness: 0.0              # section III: no cable stiffness in the preliminary model
+      joint_damping: 0.0
+    body:
+      shape: cylinder
+      mass: 192.0                       # Table 1, kg
+      length: 2.36                      # Table 1, m
+      diameter: 0.25                    # ASSUMPTION: not given; 0.25 m gives a 0.116 m^3 hull
+      volume: 0.1158                    # ASSUMPTION: pi/4 * 0.25^2 * 2.36 m^3
+      cd: 0.05                          # Table 1: frontal drag coefficient
+      added_mass: 0.1                   # ASSUMPTION: axial added-mass coefficient of a slender body
+    flow:
+      speed: 3.0                        # Table 1: nominal tow speed, m/s
+    compensator:
+      nominal_tow_angle_deg: 20.0       # ASSUMPTION: near the bare-cable critical angle for this line
