@@ -20,6 +20,7 @@ NODES: dict[str, str] = {
     "rigorous_waterline": "tow_compensation.compensator_node:main_rigorous_waterline",
     "simplified_sheave": "tow_compensation.compensator_node:main_simplified_sheave",
     "rigorous_sheave": "tow_compensation.compensator_node:main_rigorous_sheave",
+    "no_compensation": "tow_compensation.compensator_node:main_no_compensation",
     "winch_driver": "tow_compensation.winch_driver_node:main",
     "tow_sim": "tow_sim.tow_sim_node:main",
     "recorder": "tow_analysis.recorder_node:main",
