@@ -62,3 +62,40 @@ def domain_id(env: MutableMapping[str, str] | None = None) -> int:
     if not 0 <= value <= 232:
         raise ValueError(f"ROS_DOMAIN_ID={value} is outside 0-232")
     return value
+
+
+class DomainLease:
+    """Hold a ROS_DOMAIN_ID no other towcomp run on this host holds (a file lock per domain).
+
+    ``tow launch`` takes one for each graph it starts so parallel runs never cross-talk; the lock
+    is released when the lease is closed or the process ends.
+    """
+
+    def __init__(self, first: int = 101, last: int = 199, lock_dir: str | None = None):
+        import fcntl
+        import random
+
+        folder = Path(lock_dir or tempfile.gettempdir()) / "towcomp-domains"
+        folder.mkdir(parents=True, exist_ok=True)
+        candidates = list(range(first, last + 1))
+        random.shuffle(candidates)
+        for domain in candidates:
+            handle = (folder / f"{domain}.lock").open("w")
+            try:
+                fcntl.flock(handle, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                handle.close()
+                continue
+            self.domain = domain
+            self._handle = handle
+            return
+        raise RuntimeError(f"no free ROS_DOMAIN_ID in {first}-{last}: too many runs on this host")
+
+    def close(self) -> None:
+        self._handle.close()
+
+    def __enter__(self) -> DomainLease:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()

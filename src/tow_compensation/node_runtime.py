@@ -60,7 +60,7 @@ def stamp_to_seconds(stamp: Any) -> float:
 
 def seconds_to_stamp(seconds: float) -> Any:
     """Float seconds -> builtin_interfaces/Time."""
-    return Time(nanoseconds=int(round(seconds * 1e9))).to_msg()
+    return Time(nanoseconds=round(seconds * 1e9)).to_msg()
 
 
 def diagnostic_array(node: Node, items: Iterable[Health]) -> DiagnosticArray:

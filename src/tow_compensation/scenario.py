@@ -221,7 +221,9 @@ def get_str(p: Params, key: str, default: str | None = None, *, choices: Iterabl
     return raw
 
 
-def get_vector(p: Params, key: str, default: Iterable[float] | None = None, *, size: int = 3) -> tuple[float, ...]:
+def get_vector(
+    p: Params, key: str, default: Iterable[float] | None = None, *, size: int = 3
+) -> tuple[float, ...]:
     """A fixed-size list of finite floats."""
     if key not in p:
         if default is None:

@@ -1,0 +1,271 @@
+"""``tow launch``: start the node graph as processes, watch it, stop it cleanly.
+
+``launch`` is not available with ROS 2 from pip, so this is the Python entrypoint that does its
+job. For each method it leases a ROS_DOMAIN_ID of its own, starts the recorder, winch_driver,
+the compensator, imu_to_sheave and the motion source (ship_motion, or the bag player for a
+``motion.type: bag`` scenario), waits until every node is up and its inputs are connected, then
+starts tow_sim, which owns ``/clock`` and runs the graph in lockstep (docs/architecture.md) until
+``--duration`` simulated seconds. Progress is printed on stderr. Ctrl-C, SIGTERM or a node that
+dies stops everything, and the failing node's log tail is shown. Children die with the supervisor
+(``PR_SET_PDEATHSIG``), so no process is ever orphaned.
+
+``--live`` runs imu_to_sheave, the compensator, winch_driver and the recorder on wall time beside
+existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import signal
+import sys
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from types import FrameType
+
+from tow_compensation.methods import METHODS, expand_methods, node_for
+from tow_compensation.middleware import DomainLease, apply_host_only
+from tow_compensation.process_group import Child, ProcessGroup
+from tow_compensation.scenario import Scenario, ScenarioError, load_scenario
+
+#: Seconds to wait for the graph to come up before giving up.
+STARTUP_TIMEOUT_S = 60.0
+
+
+class LaunchError(RuntimeError):
+    """The graph could not be brought up or a node failed; the message says which and why."""
+
+
+@dataclass(frozen=True)
+class NodeSpec:
+    """A node to start: its ``tow node`` name and its extra ``-p`` parameters."""
+
+    name: str
+    params: tuple[tuple[str, str], ...] = ()
+    sim_time: bool = True
+
+
+def _node_argv(spec: NodeSpec, scenario: Scenario) -> list[str]:
+    argv = [sys.executable, "-m", "tow_compensation.cli", "node", spec.name, "--ros-args"]
+    argv += ["-p", f"scenario:={scenario.source}"]
+    if spec.sim_time:
+        argv += ["-p", "use_sim_time:=true"]
+    for key, value in spec.params:
+        argv += ["-p", f"{key}:={value}"]
+    return argv
+
+
+def graph_specs(
+    scenario: Scenario, method: str, duration: float, record: Path | None, live: bool
+) -> tuple[list[NodeSpec], NodeSpec | None]:
+    """The nodes of one run, in start order, and the clock owner (tow_sim) started last."""
+    sim_time = not live
+    specs: list[NodeSpec] = []
+    if record is not None:
+        specs.append(NodeSpec("recorder", (("output", str(record)), ("method", method),
+                                           ("scenario_name", scenario.name)), sim_time))
+    specs.append(NodeSpec("winch_driver", (), sim_time))
+    specs.append(NodeSpec(node_for(method), (), sim_time))
+    specs.append(NodeSpec("imu_to_sheave", (), sim_time))
+    if live:
+        return specs, None
+    if scenario.params("ship_motion").get("motion.type") == "bag":
+        specs.append(NodeSpec("bag_player", (), True))
+    else:
+        specs.append(NodeSpec("ship_motion", (), True))
+    sim = NodeSpec("tow_sim", (("sim.duration", f"{duration:.6g}"),), sim_time=False)
+    return specs, sim
+
+
+def _child_argv(spec: NodeSpec, scenario: Scenario) -> list[str]:
+    if spec.name == "bag_player":
+        from tow_sim.recorded_motion import bag_path
+
+        path = bag_path(scenario.params("ship_motion"), base=scenario.source)
+        return [sys.executable, "-m", "tow_compensation.cli", "bag", "play", str(path), "--follow-clock"]
+    return _node_argv(spec, scenario)
+
+
+class GraphWatcher:
+    """An rclpy node in the supervisor that sees the graph: which nodes are up, sim time."""
+
+    def __init__(self, domain: int):
+        import rclpy
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosgraph_msgs.msg import Clock
+
+        self._rclpy = rclpy
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("tow_launch", context=self.context)
+        self.sim_time = 0.0
+        qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
+        self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+        self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_clock(self, msg: object) -> None:
+        self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec  # type: ignore[attr-defined]
+
+    def spin(self, seconds: float) -> None:
+        deadline = time.monotonic() + seconds
+        while time.monotonic() < deadline:
+            self.executor.spin_once(timeout_sec=max(0.0, min(0.05, deadline - time.monotonic())))
+
+    def nodes(self) -> set[str]:
+        return {name for name, _ns in self.node.get_node_names_and_namespaces()}
+
+    def subscribers(self, topic: str) -> int:
+        return self.node.count_subscribers(topic)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        self._rclpy.shutdown(context=self.context)
+
+
+#: Topic each non-clock node must subscribe before the sim may start: (topic, minimum count).
+_READY_TOPICS = {
+    "winch_driver": "/winch/setpoint",
+    "imu_to_sheave": "/ship/pose",
+    "ship_motion": "/clock",
+    "bag_player": "/clock",
+    "recorder": "/towfish/pose",
+}
+
+
+def _check_alive(group: ProcessGroup, allowed_done: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+    for child in group.failed():
+        if child.name in allowed_done:
+            continue
+        code = child.popen.returncode
+        raise LaunchError(
+            f"node {child.name} exited with code {code}; its log ({child.log_path}) ends:\n{child.tail()}"
+        )
+
+
+def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec]) -> None:
+    deadline = time.monotonic() + STARTUP_TIMEOUT_S
+    missing: list[str] = [s.name for s in specs]
+    while time.monotonic() < deadline:
+        _check_alive(group)
+        watcher.spin(0.2)
+        up = watcher.nodes()
+        missing = [s.name for s in specs if s.name not in up and s.name != "bag_player"]
+        wanted: dict[str, int] = {}
+        for s in specs:
+            topic = _READY_TOPICS.get(s.name)
+            if topic:
+                wanted[topic] = wanted.get(topic, 0) + 1
+        unconnected = [t for t, n in wanted.items() if watcher.subscribers(t) < n]
+        if not missing and not unconnected:
+            return
+    raise LaunchError(f"graph not up after {STARTUP_TIMEOUT_S:.0f} s; missing nodes: {missing}")
+
+
+def run_graph(
+    scenario: Scenario,
+    method: str,
+    duration: float,
+    *,
+    record: Path | None,
+    live: bool,
+    log_dir: Path,
+) -> float:
+    """Bring up one graph, run it to completion, stop it; the wall time it ran, s."""
+    lease = DomainLease()
+    env = dict(os.environ)
+    apply_host_only(env)
+    env["ROS_DOMAIN_ID"] = str(lease.domain)
+    env["ROS_LOG_DIR"] = str(log_dir / "ros_log")
+    group = ProcessGroup(log_dir, env)
+    watcher = GraphWatcher(lease.domain)
+    specs, sim = graph_specs(scenario, method, duration, record, live)
+    label = f"[{scenario.name} / {method}]"
+    try:
+        print(f"{label} starting {', '.join(s.name for s in specs)} on ROS_DOMAIN_ID {lease.domain}",
+              file=sys.stderr)
+        for spec in specs:
+            group.start(spec.name, _child_argv(spec, scenario))
+        _wait_ready(watcher, group, specs)
+        start = time.monotonic()
+        if sim is None:
+            print(f"{label} live graph up; Ctrl-C to stop", file=sys.stderr)
+            while duration <= 0 or time.monotonic() - start < duration:
+                _check_alive(group)
+                watcher.spin(0.5)
+            return time.monotonic() - start
+        sim_child: Child = group.start(sim.name, _node_argv(sim, scenario))
+        print(f"{label} graph up; tow_sim started", file=sys.stderr)
+        while sim_child.popen.poll() is None:
+            _check_alive(group, {"tow_sim"})
+            watcher.spin(0.25)
+            wall = time.monotonic() - start
+            factor = watcher.sim_time / wall if wall > 0 else 0.0
+            print(f"\r{label} t = {watcher.sim_time:6.1f} / {duration:.0f} s  ({factor:4.1f}x real time)",
+                  end="", file=sys.stderr, flush=True)
+        print(file=sys.stderr)
+        if sim_child.popen.returncode != 0:
+            raise LaunchError(f"node tow_sim exited with code {sim_child.popen.returncode}; "
+                              f"its log ({sim_child.log_path}) ends:\n{sim_child.tail()}")
+        return time.monotonic() - start
+    finally:
+        group.stop_all()
+        watcher.close()
+        lease.close()
+
+
+def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``tow launch SCENARIO [--method M|all] [--duration S] [--record PATH] [--live] [--report DIR]``."""
+    parser = argparse.ArgumentParser(prog="tow launch", description=__doc__.splitlines()[0])
+    parser.add_argument("scenario", help="shipped scenario name or path to a scenario YAML")
+    parser.add_argument("--method", default="rigorous_sheave",
+                        help=f"one of {', '.join(METHODS)}, a comma list, or all (default rigorous_sheave)")
+    parser.add_argument("--duration", type=float, default=60.0,
+                        help="simulated seconds (live: wall seconds, 0 = until Ctrl-C); default 60")
+    parser.add_argument("--record", type=Path, help="record each run to PATH (PATH/<method> for several)")
+    parser.add_argument("--live", action="store_true", help="wall time beside existing ship topics; no sim")
+    parser.add_argument("--report", type=Path, help="after the runs, write a report of the recordings here")
+    parser.add_argument("--settle", type=float, default=10.0, help="seconds excluded from the report")
+    args = parser.parse_args(argv)
+    signal.signal(signal.SIGTERM, _raise_interrupt)
+    try:
+        scenario = load_scenario(args.scenario)
+        methods = expand_methods(args.method)
+        if args.report and not args.record:
+            raise ScenarioError("--report needs --record PATH")
+        recordings: list[Path] = []
+        base_log = (args.record or Path("runs") / "logs")
+        for method in methods:
+            record = None
+            if args.record is not None:
+                record = args.record / method if len(methods) > 1 else args.record
+                if record.exists():
+                    raise ScenarioError(
+                        f"recording {record} already exists; remove it or choose another --record"
+                    )
+                record.parent.mkdir(parents=True, exist_ok=True)
+            log_dir = (base_log / "logs" / method) if args.record else base_log / f"{scenario.name}-{method}"
+            wall = run_graph(scenario, method, args.duration, record=record, live=args.live, log_dir=log_dir)
+            print(f"[{scenario.name} / {method}] done: {args.duration:.0f} s simulated in {wall:.1f} s wall",
+                  file=sys.stderr)
+            if record is not None:
+                recordings.append(record)
+        if args.report:
+            from tow_analysis.report_cli import main as report_main
+
+            report_args = [*map(str, recordings), "-o", str(args.report), "--settle", str(args.settle)]
+            return int(report_main(report_args) or 0)
+    except KeyboardInterrupt:
+        print("\ntow launch: interrupted; all nodes stopped", file=sys.stderr)
+        return 130
+    except (LaunchError, ScenarioError, ValueError, RuntimeError) as exc:
+        print(f"\ntow launch: {exc}", file=sys.stderr)
+        return 1
+    return 0
