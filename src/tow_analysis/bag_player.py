@@ -1,0 +1,153 @@
+"""``tow bag play BAG [--rate R] [--loop] [--follow-clock] [--topics T ...]``: replay a rosbag2.
+
+Plays the recording's messages with their original timing and publishes ``/clock`` (log time),
+like ``ros2 bag play --clock``. ``--rate`` scales the speed, ``--loop`` starts again at the end
+(re-stamping headers so time keeps increasing). ``--follow-clock`` is the lockstep mode of a
+simulated-time graph (``tow launch`` with a ``motion.type: bag`` scenario): the player does not
+publish ``/clock``; it releases each message when ``/clock`` (from tow_sim, starting at 0) reaches
+its time since the bag start, stamped with that time. Problems found in the bag (missing topics,
+other rates, gaps, NaN samples) are printed as warnings before playing; they are replayed as they
+are, and the graph's input guards deal with them.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from tow_analysis.bag_replay import BagError, BagMessage, ReplayPlan, load_plan, restamp
+
+
+def message_class(msgtype: str) -> Any:
+    """The rclpy message class of a type name like ``sensor_msgs/msg/Imu``."""
+    package, _, name = msgtype.split("/")
+    try:
+        return getattr(importlib.import_module(f"{package}.msg"), name)
+    except (ImportError, AttributeError) as exc:
+        raise BagError(f"message type {msgtype} is not available in this ROS install") from exc
+
+
+class _Player:
+    def __init__(self, plan: ReplayPlan, args: argparse.Namespace):
+        from rclpy.node import Node
+        from rclpy.qos import QoSProfile, ReliabilityPolicy
+        from rosbags.typesys import Stores, get_typestore
+        from rosgraph_msgs.msg import Clock
+
+        from tow_compensation.node_runtime import STREAM_QOS
+
+        self.plan, self.args = plan, args
+        self.node = Node("bag_player")
+        self.typestore = get_typestore(Stores.ROS2_JAZZY)
+        self.pubs = {
+            topic: self.node.create_publisher(message_class(t), topic, STREAM_QOS)
+            for topic, t in plan.types.items() if topic != "/clock"
+        }
+        self.clock_pub = self.node.create_publisher(Clock, "/clock", 10)
+        self.clock_type = Clock
+        self.index = 0
+        self.loop = 0
+        if args.follow_clock:
+            qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
+            self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+
+    def _publish(self, msg: BagMessage, t: float, retime: bool) -> None:
+        pub = self.pubs.get(msg.topic)
+        if pub is None:
+            return
+        data = restamp(msg.data, msg.msgtype, t, self.typestore) if retime else msg.data
+        pub.publish(data)
+
+    def _advance_loop(self) -> bool:
+        if self.index < len(self.plan.messages):
+            return True
+        if not self.args.loop or not self.plan.messages:
+            return False
+        self.index = 0
+        self.loop += 1
+        return True
+
+    def _on_clock(self, msg: Any) -> None:
+        now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        period = self.plan.duration + self._period()
+        while self._advance_loop():
+            m = self.plan.messages[self.index]
+            t = m.t + self.loop * period
+            if t > now + 1e-6:
+                return
+            self._publish(m, now if abs(t - now) < 1e-4 else t, retime=True)
+            self.index += 1
+        print("tow bag play: end of recording", file=sys.stderr)
+        raise SystemExit(0)
+
+    def _period(self) -> float:
+        msgs = self.plan.messages
+        return (msgs[-1].t - msgs[0].t) / max(1, len(msgs) - 1) if len(msgs) > 1 else 0.0
+
+    def play_timed(self) -> None:
+        import rclpy
+
+        rate = self.args.rate
+        start_wall = time.monotonic()
+        period = self.plan.duration + self._period()
+        has_clock = "/clock" in self.plan.types
+        while rclpy.ok() and self._advance_loop():
+            m = self.plan.messages[self.index]
+            t = m.t + self.loop * period
+            delay = start_wall + t / rate - time.monotonic()
+            if delay > 0:
+                rclpy.spin_once(self.node, timeout_sec=delay)
+                continue
+            stamp = self.plan.start_ns * 1e-9 + t
+            if not has_clock:
+                clock = self.clock_type()
+                sec, nanosec = divmod(round(stamp * 1e9), 1_000_000_000)
+                clock.clock.sec, clock.clock.nanosec = int(sec), int(nanosec)
+                self.clock_pub.publish(clock)
+            self._publish(m, stamp, retime=self.loop > 0)
+            self.index += 1
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tow bag play``."""
+    parser = argparse.ArgumentParser(prog="tow bag play", description=__doc__.splitlines()[0])
+    parser.add_argument("bag", help="rosbag2 folder or .mcap file")
+    parser.add_argument("--rate", type=float, default=1.0, help="playback speed factor (default 1)")
+    parser.add_argument("--loop", action="store_true", help="start again at the end")
+    parser.add_argument("--follow-clock", action="store_true",
+                        help="release messages as /clock advances (lockstep simulated-time graph)")
+    parser.add_argument("--topics", nargs="+", help="only these topics")
+    args = parser.parse_args(argv)
+    if not args.rate > 0:
+        print(f"tow bag play: --rate must be positive, got {args.rate}", file=sys.stderr)
+        return 2
+    try:
+        plan = load_plan(args.bag, args.topics)
+    except BagError as exc:
+        print(f"tow bag play: {exc}", file=sys.stderr)
+        return 1
+    for warning in plan.warnings:
+        print(f"tow bag play: warning: {plan.path}: {warning}", file=sys.stderr)
+    print(f"tow bag play: {len(plan.messages)} messages on {len(plan.types)} topics, "
+          f"{plan.duration:.1f} s", file=sys.stderr)
+
+    from tow_compensation.node_runtime import run_node
+
+    def make() -> Any:
+        player = _Player(plan, args)
+        if not args.follow_clock:
+            player.play_timed()
+            raise KeyboardInterrupt  # finished: leave run_node cleanly
+        return player.node
+
+    try:
+        return run_node(make, [])
+    except SystemExit as done:
+        return int(done.code or 0)
+    except BagError as exc:
+        print(f"tow bag play: {exc}", file=sys.stderr)
+        return 1
