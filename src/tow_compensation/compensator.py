@@ -1,0 +1,425 @@
+"""The compensator core: one law of :mod:`tow_compensation.compensation_laws` behind an input guard.
+
+``Compensator.from_params(p, method)`` reads the scenario keys; ``update`` turns one sheave
+displacement sample (with its velocity and, for the rigorous laws, the newest tow-line angle)
+into a :class:`Setpoint`; ``tick(t)`` checks staleness when no input arrives. Pure: no rclpy.
+
+Safe behaviour (issue 2, "Bad input")
+-------------------------------------
+Whenever an input is unusable (NaN/inf field, tow-line angle outside (0, 90] deg, stale stream,
+no angle yet for a rigorous law) the compensator *holds*: the payout stays at the last valid
+payout (0 before any) and the rate feed-forward ramps linearly from its last valid value to 0
+over ``compensator.hold_ramp_time`` s (0 = drop at once), so the winch sees no step in either.
+When good inputs return the law's setpoint is used again at once; the winch driver's rate and
+acceleration limits bound that transient. The outputs are always finite.
+
+Stamp problems (a duplicated or out-of-order ``header.stamp``) drop the sample: for the
+displacement the returned setpoint has ``publish = False`` (the setpoint stream stays strictly
+monotonic; the last published setpoint stands and the stale timer takes over if the stream does
+not recover); for velocity or angle the previous valid sample stays in use until it goes stale.
+
+Parameters (flat scenario keys; SI units)
+-----------------------------------------
+| key | default | meaning |
+|---|---|---|
+| ``sheave.height_above_waterline`` | required for waterline laws | h0, m, must be > 0 for them |
+| ``compensator.nominal_tow_angle_deg`` | required (not for ``none``) | theta0, in (0, 90] deg |
+| ``compensator.stale_timeout`` | 0.5 | s without a valid displacement/velocity before holding |
+| ``compensator.angle_stale_timeout`` | 1.0 | s without a valid tow-line angle (rigorous laws) |
+| ``compensator.hold_ramp_time`` | 0.5 | s over which the rate ramps to 0 while holding |
+| ``compensator.max_payout`` | off | optional clamp, \\|payout\\| <= value, m |
+| ``compensator.angle_filter`` | 0 (off) | first-order low-pass time constant on the measured angle, s |
+| ``compensator.angle_rate_feedforward`` | false | add ``dp/dtheta * dtheta/dt`` to the rate |
+| ``compensator.waterline_reference`` | ``first_angle`` | theta_ref of the rigorous waterline law |
+
+``compensator.waterline_reference``: ``first_angle`` takes the first valid measured angle (the
+exposed length of the tow as the node found it, normally the settled tow), ``nominal`` takes
+theta0. With ``nominal`` a settled angle that differs from theta0 becomes a constant payout
+offset ``h0 (1/sin(theta) - 1/sin(theta0))`` commanded as a step at start-up.
+
+The rigorous waterline law is sensitive to angle noise (``dp/dtheta = -h cos/sin^2``; the paper
+saw it go unstable in the flume): ``compensator.angle_filter`` trades that noise for lag.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, replace
+from typing import Any
+
+import numpy as np
+
+from tow_compensation.compensation_laws import (
+    LAWS,
+    NEEDS_ANGLE,
+    NEEDS_WATERLINE,
+    LawGeometry,
+    law_for,
+)
+from tow_compensation.health import Health, Level
+from tow_compensation.input_guard import (
+    StreamGuard,
+    check_finite,
+    check_tow_angle,
+    health_name,
+    ok,
+)
+from tow_compensation.scenario import ScenarioError, get_bool, get_float, get_str
+
+DISPLACEMENT_TOPIC = "/sheave/displacement"
+VELOCITY_TOPIC = "/sheave/velocity"
+ANGLE_TOPIC = "/tow/angle"
+SETPOINT_NAME = "setpoint"
+VECTOR_FIELDS = ("vector.x", "vector.y", "vector.z")
+
+#: Velocities kept by stamp for pairing with displacements.
+_VELOCITY_BUFFER = 16
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    """One winch setpoint: payout relative to nominal (m, + = out) and its rate (m/s).
+
+    ``health``: the status of every input and of the output for this call.
+    ``t``: the stamp to publish it with (s). ``holding``: the safe hold is active.
+    ``publish``: False when the triggering sample was dropped for its stamp (see module doc).
+    """
+
+    payout: float
+    rate: float
+    health: list[Health] = field(default_factory=list)
+    t: float = 0.0
+    holding: bool = False
+    publish: bool = True
+
+
+@dataclass(frozen=True)
+class CompensatorConfig:
+    """Configuration of :class:`Compensator` (see the module docstring for the keys)."""
+
+    method: str
+    geometry: LawGeometry
+    stale_timeout: float = 0.5
+    angle_stale_timeout: float = 1.0
+    hold_ramp_time: float = 0.5
+    max_payout: float | None = None
+    angle_filter: float = 0.0
+    angle_rate_feedforward: bool = False
+    waterline_reference: str = "first_angle"
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], method: str) -> CompensatorConfig:
+        if method not in LAWS:
+            raise ScenarioError(f"unknown method {method!r}; methods: {', '.join(LAWS)}", key="method")
+        waterline = method in NEEDS_WATERLINE
+        h0 = get_float(p, "sheave.height_above_waterline", None if waterline else 0.0)
+        if waterline and not h0 > 0.0:
+            raise ScenarioError(
+                f"must be > 0 for the {method} law (the tow point must be above the water so that "
+                f"cable is exposed), got {h0}",
+                key="sheave.height_above_waterline",
+            )
+        key = "compensator.nominal_tow_angle_deg"
+        theta0_deg = get_float(p, key, 20.0 if method == "none" else None, high=90.0)
+        if not theta0_deg > 0.0:
+            raise ScenarioError(f"must be in (0, 90] deg, got {theta0_deg}", key=key)
+        max_payout: float | None = None
+        if "compensator.max_payout" in p:
+            max_payout = get_float(p, "compensator.max_payout", positive=True)
+        return cls(
+            method=method,
+            geometry=LawGeometry(h0, math.radians(theta0_deg)),
+            stale_timeout=get_float(p, "compensator.stale_timeout", 0.5, positive=True),
+            angle_stale_timeout=get_float(p, "compensator.angle_stale_timeout", 1.0, positive=True),
+            hold_ramp_time=get_float(p, "compensator.hold_ramp_time", 0.5, non_negative=True),
+            max_payout=max_payout,
+            angle_filter=get_float(p, "compensator.angle_filter", 0.0, non_negative=True),
+            angle_rate_feedforward=get_bool(p, "compensator.angle_rate_feedforward", False),
+            waterline_reference=get_str(
+                p, "compensator.waterline_reference", "first_angle", choices=("first_angle", "nominal")
+            ),
+        )
+
+
+def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
+    if value is None:
+        return None
+    try:
+        arr = np.asarray(value, dtype=float).reshape(-1)
+    except (TypeError, ValueError):
+        return np.full(3, np.nan)
+    return arr if arr.shape == (3,) else np.full(3, np.nan)
+
+
+def _fields(vec: np.ndarray) -> dict[str, float]:
+    return {name: float(v) for name, v in zip(VECTOR_FIELDS, vec, strict=True)}
+
+
+class Compensator:
+    """A compensation law with input guarding and the safe hold (see the module docstring)."""
+
+    def __init__(self, config: CompensatorConfig):
+        self.config = config
+        self.method = config.method
+        self._law = law_for(config.method)
+        self.needs_angle = config.method in NEEDS_ANGLE
+        self._disp = StreamGuard(DISPLACEMENT_TOPIC, config.stale_timeout)
+        self._vel = StreamGuard(VELOCITY_TOPIC, config.stale_timeout)
+        self._angle = StreamGuard(ANGLE_TOPIC, config.angle_stale_timeout)
+        self._velocities: dict[float, np.ndarray] = {}
+        self._velocity_observed = False
+        self._vel_status: Health | None = None
+        self._angle_status: Health | None = None
+        self._angle_input: tuple[float, float] | None = None  # last (stamp, value) passed to update
+        self._theta: float | None = None  # filtered measured angle, rad
+        self._theta_rate = 0.0
+        self._angle_prev: tuple[float, float] | None = None  # (stamp, filtered angle)
+        self._reference: float | None = (
+            None if config.waterline_reference == "first_angle" else config.geometry.nominal_tow_angle
+        )
+        self._payout = 0.0  # last valid payout, m
+        self._rate = 0.0  # last valid rate, m/s
+        self._hold_start: float | None = None
+        self._hold_rate = 0.0
+        self._last_t: float | None = None  # newest accepted displacement stamp or tick time
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any], method: str) -> Compensator:
+        """A compensator for ``method`` (``none`` or one of the four laws) from flat scenario keys."""
+        return cls(CompensatorConfig.from_params(p, method))
+
+    # --- inputs -----------------------------------------------------------------------------
+
+    @property
+    def measured_angle(self) -> float | None:
+        """The (filtered) tow-line angle in use, rad, or None before the first valid one."""
+        return self._theta
+
+    @property
+    def reference_angle(self) -> float | None:
+        """theta_ref of the rigorous waterline law, rad (None until latched)."""
+        return self._reference
+
+    def observe_angle(self, stamp: float, angle: float, *, field_name: str = "position[0]") -> list[Health]:
+        """Take one tow-line angle sample (rad, stamp s); its problems (empty = accepted)."""
+        value = float(angle)
+        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if math.isfinite(value) else []
+        bad = self._angle.accept(stamp, {field_name: value}, extra)
+        if bad:
+            # A dropped sample (stamp: WARN) keeps the previous angle in use; a bad value (ERROR)
+            # makes the angle unusable until the next valid sample, so the compensator holds.
+            self._angle_status = bad[0]
+            return bad
+        theta = value
+        if self._angle_prev is not None:
+            prev_stamp, prev_theta = self._angle_prev
+            dt = float(stamp) - prev_stamp
+            if self.config.angle_filter > 0.0:
+                theta = prev_theta + (1.0 - math.exp(-dt / self.config.angle_filter)) * (value - prev_theta)
+            self._theta_rate = (theta - prev_theta) / dt if self.config.angle_rate_feedforward else 0.0
+        self._angle_prev = (float(stamp), theta)
+        self._theta = theta
+        if self._reference is None:
+            self._reference = theta
+        self._angle_status = ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg", {"angle_rad": f"{theta:.9g}"})
+        return []
+
+    def observe_velocity(self, stamp: float, velocity: Sequence[float] | np.ndarray) -> list[Health]:
+        """Take one sheave velocity sample (m/s, stamp s) for pairing; its problems (empty = accepted)."""
+        self._velocity_observed = True
+        vec = _vec(velocity)
+        assert vec is not None
+        bad = self._vel.accept(stamp, _fields(vec))
+        if bad:
+            self._vel_status = bad[0]
+            return bad
+        self._vel_status = None
+        self._velocities[float(stamp)] = vec
+        while len(self._velocities) > _VELOCITY_BUFFER:
+            del self._velocities[min(self._velocities)]
+        return []
+
+    def has_velocity(self, stamp: float) -> bool:
+        """True if a valid velocity with exactly this stamp has been observed."""
+        return float(stamp) in self._velocities
+
+    # --- outputs ----------------------------------------------------------------------------
+
+    def update(
+        self,
+        t: float,
+        displacement: Sequence[float] | np.ndarray,
+        velocity: Sequence[float] | np.ndarray | None,
+        measured_angle: float | None = None,
+        angle_stamp: float | None = None,
+    ) -> Setpoint:
+        """The setpoint for the displacement sample stamped ``t`` (s).
+
+        ``velocity``: the sheave velocity (m/s) of the same instant, or ``None`` to use the one
+        observed with :meth:`observe_velocity` at stamp ``t`` (else the newest one).
+        ``measured_angle``/``angle_stamp``: the newest tow-line angle (rad) and its stamp; passing
+        the same pair again is not a new sample. ``None`` = no new angle (use the held one).
+        """
+        t = float(t)
+        if measured_angle is not None:
+            stamp = t if angle_stamp is None else float(angle_stamp)
+            pair = (stamp, float(measured_angle))
+            if self.needs_angle and pair != self._angle_input:
+                self._angle_input = pair
+                self.observe_angle(stamp, pair[1])
+        disp = _vec(displacement)
+        assert disp is not None
+        stamp_bad = self._disp.check_stamp(t)
+        if stamp_bad:
+            return self._hold(self._last_t if self._last_t is not None else t, stamp_bad, publish=False)
+        self._last_t = t if self._last_t is None else max(self._last_t, t)
+
+        problems = self._disp.accept(t, _fields(disp))
+        vel, vel_problems = self._velocity_for(t, velocity)
+        problems += vel_problems
+        problems += self._angle_problems(t)
+        if any(h.level >= Level.ERROR for h in problems):
+            return self._hold(t, problems)
+        assert vel is not None
+        angle = self._theta if self.needs_angle else None
+        geometry = replace(self.config.geometry, reference_angle=self._reference)
+        try:
+            payout, rate = self._law(disp, vel, geometry, angle, self._theta_rate)
+        except ValueError as exc:
+            return self._hold(t, [*problems, Health(SETPOINT_NAME, Level.ERROR, f"law {self.method}: {exc}")])
+        if not (math.isfinite(payout) and math.isfinite(rate)):
+            detail = f"law {self.method} gave payout {payout}, rate {rate}"
+            return self._hold(t, [*problems, Health(SETPOINT_NAME, Level.ERROR, detail)])
+        notes: list[Health] = []
+        limit = self.config.max_payout
+        if limit is not None and abs(payout) > limit:
+            notes.append(
+                Health(
+                    SETPOINT_NAME,
+                    Level.WARN,
+                    f"payout {payout:.4g} m clamped to compensator.max_payout = {limit:g} m",
+                    {"payout_m": f"{payout:.6g}", "max_payout_m": f"{limit:g}"},
+                )
+            )
+            payout = math.copysign(limit, payout)
+            if rate * payout > 0.0:
+                rate = 0.0
+        self._payout, self._rate = payout, rate
+        self._hold_start = None
+        status = notes or [
+            Health(
+                SETPOINT_NAME,
+                Level.OK,
+                f"tracking ({self.method}): payout {payout:.4g} m, rate {rate:.4g} m/s",
+                {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"},
+            )
+        ]
+        return Setpoint(payout, rate, self._statuses(problems) + status, t, holding=False)
+
+    def tick(self, t: float) -> Setpoint | None:
+        """Staleness check at clock time ``t`` (s) without new input.
+
+        ``None`` while every input is fresh (the data-driven updates publish); otherwise the safe
+        hold setpoint stamped ``t`` (``publish`` False if ``t`` is not newer than the last output).
+        """
+        t = float(t)
+        problems: list[Health] = []
+        if (h := self._disp.stale(t)) is not None:
+            problems.append(h)
+        if self._velocity_observed and (h := self._vel.stale(t)) is not None:
+            problems.append(h)
+        if self.needs_angle and (h := self._angle.stale(t)) is not None:
+            problems.append(h)
+        if not problems:
+            return None
+        newer = self._last_t is None or t > self._last_t
+        if newer:
+            self._last_t = t
+        return self._hold(t, problems, publish=newer)
+
+    # --- internals --------------------------------------------------------------------------
+
+    def _velocity_for(
+        self, t: float, velocity: Sequence[float] | np.ndarray | None
+    ) -> tuple[np.ndarray | None, list[Health]]:
+        if velocity is not None:
+            vec = _vec(velocity)
+            assert vec is not None
+            return vec, check_finite(VELOCITY_TOPIC, _fields(vec))
+        problems: list[Health] = []
+        if self._vel_status is not None and self._vel_status.level >= Level.ERROR:
+            problems.append(self._vel_status)
+        if t in self._velocities:
+            return self._velocities[t], problems
+        if not self._velocities:
+            return None, [*problems, self._vel.stale(t) or _waiting(VELOCITY_TOPIC)]
+        newest = max(self._velocities)
+        age = t - newest
+        if age > self.config.stale_timeout:
+            stale = self._vel.stale(t) or Health(
+                health_name(VELOCITY_TOPIC),
+                Level.STALE,
+                f"{VELOCITY_TOPIC}: newest header.stamp = {newest:.9g} is {age:.3g} s older than the "
+                f"displacement (timeout {self.config.stale_timeout:g} s)",
+                {"topic": VELOCITY_TOPIC, "field": "header.stamp", "value": f"{newest:.9g}"},
+            )
+            problems.append(stale)
+        return self._velocities[newest], problems
+
+    def _angle_problems(self, t: float) -> list[Health]:
+        if not self.needs_angle:
+            return []
+        if self._angle_status is not None and self._angle_status.level >= Level.ERROR:
+            return [self._angle_status]
+        stale = self._angle.stale(t)
+        if stale is not None:
+            return [stale]
+        if self._theta is None:
+            return [_waiting(ANGLE_TOPIC)]
+        return []
+
+    def _statuses(self, problems: list[Health]) -> list[Health]:
+        """One Health per input stream: its problem in this call or OK."""
+        topics = [DISPLACEMENT_TOPIC, VELOCITY_TOPIC] + ([ANGLE_TOPIC] if self.needs_angle else [])
+        by_name: dict[str, Health] = {}
+        for h in problems:
+            by_name.setdefault(h.name, h)
+        if self.needs_angle and self._angle_status is not None:
+            by_name.setdefault(health_name(ANGLE_TOPIC), self._angle_status)
+        if self._vel_status is not None:
+            by_name.setdefault(health_name(VELOCITY_TOPIC), self._vel_status)
+        out = [by_name.pop(health_name(topic), None) or ok(topic) for topic in topics]
+        return out + list(by_name.values())
+
+    def _hold(self, t: float, problems: list[Health], *, publish: bool = True) -> Setpoint:
+        if self._hold_start is None:
+            self._hold_start = t
+            self._hold_rate = self._rate
+        ramp = self.config.hold_ramp_time
+        elapsed = max(0.0, t - self._hold_start)
+        frac = 0.0 if ramp <= 0.0 else max(0.0, 1.0 - elapsed / ramp)
+        rate = self._hold_rate * frac
+        reasons = "; ".join(h.message for h in problems if h.level != Level.OK) or "holding"
+        status = Health(
+            SETPOINT_NAME,
+            Level.WARN,
+            f"holding payout {self._payout:.4g} m, rate {rate:.4g} m/s ramping to 0: {reasons}",
+            {
+                "payout_m": f"{self._payout:.6g}",
+                "rate_m_s": f"{rate:.6g}",
+                "hold_since_s": f"{self._hold_start:.9g}",
+            },
+        )
+        return Setpoint(
+            self._payout, rate, [*self._statuses(problems), status], t, holding=True, publish=publish
+        )
+
+
+def _waiting(topic: str) -> Health:
+    return Health(
+        health_name(topic),
+        Level.STALE,
+        f"{topic}: no valid message yet",
+        {"topic": topic, "field": "header.stamp", "value": "none"},
+    )
