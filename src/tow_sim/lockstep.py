@@ -1,0 +1,438 @@
+"""Pure logic of the ``tow_sim`` node: lockstep clock, input tracking and guards (no rclpy).
+
+The node (``tow_sim_node``) only converts messages to numbers and back; everything it decides
+lives here so that it is unit-tested without ROS.
+
+Clocking (docs/architecture.md, "Clocking of a simulated-time graph run"). With
+``t_k = k * sim.step_period``:
+
+1. publish the outputs for ``t_k`` (``/towfish/pose``, ``/tow/angle``, ``/tow/cable``),
+2. publish ``/clock = t_k``,
+3. wait until ``/ship/pose`` and ``/winch/state`` stamped ``>= t_k`` have arrived, at most
+   ``lockstep_timeout`` wall seconds (default 2 s); after that step anyway and WARN on
+   ``/diagnostics`` naming the stale inputs,
+4. step the model to ``t_{k+1}`` with the sheave moving linearly from its position at ``t_k``
+   with the velocity estimated from the last two poses, and with the winch's payout and rate.
+
+``real_time: true`` paces the steps on wall time instead (one step per ``sim.step_period`` wall
+seconds, latest inputs, no waiting), for live demos; ``lockstep: false`` without ``real_time``
+runs free, as fast as it can, on the latest inputs.
+
+Sheave kinematics: ``/ship/pose`` carries the CG displacement ``p`` (m, seakeeping) and the
+attitude quaternion; the tow point is at ``offset + d`` with the rigid-body displacement
+``d = p + R(q) @ offset - offset`` (``tow_compensation.sheave_kinematics``, no small angles).
+``/ship/pose`` has no twist, so the sheave velocity is the backward difference of the last two
+displacements, ``v_k = (d_k - d_{k-1}) / (s_k - s_{k-1})`` with their stamps ``s``; it is zero until
+two poses have arrived, and zero while the pose is stale (the sheave is then held where it was).
+
+Payout guard: a ``/winch/state`` payout ``L`` (m, relative to nominal, + = paid out) is refused,
+with a diagnostic, when it or its rate is not finite, when ``|L| > sim.max_payout`` or when the
+cable would be no longer than ``sim.min_cable_length`` (``cable.length + L``); the sim keeps running
+on the last valid value.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from tow_compensation.health import Health, Level
+from tow_compensation.scenario import get_bool, get_float, get_vector
+from tow_compensation.sheave_kinematics import rotation_from_quaternion
+
+Vector = NDArray[np.float64]
+
+#: Input topics the lockstep clock waits for.
+SHIP_POSE = "/ship/pose"
+WINCH_STATE = "/winch/state"
+REQUIRED_INPUTS = (SHIP_POSE, WINCH_STATE)
+
+#: Stamps within this many seconds of ``t_k`` count as ``>= t_k`` (ns stamps, float times).
+STAMP_TOLERANCE_S = 1e-6
+
+
+@dataclass(frozen=True)
+class SimNodeConfig:
+    """Settings of the sim node loop (SI units; times in s).
+
+    ``step_period`` sim.step_period, ``duration`` sim.duration (None = run until stopped),
+    ``lockstep`` / ``real_time`` the clocking mode, ``lockstep_timeout`` wall seconds to wait for
+    inputs, ``max_payout`` / ``min_cable_length`` the payout guard, ``offset`` sheave.offset,
+    ``cable_length`` cable.length, ``cable_period`` sim seconds between ``/tow/cable`` markers,
+    ``diagnostics_period`` wall seconds between periodic ``/diagnostics``.
+    """
+
+    step_period: float = 0.01
+    duration: float | None = None
+    lockstep: bool = True
+    real_time: bool = False
+    lockstep_timeout: float = 2.0
+    max_payout: float = 10.0
+    min_cable_length: float = 1.0
+    offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    cable_length: float = 1.0
+    cable_period: float = 0.1
+    diagnostics_period: float = 1.0
+
+    @staticmethod
+    def from_params(p: Mapping[str, Any]) -> SimNodeConfig:
+        """Read the node keys (see the module docstring); raises ScenarioError naming the key."""
+        duration = p.get("sim.duration")
+        cable_length = get_float(p, "cable.length", positive=True)
+        return SimNodeConfig(
+            step_period=get_float(p, "sim.step_period", 0.01, positive=True, high=1.0),
+            duration=None
+            if duration in (None, "", 0, 0.0)
+            else get_float(p, "sim.duration", positive=True),
+            lockstep=get_bool(p, "lockstep", True),
+            real_time=get_bool(p, "real_time", False),
+            lockstep_timeout=get_float(p, "lockstep_timeout", 2.0, positive=True),
+            max_payout=get_float(p, "sim.max_payout", 10.0, positive=True),
+            min_cable_length=get_float(p, "sim.min_cable_length", 1.0, positive=True),
+            offset=get_vector(p, "sheave.offset"),  # type: ignore[arg-type]
+            cable_length=cable_length,
+            cable_period=get_float(p, "sim.cable_marker_period", 0.1, non_negative=True),
+            diagnostics_period=get_float(p, "sim.diagnostics_period", 1.0, positive=True),
+        )
+
+
+def step_time(k: int, step_period: float) -> float:
+    """``t_k = k * step_period`` (no accumulated round-off), s."""
+    return k * step_period
+
+
+@dataclass
+class LockstepGate:
+    """Which inputs have arrived for ``t_k`` and how long (wall time) the node has waited."""
+
+    timeout: float
+    latest: dict[str, float] = field(default_factory=dict)
+    _wait_start: float | None = None
+
+    def record(self, topic: str, stamp: float) -> None:
+        """An input on ``topic`` stamped ``stamp`` s arrived (keeps the newest stamp)."""
+        self.latest[topic] = max(stamp, self.latest.get(topic, -math.inf))
+
+    def missing(self, t_k: float) -> list[str]:
+        """Required inputs that have no message stamped ``>= t_k`` yet."""
+        return [
+            name
+            for name in REQUIRED_INPUTS
+            if self.latest.get(name, -math.inf) < t_k - STAMP_TOLERANCE_S
+        ]
+
+    def start_wait(self, wall_now: float) -> None:
+        """The clock for ``t_k`` was published at wall time ``wall_now``."""
+        self._wait_start = wall_now
+
+    def decide(self, t_k: float, wall_now: float) -> tuple[bool, list[str]]:
+        """``(step_now, stale_inputs)``: step when all inputs are in, or stale after the timeout."""
+        missing = self.missing(t_k)
+        if not missing:
+            return True, []
+        if self._wait_start is not None and wall_now - self._wait_start >= self.timeout:
+            return True, missing
+        return False, missing
+
+
+@dataclass
+class SheaveTrack:
+    """Sheave position and velocity (seakeeping) from the stream of ``/ship/pose`` messages."""
+
+    offset: Vector
+    _stamps: list[float] = field(default_factory=list)
+    _disp: list[Vector] = field(default_factory=list)
+
+    @staticmethod
+    def with_offset(offset: tuple[float, float, float]) -> SheaveTrack:
+        return SheaveTrack(offset=np.asarray(offset, dtype=float))
+
+    def update(self, stamp: float, position: Vector, quaternion: Vector) -> Health | None:
+        """Take a pose (CG displacement m, quaternion x,y,z,w); a Health if it is refused."""
+        pos = np.asarray(position, dtype=float)
+        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not math.isfinite(stamp):
+            return Health(
+                "ship pose",
+                Level.WARN,
+                f"{SHIP_POSE}: refused pose.position {pos.tolist()} (not finite); holding the sheave",
+                {"stamp": f"{stamp:.3f}"},
+            )
+        try:
+            R = rotation_from_quaternion(quaternion)
+        except ValueError as exc:
+            return Health(
+                "ship pose",
+                Level.WARN,
+                f"{SHIP_POSE}: refused pose.orientation: {exc}; holding the sheave",
+                {"stamp": f"{stamp:.3f}"},
+            )
+        if self._stamps and stamp <= self._stamps[-1]:
+            return None  # duplicate or out of order: the newer one is kept
+        disp = pos + R @ self.offset - self.offset
+        self._stamps = [*self._stamps[-1:], stamp]
+        self._disp = [*self._disp[-1:], disp]
+        return None
+
+    @property
+    def last_stamp(self) -> float:
+        return self._stamps[-1] if self._stamps else -math.inf
+
+    def displacement(self) -> Vector:
+        """Latest tow-point displacement from nominal, m (zero before the first pose)."""
+        return self._disp[-1].copy() if self._disp else np.zeros(3)
+
+    def state(self, fresh: bool = True) -> tuple[Vector, Vector]:
+        """Absolute sheave position ``offset + d`` m and velocity m/s for the next step.
+
+        ``fresh=False`` (the pose is stale) holds the sheave: zero velocity.
+        """
+        position = self.offset + self.displacement()
+        if not fresh or len(self._stamps) < 2:
+            return position, np.zeros(3)
+        dt = self._stamps[1] - self._stamps[0]
+        return position, (self._disp[1] - self._disp[0]) / dt
+
+
+@dataclass
+class PayoutGuard:
+    """Last valid winch payout (m) and rate (m/s); refuses NaN and beyond-cable values."""
+
+    max_payout: float
+    cable_length: float
+    min_cable_length: float
+    payout: float = 0.0
+    rate: float = 0.0
+
+    @staticmethod
+    def from_config(config: SimNodeConfig) -> PayoutGuard:
+        return PayoutGuard(config.max_payout, config.cable_length, config.min_cable_length)
+
+    def check(self, payout: float, rate: float) -> str | None:
+        """Why ``(payout, rate)`` is refused, or None if it is acceptable."""
+        if not math.isfinite(payout):
+            return f"payout {payout} is not finite"
+        if not math.isfinite(rate):
+            return f"payout rate {rate} is not finite"
+        if abs(payout) > self.max_payout:
+            return f"payout {payout:.3f} m is beyond sim.max_payout = {self.max_payout:.3f} m"
+        if self.cable_length + payout <= self.min_cable_length:
+            return (
+                f"payout {payout:.3f} m leaves {self.cable_length + payout:.3f} m of cable "
+                f"(<= sim.min_cable_length = {self.min_cable_length:.3f} m)"
+            )
+        return None
+
+    def update(self, payout: float, rate: float) -> Health | None:
+        """Accept the value or keep the last valid one; a Health naming the refused value."""
+        reason = self.check(payout, rate)
+        if reason is None:
+            self.payout, self.rate = float(payout), float(rate)
+            return None
+        return Health(
+            "winch payout",
+            Level.WARN,
+            f"{WINCH_STATE}: refused {reason}; running on the last valid payout {self.payout:.3f} m",
+            {"refused_payout_m": str(payout), "refused_rate_m_s": str(rate),
+             "held_payout_m": f"{self.payout:.6f}"},
+        )
+
+
+def tow_line_marker_points(node_positions: Any) -> list[tuple[float, float, float]]:
+    """Cable node positions (N+1, 3) m as a list of finite (x, y, z) tuples for a LINE_STRIP."""
+    arr = np.asarray(node_positions, dtype=float).reshape(-1, 3)
+    return [(float(x), float(y), float(z)) for x, y, z in arr]
+
+
+def steady_health(steady: Any) -> Health:
+    """The settled tow (TowModel.settle()) as an OK diagnostic with the DESIGN ``steady`` keys."""
+    return Health(
+        "steady tow",
+        Level.OK,
+        f"settled: trail {steady.trail_m:.3f} m, depth {steady.depth_m:.3f} m, "
+        f"top angle {steady.top_angle_deg:.2f} deg, top tension {steady.top_tension_n:.1f} N",
+        {
+            "trail_m": f"{steady.trail_m:.6f}",
+            "depth_m": f"{steady.depth_m:.6f}",
+            "top_angle_deg": f"{steady.top_angle_deg:.6f}",
+            "top_tension_n": f"{steady.top_tension_n:.6f}",
+        },
+    )
+
+
+def stale_health(t_k: float, stale: list[str], waited: float) -> Health:
+    """WARN naming the inputs that had no message stamped >= t_k when the timeout expired."""
+    return Health(
+        "lockstep",
+        Level.WARN,
+        f"stepped past t = {t_k:.3f} s without {', '.join(stale)} stamped >= t "
+        f"after waiting {waited:.2f} s wall; using the last values",
+        {"t": f"{t_k:.6f}", "stale_inputs": ",".join(stale)},
+    )
+
+
+@dataclass
+class StepOutputs:
+    """What the node publishes for ``t``: body position (None once the model has blown up),
+    a measured tow-line angle (None between sensor samples), the cable node positions (None when
+    no marker is due) and the diagnostics raised since the last call."""
+
+    t: float
+    body_position: Vector | None
+    body_velocity: Vector | None
+    angle: float | None
+    cable: list[tuple[float, float, float]] | None
+    events: list[Health]
+
+
+class SimLoop:
+    """The node's loop around a TowModel and an AngleSensor, free of ROS.
+
+    ``model`` follows the ``tow_sim.tow_model.TowModel`` interface (``settle``, ``step``, ``t``,
+    ``body_position``, ``body_velocity``, ``top_angle``, ``top_tension``, ``node_positions``);
+    ``blow_up`` is the exception type it raises instead of producing NaN.
+    """
+
+    def __init__(
+        self,
+        model: Any,
+        sensor: Any,
+        config: SimNodeConfig,
+        blow_up: type[Exception],
+    ) -> None:
+        self.model = model
+        self.sensor = sensor
+        self.config = config
+        self._blow_up = blow_up
+        self.gate = LockstepGate(config.lockstep_timeout)
+        self.track = SheaveTrack.with_offset(config.offset)
+        self.guard = PayoutGuard.from_config(config)
+        self.k = 0
+        self.failure: Health | None = None
+        self.steady = model.settle()
+        self.steady_status = steady_health(self.steady)
+        self._events: list[Health] = [self.steady_status]
+        self._next_cable_t = 0.0
+        self.refused = 0
+        self.stale_steps = 0
+
+    # --- time ----------------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Current simulated time t_k, s."""
+        return step_time(self.k, self.config.step_period)
+
+    @property
+    def finished(self) -> bool:
+        """True once ``t_k`` has reached ``sim.duration``."""
+        d = self.config.duration
+        return d is not None and self.t >= d - STAMP_TOLERANCE_S
+
+    # --- inputs --------------------------------------------------------------------------------
+    def on_pose(self, stamp: float, position: Any, quaternion: Any) -> None:
+        """A ``/ship/pose`` message: stamp s, CG displacement m, quaternion (x, y, z, w)."""
+        problem = self.track.update(stamp, np.asarray(position, float), np.asarray(quaternion, float))
+        if problem is None:
+            self.gate.record(SHIP_POSE, stamp)
+        else:
+            self._events.append(problem)
+
+    def on_winch(self, stamp: float, payout: float, rate: float) -> None:
+        """A ``/winch/state`` message: stamp s, payout m (+ = out), rate m/s."""
+        problem = self.guard.update(payout, rate)
+        if problem is not None:
+            self.refused += 1
+            self._events.append(problem)
+        # a refused value still answers the lockstep: the winch has reported for this stamp
+        self.gate.record(WINCH_STATE, stamp)
+
+    def on_bad_input(self, health: Health) -> None:
+        """A message the node could not even decode (wrong names, frame, sizes)."""
+        self._events.append(health)
+
+    # --- outputs -------------------------------------------------------------------------------
+    def outputs(self) -> StepOutputs:
+        """The outputs for the current ``t_k`` (called once per step, before /clock)."""
+        t = self.t
+        events, self._events = self._events, []
+        if self.failure is not None:
+            return StepOutputs(t, None, None, None, None, events)
+        body = np.asarray(self.model.body_position, dtype=float).copy()
+        vel = np.asarray(self.model.body_velocity, dtype=float).copy()
+        angle = self.sensor.measure(t, float(self.model.top_angle))
+        cable = None
+        if t >= self._next_cable_t - STAMP_TOLERANCE_S:
+            cable = tow_line_marker_points(self.model.node_positions)
+            self._next_cable_t = t + self.config.cable_period
+        return StepOutputs(t, body, vel, angle, cable, events)
+
+    def pending_events(self) -> list[Health]:
+        """Diagnostics raised since the last :meth:`outputs` (and clears them)."""
+        events, self._events = self._events, []
+        return events
+
+    # --- stepping ------------------------------------------------------------------------------
+    def clock_published(self, wall_now: float) -> None:
+        """``/clock = t_k`` went out at wall time ``wall_now``: start waiting for the inputs."""
+        self.gate.start_wait(wall_now)
+
+    def ready(self, wall_now: float) -> tuple[bool, list[str]]:
+        """Lockstep decision for t_k: ``(step_now, stale_inputs)``."""
+        return self.gate.decide(self.t, wall_now)
+
+    def step(self, stale: list[str] | None = None, waited: float = 0.0) -> bool:
+        """Advance the model from t_k to t_{k+1}; False (and a diagnostic) if it blew up."""
+        if self.failure is not None:
+            return False
+        stale = stale or []
+        if stale:
+            self.stale_steps += 1
+            self._events.append(stale_health(self.t, stale, waited))
+        position, velocity = self.track.state(fresh=SHIP_POSE not in stale)
+        t_next = step_time(self.k + 1, self.config.step_period)
+        try:
+            self.model.step(t_next, position, velocity, self.guard.payout, self.guard.rate)
+        except self._blow_up as exc:
+            self.failure = Health(
+                "simulation",
+                Level.ERROR,
+                f"numerical blow-up between t = {self.t:.4f} s and {t_next:.4f} s: {exc}; "
+                "no more poses are published",
+                {
+                    "t": f"{self.t:.6f}",
+                    "sheave_position": str(np.round(position, 6).tolist()),
+                    "sheave_velocity": str(np.round(velocity, 6).tolist()),
+                    "payout_m": f"{self.guard.payout:.6f}",
+                    "payout_rate_m_s": f"{self.guard.rate:.6f}",
+                    "detail": str(exc),
+                },
+            )
+            self._events.append(self.failure)
+            return False
+        self.k += 1
+        return True
+
+    def status(self) -> list[Health]:
+        """Periodic diagnostics: the steady tow and the running state."""
+        if self.failure is not None:
+            return [self.steady_status, self.failure]
+        level = Level.OK
+        return [
+            self.steady_status,
+            Health(
+                "simulation",
+                level,
+                f"running at t = {self.t:.3f} s",
+                {
+                    "t": f"{self.t:.6f}",
+                    "payout_m": f"{self.guard.payout:.6f}",
+                    "top_tension_n": f"{float(self.model.top_tension):.3f}",
+                    "refused_payouts": str(self.refused),
+                    "stale_steps": str(self.stale_steps),
+                },
+            ),
+        ]
