@@ -1,0 +1,104 @@
+"""tow launch: the node graph in simulated time, closed through DDS, independent of machine load.
+
+Each graph run leases its own ROS_DOMAIN_ID (tow_compensation.middleware.DomainLease), so these
+tests do not need the ros_domain fixture.
+"""
+
+from __future__ import annotations
+
+import json
+import multiprocessing
+import os
+import subprocess
+import sys
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+
+from tow_compensation.batch import run_batch
+
+DURATION = "20"
+SETTLE = "5"
+METHOD = "rigorous_sheave"
+
+
+def _launch(record: Path, *extra: str) -> subprocess.CompletedProcess[str]:
+    cmd = [sys.executable, "-m", "tow_compensation.cli", "launch", "preliminary", "--method", METHOD,
+           "--duration", DURATION, "--record", str(record), *extra]
+    return subprocess.run(cmd, capture_output=True, text=True, timeout=300, env=dict(os.environ))
+
+
+def _area(record: Path) -> float:
+    out = subprocess.run(
+        [sys.executable, "-m", "tow_compensation.cli", "report", str(record), "--json", "--settle", SETTLE],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert out.returncode == 0, out.stderr
+    runs = json.loads(out.stdout)["runs"]
+    assert len(runs) == 1
+    return float(runs[0]["ellipse_area_m2"])
+
+
+def _burn() -> None:
+    x = 0
+    while True:
+        x += 1
+
+
+@pytest.fixture
+def loaded_machine() -> Iterator[None]:
+    """Two processes spinning flat out: every core of a 2-core machine busy."""
+    hogs = [multiprocessing.Process(target=_burn, daemon=True) for _ in range(max(2, os.cpu_count() or 2))]
+    for h in hogs:
+        h.start()
+    yield
+    for h in hogs:
+        h.terminate()
+        h.join()
+
+
+@pytest.fixture(scope="module")
+def idle_run(tmp_path_factory: pytest.TempPathFactory) -> tuple[subprocess.CompletedProcess[str], Path]:
+    record = tmp_path_factory.mktemp("idle") / "run"
+    return _launch(record), record
+
+
+def test_graph_runs_and_records_every_topic(idle_run: tuple[subprocess.CompletedProcess[str], Path]) -> None:
+    proc, record = idle_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "graph up" in proc.stderr
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([record]) as reader:
+        topics = {c.topic: c.msgcount for c in reader.connections}
+    for topic in ("/ship/pose", "/sheave/displacement", "/winch/setpoint", "/winch/state",
+                  "/towfish/pose", "/tow/angle", "/clock"):
+        assert topics.get(topic, 0) > 100, f"{topic} missing or sparse in the recording: {topics}"
+
+
+def test_graph_matches_batch_and_ignores_load(
+    idle_run: tuple[subprocess.CompletedProcess[str], Path], tmp_path: Path, loaded_machine: None
+) -> None:
+    proc, record = idle_run
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    idle = _area(record)
+    loaded_proc = _launch(tmp_path / "loaded")
+    assert loaded_proc.returncode == 0, loaded_proc.stderr[-3000:]
+    loaded = _area(tmp_path / "loaded")
+    batch = run_batch("preliminary", [METHOD], duration=float(DURATION), settle_s=float(SETTLE))
+    reference = batch["runs"][0]["ellipse_area_m2"]
+    assert loaded == pytest.approx(idle, rel=0.02), f"idle {idle:.5g} m^2, loaded {loaded:.5g} m^2"
+    assert idle == pytest.approx(reference, rel=0.05), f"graph {idle:.5g} m^2, batch {reference:.5g} m^2"
+
+
+def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.yaml"
+    text = Path(__file__).resolve().parents[1].joinpath(
+        "src/tow_compensation/scenarios/preliminary.yaml").read_text()
+    bad.write_text(text.replace("links: 20", "links: -3"))
+    cmd = [sys.executable, "-m", "tow_compensation.cli", "launch", str(bad), "--method", METHOD,
+           "--duration", "5"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
+    assert proc.returncode != 0
+    assert "tow_sim" in proc.stderr and "cable.links" in proc.stderr
