@@ -39,7 +39,8 @@ def measure_latency(samples: int, log_dir: str) -> np.ndarray:
     base = [sys.executable, "-m", "tow_compensation.cli", "node"]
     group.start("imu_to_sheave", [*base, "imu_to_sheave", "--ros-args", "-p", "scenario:=preliminary",
                                   "-p", "input:=imu"])
-    group.start("simplified_sheave", [*base, "simplified_sheave", "--ros-args", "-p", "scenario:=preliminary"])
+    group.start("simplified_sheave",
+                [*base, "simplified_sheave", "--ros-args", "-p", "scenario:=preliminary"])
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu, JointState
