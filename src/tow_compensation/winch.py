@@ -1,0 +1,499 @@
+"""Winch: the paper's PD position loop at 1 kHz on a drum encoder, over a pluggable plant.
+
+Paper section IV: "a fast-responding PD controller ... at a sampling rate of 1 kHz ... The
+controller output is provided as a PWM signal ranging from 0 to 1, while the winch system output
+was measured in encoder counts with a resolution of 720 counts per revolution" (gains: Table 3).
+
+Control law, evaluated once per tick ``k`` (``dt = 1 / winch.control_rate``)::
+
+    c_k   = encoder count of the drum (integer, + = payout)
+    e_k   = round(r_k / q) - c_k                           position error, whole counts (q = m/count)
+    v_k   = lowpass((c_k - c_{k-1}) / dt)                  measured speed, counts/s
+    duty  = kp e_k + kd (vr_k / q - v_k) + kff V_ss(vr_k) / V_supply
+    duty  = clip(duty, -1, 1);  V = duty V_supply          sign-magnitude PWM: |duty| is the
+                                                           paper's 0..1 signal, sign the direction
+
+Interpretation of Table 3's unitless gains (ASSUMPTION, docs/winch.md): ``kp`` is duty per count
+of error, ``kd`` duty per count/s of error rate. The derivative acts on the error rate
+``vr - v`` where the reference rate ``vr`` is the setpoint's velocity field (not a differentiated
+setpoint), so a step causes no derivative kick. ``kff`` (``winch.velocity_feedforward``, 0 by
+default: the paper's loop is PD only) adds the voltage ``V_ss`` that holds the reference speed
+against back-EMF and friction. The duty is then limited so that the quasi-static armature current
+``|V - Ke w| / R`` stays within ``winch.current_max`` and the drive stops pushing beyond
+``winch.rate_max``. ``r_k`` is the guarded reference (see :class:`Winch`). The plant is a
+:class:`~tow_compensation.winch_backend.WinchBackend`; the default
+:class:`~tow_compensation.dc_motor.DcMotorBackend` integrates the motor exactly between ticks.
+
+``winch.model: ideal`` skips controller and plant: the payout *is* the guarded reference (the
+paper's section III, "does not account for any delays or dynamics associated with the winch").
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from enum import Enum
+
+from tow_compensation.dc_motor import DcMotorBackend, MotorParams
+from tow_compensation.health import Health, Level
+from tow_compensation.scenario import Params, ScenarioError, get_float, get_str
+from tow_compensation.winch_backend import WinchBackend
+
+MODELS = ("dc_motor", "ideal")
+
+#: Named PD gain sets, (kp duty/count, kd duty/(count/s)); see docs/winch.md.
+GAIN_SETS: dict[str, tuple[float, float]] = {
+    # Paper Table 3.
+    "table3": (0.0067, 0.00049),
+    # Tuned here for a 90% rise time of about 0.12 s with the 12 V default supply
+    # (bench_winch_response.py); not from the paper.
+    "tuned_0p12s": (0.027, 0.0013),
+}
+
+#: Ticks over which the reported payout rate is differenced (10 ms at 1 kHz).
+RATE_WINDOW_TICKS = 10
+
+
+class Mode(Enum):
+    """What the reference generator does."""
+
+    TRACK = "track"  # reference = (clamped) setpoint
+    CATCH_UP = "catch_up"  # ramping from a hold to the setpoint, |rate| <= rate_max
+    HOLD = "hold"  # braking at hold_deceleration, then holding position
+
+
+@dataclass(frozen=True)
+class WinchConfig:
+    """All ``winch.*`` keys. Units: m, m/s, m/s^2, A, s, Hz; gains as in the module docstring."""
+
+    model: str = "dc_motor"
+    motor: MotorParams = field(default_factory=MotorParams)
+    gain_set: str = "table3"
+    kp: float = GAIN_SETS["table3"][0]
+    kd: float = GAIN_SETS["table3"][1]
+    control_rate: float = 1000.0
+    velocity_feedforward: float = 0.0
+    derivative_filter: float = 0.0
+    payout_min: float = -5.0
+    payout_max: float = 5.0
+    rate_max: float = 5.0
+    current_max: float = 2.0
+    setpoint_timeout: float = 0.5
+    hold_deceleration: float = 2.0
+    jump_margin: float = 0.002
+
+    @staticmethod
+    def from_params(p: Params) -> WinchConfig:
+        """Read the ``winch.*`` keys; unknown values raise ScenarioError naming the key."""
+        d = WinchConfig()
+        gain_set = get_str(p, "winch.gain_set", d.gain_set, choices=tuple(GAIN_SETS))
+        kp0, kd0 = GAIN_SETS[gain_set]
+        ff_raw = p.get("winch.velocity_feedforward", d.velocity_feedforward)
+        if isinstance(ff_raw, bool):
+            ff = 1.0 if ff_raw else 0.0
+        else:
+            ff = get_float(p, "winch.velocity_feedforward", d.velocity_feedforward, non_negative=True)
+        cfg = WinchConfig(
+            model=get_str(p, "winch.model", d.model, choices=MODELS),
+            motor=MotorParams.from_params(p),
+            gain_set=gain_set,
+            kp=get_float(p, "winch.kp", kp0, non_negative=True),
+            kd=get_float(p, "winch.kd", kd0, non_negative=True),
+            control_rate=get_float(p, "winch.control_rate", d.control_rate, positive=True),
+            velocity_feedforward=ff,
+            derivative_filter=get_float(p, "winch.derivative_filter", d.derivative_filter, non_negative=True),
+            payout_min=get_float(p, "winch.payout_min", d.payout_min),
+            payout_max=get_float(p, "winch.payout_max", d.payout_max),
+            rate_max=get_float(p, "winch.rate_max", d.rate_max, positive=True),
+            current_max=get_float(p, "winch.current_max", d.current_max, positive=True),
+            setpoint_timeout=get_float(p, "winch.setpoint_timeout", d.setpoint_timeout, positive=True),
+            hold_deceleration=get_float(p, "winch.hold_deceleration", d.hold_deceleration, positive=True),
+            jump_margin=get_float(p, "winch.jump_margin", d.jump_margin, non_negative=True),
+        )
+        if cfg.payout_min >= cfg.payout_max:
+            raise ScenarioError(
+                f"must be below winch.payout_max ({cfg.payout_max}), got {cfg.payout_min}",
+                key="winch.payout_min",
+            )
+        if not cfg.payout_min <= 0.0 <= cfg.payout_max:
+            raise ScenarioError(
+                f"payout limits [{cfg.payout_min}, {cfg.payout_max}] must contain the start-up payout 0",
+                key="winch.payout_min",
+            )
+        return cfg
+
+    @property
+    def dt(self) -> float:
+        """Control period, s."""
+        return 1.0 / self.control_rate
+
+
+@dataclass(frozen=True)
+class WinchState:
+    """Winch read-out at time ``t`` (s).
+
+    ``payout`` m (from the encoder; exact for ``ideal``), ``rate`` m/s (encoder counts differenced
+    over 10 ms), ``effort`` N m (motor torque ``Kt i``), ``current`` A, ``health``. Extras:
+    ``reference`` m (what the PD tracks), ``duty`` (signed, -1..1), ``mode``, and the plant's true
+    ``true_payout`` m / ``true_rate`` m/s (NaN for a real drive).
+    """
+
+    t: float
+    payout: float
+    rate: float
+    effort: float
+    current: float
+    health: list[Health]
+    reference: float = 0.0
+    duty: float = 0.0
+    mode: str = Mode.TRACK.value
+    true_payout: float = math.nan
+    true_rate: float = math.nan
+
+
+class Winch:
+    """PD winch at ``winch.control_rate`` over a backend; ``command`` then ``advance``.
+
+    Setpoint guard (``command(..., t=stamp)``): a setpoint that is NaN/inf, or that moved from the
+    last accepted one faster than ``winch.rate_max`` (plus ``winch.jump_margin``), is rejected;
+    so is a stamp that goes backwards. If no valid setpoint arrives for ``winch.setpoint_timeout``
+    s the setpoint is stale. In each case the reference brakes from the measured payout and rate
+    at ``winch.hold_deceleration`` to a stop and holds there. When valid setpoints return, the
+    reference catches up at most at ``rate_max`` and ``hold_deceleration`` (no jump), then tracks.
+    Setpoints are clamped to ``[payout_min, payout_max]``, the rate to ``+-rate_max``.
+    ``command(..., t=None)`` is a direct command (no jump or stale check): characterisation.
+    """
+
+    def __init__(self, config: WinchConfig, backend: WinchBackend | None = None) -> None:
+        self.config = config
+        self.motor = config.motor
+        self.ideal = config.model == "ideal"
+        self.backend: WinchBackend | None = None
+        if not self.ideal:
+            self.backend = backend if backend is not None else DcMotorBackend(config.motor)
+        self._q = self.motor.metres_per_count
+        self._dt = config.dt
+        self._t0: float | None = None
+        self._t = 0.0
+        self._ticks = 0
+        # reference generator
+        self._mode = Mode.HOLD
+        self._hold_reason = "waiting"
+        self._ref = 0.0
+        self._ref_rate = 0.0
+        self._target = 0.0
+        self._target_rate = 0.0
+        self._accepted: tuple[float, float] | None = None  # (setpoint, stamp) last accepted
+        self._last_valid_t: float | None = None
+        # controller
+        self._count = 0
+        self._count_prev = 0
+        self._speed = 0.0  # filtered encoder speed, counts/s
+        self._counts: deque[int] = deque([0], maxlen=RATE_WINDOW_TICKS + 1)
+        self._duty = 0.0
+        # events since the last advance() (for health)
+        self._events: dict[str, int] = {}
+        self._tension = 0.0
+
+    @staticmethod
+    def from_params(p: Params, backend: WinchBackend | None = None) -> Winch:
+        """A winch configured from flat ``winch.*`` keys (default backend: the DC-motor model)."""
+        return Winch(WinchConfig.from_params(p), backend)
+
+    # --- inputs ----------------------------------------------------------------------------
+
+    @property
+    def t(self) -> float:
+        """Time of the plant state, s (0 before the first call with a time)."""
+        return self._t
+
+    @property
+    def mode(self) -> Mode:
+        return self._mode
+
+    def command(self, setpoint_m: float, rate_m_s: float = 0.0, t: float | None = None) -> bool:
+        """Take a new payout setpoint (m) and rate (m/s) stamped ``t`` (s); True if accepted."""
+        cfg = self.config
+        if t is not None and self._t0 is None:
+            self._start(t)
+        sp, rate = float(setpoint_m), float(rate_m_s)
+        if not (math.isfinite(sp) and math.isfinite(rate)):
+            self._event("invalid")
+            self._enter_hold("invalid")
+            return False
+        if t is not None and not math.isfinite(t):
+            self._event("invalid")
+            self._enter_hold("invalid")
+            return False
+        clamped = min(max(sp, cfg.payout_min), cfg.payout_max)
+        if clamped != sp:
+            self._event("setpoint_clamped")
+        rate_c = min(max(rate, -cfg.rate_max), cfg.rate_max)
+        if rate_c != rate:
+            self._event("rate_clamped")
+        if t is not None and self._accepted is not None:
+            sp_acc, t_acc = self._accepted
+            if t < t_acc:
+                self._event("stamp_backwards")
+                self._enter_hold("stamp")
+                return False
+            if abs(clamped - sp_acc) > cfg.rate_max * (t - t_acc) + cfg.jump_margin:
+                self._event("jump")
+                self._enter_hold("jump")
+                return False
+        self._target, self._target_rate = clamped, rate_c
+        if t is None:
+            self._mode = Mode.TRACK
+        if self._mode == Mode.TRACK:
+            self._ref, self._ref_rate = clamped, rate_c
+        if t is not None:
+            self._accepted = (clamped, t)
+            self._last_valid_t = t
+            if self._mode == Mode.HOLD:
+                self._mode = Mode.CATCH_UP
+        return True
+
+    def advance(self, t_end: float, line_tension_n: float = 0.0) -> WinchState:
+        """Run every control tick up to ``t_end`` (s) with the line tension (N); the state there.
+
+        Ticks fall on ``t0 + k dt`` (``t0`` = the first time given); the plant is integrated
+        exactly between ticks and on to ``t_end`` itself. A ``t_end`` before the current time
+        changes nothing. A non-finite tension is replaced by 0 N and reported.
+        """
+        if not math.isfinite(line_tension_n):
+            self._event("tension_invalid")
+            line_tension_n = 0.0
+        self._tension = line_tension_n
+        if self._t0 is None:
+            self._start(t_end)
+        elif t_end > self._t:
+            t0, dt = self._t0, self._dt
+            next_tick = t0 + (self._ticks + 1) * dt
+            while next_tick <= t_end + 1e-9:
+                self._plant(next_tick - self._t, line_tension_n)
+                self._t = next_tick
+                self._ticks += 1
+                self._tick(next_tick)
+                next_tick = t0 + (self._ticks + 1) * dt
+            if t_end > self._t:
+                self._plant(t_end - self._t, line_tension_n)
+                self._t = t_end
+        state = self.state()
+        self._events = {}
+        return state
+
+    # --- read-out --------------------------------------------------------------------------
+
+    def state(self) -> WinchState:
+        """The state now, with health covering the events since the last ``advance``."""
+        if self.ideal:
+            payout, rate, effort, current = self._ref, self._ref_rate, 0.0, 0.0
+            true_payout, true_rate = self._ref, self._ref_rate
+        else:
+            assert self.backend is not None
+            count = self.backend.read_encoder()
+            payout = count * self._q
+            rate = self._window_rate()
+            truth = self.backend.truth()
+            current = self.backend.read_current()
+            effort = self.motor.torque_constant * current
+            true_payout, true_rate = truth.payout, truth.rate
+        return WinchState(
+            t=self._t,
+            payout=payout,
+            rate=rate,
+            effort=effort,
+            current=current,
+            health=self._health(payout),
+            reference=self._ref,
+            duty=self._duty,
+            mode=self._mode.value,
+            true_payout=true_payout,
+            true_rate=true_rate,
+        )
+
+    # --- internals -------------------------------------------------------------------------
+
+    def _start(self, t: float) -> None:
+        self._t0 = t
+        self._t = t
+        self._ticks = 0
+        self._tick(t)
+
+    def _event(self, name: str) -> None:
+        self._events[name] = self._events.get(name, 0) + 1
+
+    def _measured(self) -> tuple[float, float]:
+        """Measured payout (m) and rate (m/s) the controller sees."""
+        if self.ideal:
+            return self._ref, self._ref_rate
+        return self._count * self._q, self._window_rate()
+
+    def _window_rate(self) -> float:
+        """Payout rate from the encoder counts over the last RATE_WINDOW_TICKS ticks, m/s."""
+        window = len(self._counts) - 1
+        return (self._counts[-1] - self._counts[0]) * self._q / (window * self._dt) if window else 0.0
+
+    def _enter_hold(self, reason: str) -> None:
+        if self._mode != Mode.HOLD:
+            payout, rate = self._measured()
+            rmax = self.config.rate_max
+            self._ref = payout
+            self._ref_rate = min(max(rate, -rmax), rmax)
+            self._mode = Mode.HOLD
+        self._hold_reason = reason
+
+    def _plant(self, dt: float, tension: float) -> None:
+        if self.backend is not None:
+            self.backend.advance(dt, tension)
+
+    def _tick(self, t: float) -> None:
+        """One control tick at time ``t``: read encoder, update reference, write duty."""
+        cfg = self.config
+        dt = self._dt
+        if self.backend is not None:
+            self._count_prev = self._count
+            self._count = self.backend.read_encoder()
+            self._counts.append(self._count)
+            raw = (self._count - self._count_prev) / dt
+            tau = cfg.derivative_filter
+            self._speed = raw if tau <= 0.0 else self._speed + dt / (tau + dt) * (raw - self._speed)
+        if (
+            self._mode != Mode.HOLD
+            and self._last_valid_t is not None
+            and t - self._last_valid_t > cfg.setpoint_timeout + 1e-9
+        ):
+            self._event("stale")
+            self._enter_hold("stale")
+        self._update_reference(dt)
+        if self.backend is not None:
+            self._duty = self._control()
+            self.backend.write_duty(self._duty)
+
+    def _update_reference(self, dt: float) -> None:
+        cfg = self.config
+        a, rmax = cfg.hold_deceleration, cfg.rate_max
+        if self._mode == Mode.TRACK:
+            self._ref, self._ref_rate = self._target, self._target_rate
+        elif self._mode == Mode.HOLD:
+            v = self._ref_rate
+            v -= math.copysign(min(abs(v), a * dt), v)
+            self._ref_rate = v
+            self._ref += v * dt
+        else:  # CATCH_UP: time-optimal-like approach with |v| <= rate_max, |dv/dt| <= a
+            d = self._target - self._ref
+            tol = 1e-9 if self.ideal else self._q
+            if abs(d) <= tol and abs(self._ref_rate - self._target_rate) <= 2.0 * a * dt:
+                self._mode = Mode.TRACK
+                self._ref, self._ref_rate = self._target, self._target_rate
+                return
+            v_des = self._target_rate + math.copysign(min(rmax, math.sqrt(2.0 * a * abs(d))), d)
+            v = self._ref_rate + min(max(v_des - self._ref_rate, -a * dt), a * dt)
+            v = min(max(v, -rmax), rmax)
+            self._ref_rate = v
+            self._ref += v * dt
+
+    def _control(self) -> float:
+        """PD (+ optional feed-forward) duty with saturation, current and speed limits."""
+        cfg, m = self.config, self.motor
+        q = self._q
+        err = round(self._ref / q) - self._count  # whole counts: the loop rests inside +-0.5 count
+        derr = self._ref_rate / q - self._speed  # counts/s
+        per_rad = m.metres_per_motor_rad
+        duty = cfg.kp * err + cfg.kd * derr
+        if cfg.velocity_feedforward:
+            duty += (
+                cfg.velocity_feedforward * m.steady_speed_voltage(self._ref_rate / per_rad) / m.supply_voltage
+            )
+        if abs(duty) > 1.0:
+            self._event("duty_saturated")
+            duty = math.copysign(1.0, duty)
+        vs = m.supply_voltage
+        rate = self._window_rate()  # the 1-tick difference is too coarse (1 count/ms) for limits
+        omega = rate / per_rad
+        if abs(rate) > cfg.rate_max and duty * rate > 0.0:
+            self._event("rate_limited")
+            v_cap = m.steady_speed_voltage(cfg.rate_max / per_rad) / vs
+            duty = math.copysign(min(abs(duty), v_cap), duty)
+        volts = duty * vs
+        emf = m.back_emf_constant * omega
+        lo, hi = emf - m.resistance * cfg.current_max, emf + m.resistance * cfg.current_max
+        if volts < lo or volts > hi:
+            self._event("current_limited")
+            volts = min(max(volts, lo), hi)
+            duty = max(-1.0, min(1.0, volts / vs))
+        return duty
+
+    def _health(self, payout: float) -> list[Health]:
+        cfg, ev = self.config, self._events
+        counts = {k: str(v) for k, v in sorted(ev.items())}
+        values = {
+            "mode": self._mode.value,
+            "reference_m": f"{self._ref:.5f}",
+            "payout_m": f"{payout:.5f}",
+            **counts,
+        }
+        if self._mode == Mode.TRACK:
+            sp = Health("setpoint", Level.OK, "tracking the setpoint", values)
+        elif self._mode == Mode.CATCH_UP:
+            sp = Health(
+                "setpoint",
+                Level.WARN,
+                f"valid setpoints again: catching up at <= {cfg.rate_max} m/s before tracking",
+                values,
+            )
+        else:
+            reason = self._hold_reason
+            if reason == "waiting":
+                sp = Health("setpoint", Level.OK, "no setpoint yet: holding position", values)
+            elif reason == "stale":
+                sp = Health(
+                    "setpoint",
+                    Level.STALE,
+                    f"setpoint stale (none for > {cfg.setpoint_timeout} s): holding position, "
+                    f"decelerating at <= {cfg.hold_deceleration} m/s^2",
+                    values,
+                )
+            else:
+                what = {
+                    "invalid": "setpoint is NaN or infinite",
+                    "jump": f"setpoint jumped faster than winch.rate_max={cfg.rate_max} m/s",
+                    "stamp": "setpoint stamp went backwards",
+                }[reason]
+                sp = Health(
+                    "setpoint",
+                    Level.WARN,
+                    f"{what}: not followed; holding position, "
+                    f"decelerating at <= {cfg.hold_deceleration} m/s^2",
+                    values,
+                )
+        if sp.level == Level.OK and any(k in ev for k in ("invalid", "jump", "stamp_backwards", "stale")):
+            sp = Health("setpoint", Level.WARN, "rejected setpoints since the last report", values)
+        out = [sp]
+        lim_values = {
+            "payout_min_m": str(cfg.payout_min),
+            "payout_max_m": str(cfg.payout_max),
+            "rate_max_m_s": str(cfg.rate_max),
+            **counts,
+        }
+        if not cfg.payout_min <= payout <= cfg.payout_max:
+            out.append(Health("limits", Level.ERROR, f"payout {payout:.4f} m outside its limits", lim_values))
+        elif "setpoint_clamped" in ev or "rate_clamped" in ev:
+            out.append(Health("limits", Level.WARN, "setpoint clamped to the payout/rate limits", lim_values))
+        else:
+            out.append(Health("limits", Level.OK, "within limits", lim_values))
+        if not self.ideal:
+            drive_values = {
+                "duty": f"{self._duty:.4f}",
+                "current_a": f"{self.backend.read_current() if self.backend else math.nan:.4f}",
+                "line_tension_n": f"{self._tension:.4f}",
+                **counts,
+            }
+            if "current_limited" in ev or "rate_limited" in ev:
+                out.append(Health("drive", Level.WARN, "current or rate limit active", drive_values))
+            elif "tension_invalid" in ev:
+                out.append(Health("drive", Level.WARN, "line tension not finite: using 0 N", drive_values))
+            else:
+                out.append(Health("drive", Level.OK, "ok", drive_values))
+        return out
