@@ -1,0 +1,215 @@
+"""``tow node tow_sim``: the lumped-mass cable and towed body as a ROS 2 node; owns ``/clock``.
+
+Thin wrapper: :class:`tow_sim.lockstep.SimLoop` (pure) does the clocking, input guards and
+stepping of :class:`tow_sim.tow_model.TowModel` and :class:`tow_sim.angle_sensor.AngleSensor`;
+this file only turns messages into numbers and back (topics and frames in DESIGN.md).
+
+Subscribes ``/winch/state`` (JointState ``winch``: payout m, rate m/s) and ``/ship/pose``
+(PoseStamped, frame ``seakeeping``). Publishes ``/towfish/pose``, ``/tow/angle`` (JointState
+``tow_line``, measured angle rad), ``/tow/cable`` (Marker LINE_STRIP), ``/diagnostics`` and
+``/clock``. Parameters: ``sim.step_period``, ``sim.duration``, ``lockstep``, ``lockstep_timeout``,
+``real_time``, ``sim.max_payout`` and every key TowModel reads (``-p scenario:=NAME`` or
+``--params-file``). It never uses ``use_sim_time`` itself: its timers run on wall time.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Sequence
+from typing import Any
+
+from tow_compensation.health import Health, Level
+from tow_compensation.node_runtime import (
+    STREAM_QOS,
+    diagnostic_array,
+    node_options,
+    node_params,
+    run_node,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
+
+import rclpy  # noqa: I001  (node_runtime configures DDS before rclpy is first imported)
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker
+
+from tow_sim.angle_sensor import AngleSensor
+from tow_sim.lockstep import SHIP_POSE, WINCH_STATE, SimLoop, SimNodeConfig
+from tow_sim.tow_model import SimulationBlowUp, TowModel
+
+FRAME = "seakeeping"
+#: Wall seconds the node waits at start for a /clock subscriber before it publishes t_0.
+STARTUP_WAIT_S = 3.0
+#: Wall seconds between watchdog checks of the lockstep timeout.
+WATCHDOG_S = 0.02
+
+
+class TowSimNode(Node):
+    """rclpy node around :class:`SimLoop`; see the module docstring."""
+
+    def __init__(self) -> None:
+        super().__init__("tow_sim", **node_options())
+        params = node_params(self)
+        self.config = SimNodeConfig.from_params(params)
+        model = TowModel.from_params(params)
+        self.loop = SimLoop(model, AngleSensor.from_params(params), self.config, SimulationBlowUp)
+        self.cable_width = max(0.01, float(params.get("cable.diameter", 0.01)))
+        self.pub_pose = self.create_publisher(PoseStamped, "/towfish/pose", STREAM_QOS)
+        self.pub_angle = self.create_publisher(JointState, "/tow/angle", STREAM_QOS)
+        self.pub_cable = self.create_publisher(Marker, "/tow/cable", STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
+        self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
+        self.create_subscription(PoseStamped, SHIP_POSE, self._on_pose, STREAM_QOS)
+        self.create_subscription(JointState, WINCH_STATE, self._on_winch, STREAM_QOS)
+        self._started = False
+        self._start_wall = time.monotonic()
+        self._subscriber_seen: float | None = None
+        self._clock_wall = 0.0
+        self._run_wall0 = 0.0
+        self._timer = self.create_timer(WATCHDOG_S, self._on_timer)
+        self.create_timer(self.config.diagnostics_period, self._on_diagnostics_timer)
+        mode = "real time" if self.config.real_time else ("lockstep" if self.config.lockstep else "free run")
+        self.get_logger().info(f"tow_sim: {mode}, step {self.config.step_period} s; "
+                               f"{self.loop.steady_status.message}")
+
+    # --- inputs --------------------------------------------------------------------------------
+    def _on_pose(self, msg: PoseStamped) -> None:
+        if msg.header.frame_id not in ("", FRAME):
+            self.loop.on_bad_input(Health(
+                "ship pose", Level.WARN,
+                f"{SHIP_POSE}: refused header.frame_id {msg.header.frame_id!r}; expected {FRAME!r}"))
+        else:
+            p, q = msg.pose.position, msg.pose.orientation
+            self.loop.on_pose(stamp_to_seconds(msg.header.stamp), (p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+        self._flush_events()
+        self._maybe_step()
+
+    def _on_winch(self, msg: JointState) -> None:
+        names = list(msg.name)
+        index = names.index("winch") if "winch" in names else (0 if not names else -1)
+        if index < 0 or index >= len(msg.position):
+            self.loop.on_bad_input(Health(
+                "winch payout", Level.WARN,
+                f"{WINCH_STATE}: no position for joint 'winch' (name={names}, "
+                f"{len(msg.position)} positions); message ignored"))
+            self._flush_events()
+            return
+        rate = float(msg.velocity[index]) if index < len(msg.velocity) else 0.0
+        self.loop.on_winch(stamp_to_seconds(msg.header.stamp), float(msg.position[index]), rate)
+        self._flush_events()
+        self._maybe_step()
+
+    # --- clocking ------------------------------------------------------------------------------
+    def _on_timer(self) -> None:
+        now = time.monotonic()
+        if not self._started:
+            if self.count_subscribers("/clock") > 0 and self._subscriber_seen is None:
+                self._subscriber_seen = now
+            matched = self._subscriber_seen is not None and now - self._subscriber_seen > 0.3
+            if matched or now - self._start_wall > STARTUP_WAIT_S:
+                self._started = True
+                self._run_wall0 = now
+                self._publish_step()
+                if self.config.real_time:
+                    self._timer.cancel()
+                    self._timer = self.create_timer(self.config.step_period, self._on_timer)
+                elif not self.config.lockstep:
+                    self._timer.cancel()
+                    self._timer = self.create_timer(1e-4, self._on_timer)
+            return
+        if self.loop.failure is not None:
+            return
+        if self.config.real_time:
+            due = int((now - self._run_wall0) / self.config.step_period + 1e-9)
+            for _ in range(min(10, due - self.loop.k)):
+                self._advance([], 0.0)
+        elif not self.config.lockstep:
+            self._advance([], 0.0)
+        else:
+            self._maybe_step()
+
+    def _maybe_step(self) -> None:
+        if not self._started or not self.config.lockstep or self.config.real_time:
+            return
+        if self.loop.failure is not None:
+            return
+        now = time.monotonic()
+        go, stale = self.loop.ready(now)
+        if go:
+            self._advance(stale, now - self._clock_wall)
+
+    def _advance(self, stale: list[str], waited: float) -> None:
+        if self.loop.finished:
+            self._finish()
+            return
+        if self.loop.step(stale, waited):
+            self._publish_step()
+        else:
+            self._flush_events()
+
+    def _finish(self) -> None:
+        self.get_logger().info(f"tow_sim: reached sim.duration = {self.config.duration} s; stopping")
+        self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
+        self._timer.cancel()
+        rclpy.shutdown(context=self.context)
+
+    # --- outputs -------------------------------------------------------------------------------
+    def _publish_step(self) -> None:
+        out = self.loop.outputs()
+        stamp = seconds_to_stamp(out.t)
+        if out.body_position is not None:
+            pose = PoseStamped()
+            pose.header.stamp = stamp
+            pose.header.frame_id = FRAME
+            pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
+                float(v) for v in out.body_position)
+            pose.pose.orientation.w = 1.0
+            self.pub_pose.publish(pose)
+        if out.angle is not None and math.isfinite(out.angle):
+            angle = JointState()
+            angle.header.stamp = stamp
+            angle.name = ["tow_line"]
+            angle.position = [float(out.angle)]
+            self.pub_angle.publish(angle)
+        if out.cable is not None:
+            self.pub_cable.publish(self._marker(stamp, out.cable))
+        if out.events:
+            self.pub_diag.publish(diagnostic_array(self, out.events))
+        self.pub_clock.publish(Clock(clock=stamp))
+        self._clock_wall = time.monotonic()
+        self.loop.clock_published(self._clock_wall)
+        if self.loop.finished:
+            self._finish()
+
+    def _marker(self, stamp: Any, points: Sequence[tuple[float, float, float]]) -> Marker:
+        marker = Marker()
+        marker.header.stamp = stamp
+        marker.header.frame_id = FRAME
+        marker.ns = "tow_cable"
+        marker.id = 0
+        marker.type = Marker.LINE_STRIP
+        marker.action = Marker.ADD
+        marker.pose.orientation.w = 1.0
+        marker.scale.x = self.cable_width
+        marker.color.r, marker.color.g, marker.color.b, marker.color.a = 1.0, 0.6, 0.1, 1.0
+        marker.points = [Point(x=x, y=y, z=z) for x, y, z in points]
+        return marker
+
+    def _flush_events(self) -> None:
+        events = self.loop.pending_events()
+        if events:
+            self.pub_diag.publish(diagnostic_array(self, events))
+
+    def _on_diagnostics_timer(self) -> None:
+        self._flush_events()
+        self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the tow_sim node with ``--ros-args ...``; exit status."""
+    return run_node(TowSimNode, argv)
