@@ -1,0 +1,137 @@
+"""Node ``winch_driver``: the PD winch (:mod:`tow_compensation.winch`) on ROS topics.
+
+Subscribes ``/winch/setpoint`` (JointState ``winch``: position = payout setpoint m, velocity =
+rate m/s) and, optionally, ``/tow/angle`` (JointState ``tow_line``: effort = top tension N, a
+DESIGN extension; 0 N if absent). Publishes ``/winch/state`` (JointState ``winch``: position =
+encoder payout m, velocity = rate m/s, effort = motor torque N m) and ``/diagnostics``.
+
+Clocking (docs/architecture.md): with ``use_sim_time`` false the plant follows wall time and a
+timer publishes the state at ``winch.state_rate`` Hz. With ``use_sim_time`` true the node is
+data-driven: a setpoint stamped ``t_k`` advances the plant to ``t_k`` under the previous setpoint,
+is then taken, and the state is published stamped ``t_k``. If setpoints stop, a timer on the
+simulated clock advances the (holding) winch every ``winch.setpoint_timeout`` s so the graph keeps
+moving. Either way the control loop runs whole 1 kHz ticks inside ``Winch.advance``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from tow_compensation.health import Health, Level
+from tow_compensation.node_runtime import (
+    STREAM_QOS,
+    diagnostic_array,
+    node_options,
+    node_params,
+    run_node,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
+from tow_compensation.scenario import get_float
+from tow_compensation.winch import Winch, WinchState
+
+DIAGNOSTICS_PERIOD = 1.0  # s
+
+
+def joint_field(msg: JointState, joint: str, field: str) -> float | None:
+    """``msg.<field>`` of ``joint`` (the only entry if ``name`` is empty); None if absent."""
+    values = list(getattr(msg, field))
+    names = list(msg.name)
+    if names:
+        if joint not in names:
+            return None
+        index = names.index(joint)
+    else:
+        index = 0
+    return float(values[index]) if index < len(values) else None
+
+
+class WinchDriverNode(Node):
+    """Thin wrapper: parse messages, call ``Winch.command``/``advance``, publish."""
+
+    def __init__(self) -> None:
+        super().__init__("winch_driver", **node_options())
+        params = node_params(self)
+        self.winch = Winch.from_params(params)
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        state_rate = get_float(params, "winch.state_rate", 100.0, positive=True)
+        self.tension = 0.0
+        self.input_health = Health("input", Level.OK, "setpoint messages well formed")
+        self.last_levels: tuple[int, ...] = ()
+        self.last_health: list[Health] = []
+        self.pub_state = self.create_publisher(JointState, "/winch/state", STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, STREAM_QOS)
+        self.create_subscription(JointState, "/tow/angle", self.on_tow_angle, STREAM_QOS)
+        period = self.winch.config.setpoint_timeout if self.sim_time else 1.0 / state_rate
+        self.create_timer(period, self.on_timer)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
+        mode = "simulated time, data-driven" if self.sim_time else f"wall time, state at {state_rate} Hz"
+        self.get_logger().info(f"winch_driver: model {self.winch.config.model}, {mode}")
+
+    def now(self) -> float:
+        return self.get_clock().now().nanoseconds * 1e-9
+
+    def on_tow_angle(self, msg: JointState) -> None:
+        tension = joint_field(msg, "tow_line", "effort")
+        if tension is not None:
+            self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
+
+    def on_setpoint(self, msg: JointState) -> None:
+        position = joint_field(msg, "winch", "position")
+        velocity = joint_field(msg, "winch", "velocity")
+        if position is None:
+            self.input_health = Health(
+                "input",
+                Level.WARN,
+                f"/winch/setpoint without a position for joint 'winch' (name={list(msg.name)!r}): holding",
+            )
+            position = math.nan
+        else:
+            self.input_health = Health("input", Level.OK, "setpoint messages well formed")
+        rate = 0.0 if velocity is None else velocity
+        if self.sim_time:
+            t = stamp_to_seconds(msg.header.stamp)
+            self.winch.advance(t, self.tension)
+            self.winch.command(position, rate, t)
+            self.publish_state(self.winch.state())
+        else:
+            t = self.now()
+            self.winch.advance(t, self.tension)
+            self.winch.command(position, rate, t)
+
+    def on_timer(self) -> None:
+        t = self.now()
+        if self.sim_time and t - self.winch.t < self.winch.config.setpoint_timeout:
+            return  # setpoints are driving the plant
+        if t <= 0.0:
+            return  # simulated clock not running yet
+        self.publish_state(self.winch.advance(t, self.tension))
+
+    def publish_state(self, state: WinchState) -> None:
+        msg = JointState()
+        msg.header.stamp = seconds_to_stamp(state.t)
+        msg.name = ["winch"]
+        msg.position = [state.payout]
+        msg.velocity = [state.rate]
+        msg.effort = [state.effort]
+        self.pub_state.publish(msg)
+        self.last_health = [*state.health, self.input_health]
+        levels = tuple(int(h.level) for h in self.last_health)
+        if levels != self.last_levels:
+            self.last_levels = levels
+            self.publish_diagnostics()
+
+    def publish_diagnostics(self) -> None:
+        if self.last_health:
+            self.pub_diag.publish(diagnostic_array(self, self.last_health))
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the node: ``tow node winch_driver [--ros-args ...]``."""
+    return run_node(WinchDriverNode, argv)

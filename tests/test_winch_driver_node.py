@@ -1,0 +1,175 @@
+"""ROS tests of the winch_driver node in a subprocess: bad setpoints, staleness, sim-time lockstep."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+import pytest
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+
+from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds
+
+pytestmark = pytest.mark.ros
+
+
+@contextmanager
+def driver(*params: str) -> Iterator[subprocess.Popen]:
+    """Start ``tow node winch_driver`` with ``-p`` parameters; stop it with SIGINT at the end."""
+    cmd = [sys.executable, "-m", "tow_compensation.cli", "node", "winch_driver", "--ros-args"]
+    for p in params:
+        cmd += ["-p", p]
+    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+            try:
+                proc.wait(10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+class Probe:
+    """A test node in its own context: publishes setpoints/clock, records state and diagnostics."""
+
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context)
+        self.node = Node("winch_probe", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.states: list[JointState] = []
+        self.diags: list[DiagnosticArray] = []
+        self.pub_sp = self.node.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
+        self.pub_clock = self.node.create_publisher(Clock, "/clock", 10)
+        self.node.create_subscription(JointState, "/winch/state", self.states.append, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.01)
+            if cond():
+                return True
+        return cond()
+
+    def setpoint(
+        self, position: float, velocity: float = 0.0, stamp: float = 0.0, name: str = "winch"
+    ) -> None:
+        msg = JointState()
+        msg.header.stamp = seconds_to_stamp(stamp)
+        msg.name = [name]
+        msg.position = [position]
+        msg.velocity = [velocity]
+        self.pub_sp.publish(msg)
+
+    def stream(self, position: float, seconds: float, rate_hz: float = 50.0, name: str = "winch") -> None:
+        """Publish the same setpoint at ``rate_hz`` for ``seconds`` of wall time, spinning between."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.setpoint(position, name=name)
+            self.spin_until(lambda: False, 1.0 / rate_hz)
+
+    def setpoint_status(self, since: int) -> list[tuple[int, str]]:
+        """(level, message) of every winch_driver 'setpoint'/'input' status after index ``since``."""
+        out = []
+        for arr in self.diags[since:]:
+            for s in arr.status:
+                if s.name.startswith("winch_driver: ") and s.name.split(": ", 1)[1] in ("setpoint", "input"):
+                    out.append((s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message))
+        return out
+
+
+@pytest.fixture
+def probe(ros_domain: int) -> Iterator[Probe]:
+    p = Probe()
+    try:
+        yield p
+    finally:
+        p.close()
+
+
+def test_node_survives_bad_setpoints_and_reports_them(probe: Probe) -> None:
+    with driver("winch.setpoint_timeout:=0.3", "winch.rate_max:=1.0") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        # valid setpoints: the winch goes to 10 mm
+        probe.stream(0.01, 1.5)
+        assert probe.states[-1].position[0] == pytest.approx(0.01, abs=0.001)
+        assert probe.states[-1].name == ["winch"]
+
+        def phase(position: float, seconds: float, expect: tuple[int, str], name: str = "winch") -> None:
+            n_diag, n_state = len(probe.diags), len(probe.states)
+            probe.stream(position, seconds, name=name)
+            probe.spin_until(lambda: False, 0.1)
+            assert len(probe.states) - n_state > 10, "state stopped coming"
+            statuses = probe.setpoint_status(n_diag)
+            level, words = expect
+            assert any(lv == level and words in msg for lv, msg in statuses), (expect, statuses)
+            assert proc.poll() is None, "node died"
+
+        phase(math.nan, 0.4, (1, "NaN"))
+        phase(0.01, 1.0, (0, "tracking"))
+        phase(3.0, 0.4, (1, "rate_max"))  # 3 m in 20 ms
+        phase(0.01, 1.0, (0, "tracking"))
+        phase(0.01, 0.4, (1, "without a position"), name="other_joint")
+        phase(0.01, 1.0, (0, "tracking"))
+        # no setpoints at all: stale after 0.3 s, the state keeps coming, position held
+        n_diag, n_state = len(probe.diags), len(probe.states)
+        probe.spin_until(lambda: False, 1.0)
+        assert len(probe.states) - n_state > 20
+        assert any(lv == 3 and "stale" in msg for lv, msg in probe.setpoint_status(n_diag))
+        assert probe.states[-1].position[0] == pytest.approx(0.01, abs=0.002)
+        phase(0.02, 1.5, (0, "tracking"))
+        assert probe.states[-1].position[0] == pytest.approx(0.02, abs=0.001)
+        assert all(math.isfinite(s.position[0]) and math.isfinite(s.effort[0]) for s in probe.states)
+        assert proc.poll() is None
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_sim_time_lockstep_one_state_per_setpoint(probe: Probe) -> None:
+    with driver("use_sim_time:=true") as proc:
+        clock = Clock()
+        clock.clock = seconds_to_stamp(0.0)
+        for _ in range(200):  # until the driver is up and answers a setpoint stamped 0
+            probe.pub_clock.publish(clock)
+            probe.setpoint(0.0, stamp=0.0)
+            if probe.spin_until(lambda: len(probe.states) > 0, 0.1):
+                break
+        assert probe.states, "driver never answered"
+        probe.spin_until(lambda: False, 0.2)
+        probe.states.clear()
+        n = 100
+        for k in range(1, n + 1):
+            t = 0.01 * k
+            clock.clock = seconds_to_stamp(t)
+            probe.pub_clock.publish(clock)
+            probe.setpoint(math.nan if k == 50 else 0.005, stamp=t)
+            assert probe.spin_until(
+                lambda t=t: any(abs(stamp_to_seconds(s.header.stamp) - t) < 1e-9 for s in probe.states), 5.0
+            ), f"no state stamped {t}"
+        probe.spin_until(lambda: False, 0.1)
+        stamps = [round(stamp_to_seconds(s.header.stamp), 6) for s in probe.states]
+        assert stamps == [round(0.01 * k, 6) for k in range(1, n + 1)]  # exactly one per setpoint
+        assert probe.states[-1].position[0] == pytest.approx(0.005, abs=0.0005)
+        assert proc.poll() is None
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
