@@ -210,8 +210,13 @@ def sheave_displacement(position: ArrayLike, attitude: ArrayLike, offset: ArrayL
     ``position`` is the CG displacement (surge, sway, heave) m, ``attitude`` (roll, pitch, yaw) rad
     (positive pitch = bow down), ``offset`` the tow point in base_link, m.
     """
+    return displacement_from_rotation(position, rotation(attitude), offset)
+
+
+def displacement_from_rotation(position: ArrayLike, R: ArrayLike, offset: ArrayLike) -> Vector:
+    """:func:`sheave_displacement` with the attitude given as its rotation matrix ``R``."""
     off = _vec3(offset, "offset")
-    return _vec3(position, "position") + rotation(attitude) @ off - off
+    return _vec3(position, "position") + np.asarray(R, dtype=float) @ off - off
 
 
 def sheave_velocity(
@@ -222,9 +227,22 @@ def sheave_velocity(
     ``velocity`` is the CG velocity in seakeeping (m/s), ``angular_velocity_body`` the hull's
     angular velocity in base_link (rad/s), ``offset`` the tow point in base_link (m).
     """
+    return velocity_from_rotation(velocity, rotation(attitude), angular_velocity_body, offset)
+
+
+def velocity_from_rotation(
+    velocity: ArrayLike, R: ArrayLike, angular_velocity_body: ArrayLike, offset: ArrayLike
+) -> Vector:
+    """:func:`sheave_velocity` with the attitude given as its rotation matrix ``R``."""
     off = _vec3(offset, "offset")
     omega = _vec3(angular_velocity_body, "angular_velocity_body")
-    return _vec3(velocity, "velocity") + rotation(attitude) @ np.cross(omega, off)
+    return _vec3(velocity, "velocity") + np.asarray(R, dtype=float) @ np.cross(omega, off)
+
+
+def heading_of(R: ArrayLike) -> float:
+    """Heading (rad) of the body x axis projected on the horizontal plane: ``atan2(R10, R00)``."""
+    M = np.asarray(R, dtype=float)
+    return math.atan2(M[1, 0], M[0, 0])
 
 
 def as_vector(values: Sequence[float]) -> Vector:

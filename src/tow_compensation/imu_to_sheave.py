@@ -1,0 +1,281 @@
+"""Pure core of the ``imu_to_sheave`` node: ship motion in, sheave tow-point motion out (no rclpy).
+
+Output (``/sheave/displacement``, ``/sheave/velocity``, frame ``seakeeping``): the displacement of
+the tow point from its nominal position and its velocity, by the full rigid-body transform of
+``sheave.offset`` s (``tow_compensation.sheave_kinematics``, no small angles)::
+
+    d = p + R s - s,        v = p_dot + R (omega x s)
+
+Each output is stamped with the stamp of the input message that produced it.
+
+Inputs (parameter ``input``):
+
+* ``pose`` (default): ``/ship/pose`` from an MRU gives the CG displacement p and the attitude R
+  directly. ``v`` is the derivative of ``d`` by the 3-point backward difference on the last three
+  valid stamps ``t0 < t1 < t2`` (second-order accurate, no half-sample lag)::
+
+      v2 = d2 (2 h1 + h0) / (h1 (h1 + h0)) - d1 (h1 + h0) / (h1 h0) + d0 h1 / (h0 (h1 + h0)),
+      h1 = t2 - t1, h0 = t1 - t0;  two-point difference with two samples, zero with one.
+
+* ``imu``: ``/ship/imu`` alone (orientation, angular velocity, specific force at the IMU mount
+  ``imu.offset`` r). Like an MRU: R from the orientation, ``a = R f + g`` (gravity removed),
+  integrated by the drift-free filter of ``tow_compensation.heave_estimator`` into the IMU point's
+  displacement ``d_i`` and velocity ``v_i``; then ``p = d_i - (R r - r)`` and
+  ``v = v_i + R (omega x (s - r))``.
+
+``imu.frame``: ``enu_flu`` (REP-103, default) or ``ned_frd``: an NED/FRD IMU is converted on input
+(``R = NED_TO_ENU R_ned_frd FRD_TO_FLU``, body vectors ``FRD_TO_FLU v``), never in the data.
+``heading.mode``: the seakeeping x axis is the ship's *mean* heading. ``input`` (default) takes the
+input frame as seakeeping (ship_motion, an MRU in a ship frame); ``fixed`` subtracts
+``heading.mean_deg``; ``track`` subtracts a first-order low-pass of the measured heading (time
+constant ``heading.time_constant`` s, started at the first heading), for a geographic IMU.
+The rotation ``Rz(-heading_ref)`` is applied to R and, for pose input, to p.
+
+Bad input never produces NaN. A non-finite stamp, a duplicated or out-of-order stamp: sample
+dropped, WARN. A NaN/inf field or a quaternion whose norm is off by more than
+``input.quaternion_tolerance`` (smaller errors are normalised): ERROR, and the output is the last
+valid displacement held with zero velocity (stamped with the sample's stamp), or nothing if there
+never was one. No valid sample for ``input.timeout`` s: STALE from :meth:`ImuToSheave.poll`; after
+such a gap the velocity history and the heave filter restart.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from tow_compensation.health import Health
+from tow_compensation.heave_estimator import HeaveEstimator, HeaveFilterConfig
+from tow_compensation.input_guard import StreamGuard, check_unit_quaternion, ok, problem
+from tow_compensation.scenario import Params, get_float, get_str, get_vector
+from tow_compensation.sheave_kinematics import (
+    FRD_TO_FLU,
+    NED_TO_ENU,
+    displacement_from_rotation,
+    heading_of,
+    rot_z,
+    rotation_from_quaternion,
+)
+
+POSE_TOPIC = "/ship/pose"
+IMU_TOPIC = "/ship/imu"
+INPUTS = ("pose", "imu")
+IMU_FRAMES = ("enu_flu", "ned_frd")
+HEADING_MODES = ("input", "fixed", "track")
+
+Vector = NDArray[np.float64]
+
+
+@dataclass(frozen=True)
+class ImuToSheaveConfig:
+    """Configuration; keys in :meth:`from_params`. Lengths m, times s, angles rad."""
+
+    offset: tuple[float, float, float]
+    input: str = "pose"
+    imu_frame: str = "enu_flu"
+    imu_offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    timeout: float = 0.5
+    quaternion_tolerance: float = 0.01
+    heading_mode: str = "input"
+    heading_mean: float = 0.0
+    heading_time_constant: float = 300.0
+    heave: HeaveFilterConfig = field(default_factory=HeaveFilterConfig)
+
+    @classmethod
+    def from_params(cls, p: Params) -> ImuToSheaveConfig:
+        """Keys ``sheave.offset`` (required), ``input`` (pose|imu), ``imu.frame`` (enu_flu|ned_frd),
+        ``imu.offset``, ``input.timeout``, ``input.quaternion_tolerance``, ``heading.mode``
+        (input|fixed|track), ``heading.mean_deg``, ``heading.time_constant``, ``heave.*``."""
+        off = get_vector(p, "sheave.offset")
+        imu_off = get_vector(p, "imu.offset", (0.0, 0.0, 0.0))
+        return cls(
+            offset=(off[0], off[1], off[2]),
+            input=get_str(p, "input", "pose", choices=INPUTS),
+            imu_frame=get_str(p, "imu.frame", "enu_flu", choices=IMU_FRAMES),
+            imu_offset=(imu_off[0], imu_off[1], imu_off[2]),
+            timeout=get_float(p, "input.timeout", 0.5, positive=True),
+            quaternion_tolerance=get_float(p, "input.quaternion_tolerance", 0.01, positive=True, high=0.5),
+            heading_mode=get_str(p, "heading.mode", "input", choices=HEADING_MODES),
+            heading_mean=math.radians(get_float(p, "heading.mean_deg", 0.0)),
+            heading_time_constant=get_float(p, "heading.time_constant", 300.0, positive=True),
+            heave=HeaveFilterConfig.from_params(p),
+        )
+
+    @property
+    def topic(self) -> str:
+        return POSE_TOPIC if self.input == "pose" else IMU_TOPIC
+
+
+@dataclass(frozen=True)
+class SheaveSample:
+    """One output: ``stamp`` s, ``displacement`` m and ``velocity`` m/s (seakeeping); ``held`` when
+    it repeats the last valid displacement because the input sample was rejected."""
+
+    stamp: float
+    displacement: Vector
+    velocity: Vector
+    held: bool = False
+
+
+def _wrap(angle: float) -> float:
+    return (angle + math.pi) % (2.0 * math.pi) - math.pi
+
+
+class ImuToSheave:
+    """Feed it ``on_pose`` or ``on_imu`` samples; each returns ``(sample or None, problems)``."""
+
+    def __init__(self, config: ImuToSheaveConfig) -> None:
+        self.config = config
+        self._s = np.asarray(config.offset, dtype=float)
+        self._r = np.asarray(config.imu_offset, dtype=float)
+        self.guard = StreamGuard(config.topic, config.timeout)
+        self._history: deque[tuple[float, Vector]] = deque(maxlen=3)
+        self._heave = HeaveEstimator(config.heave, max_gap=config.timeout)
+        self._heading_ref: float | None = None
+        self._last_t: float | None = None
+        self._last: SheaveSample | None = None
+        self._status: Health = ok(config.topic, "waiting for the first message")
+        self.accepted = 0
+        self.rejected = 0
+
+    @classmethod
+    def from_params(cls, p: Params) -> ImuToSheave:
+        return cls(ImuToSheaveConfig.from_params(p))
+
+    # --- inputs ---------------------------------------------------------------------------------
+
+    def on_pose(
+        self, stamp: float, position: ArrayLike, orientation: ArrayLike
+    ) -> tuple[SheaveSample | None, list[Health]]:
+        """A ``/ship/pose``: CG displacement (m, x y z) and orientation quaternion (x, y, z, w)."""
+        pos, q = _floats(position, 3), _floats(orientation, 4)
+        fields = {f"pose.position.{a}": v for a, v in zip("xyz", pos, strict=True)}
+        fields.update({f"pose.orientation.{a}": v for a, v in zip("xyzw", q, strict=True)})
+        bad = self._admit(stamp, fields, q, "pose.orientation")
+        if bad:
+            return self._reject(stamp, bad)
+        R_in = rotation_from_quaternion(q)
+        ref = self._heading(stamp, R_in)
+        Rh = rot_z(-ref)
+        R = Rh @ R_in
+        d = displacement_from_rotation(Rh @ np.asarray(pos), R, self._s)
+        if self._last_t is not None and stamp - self._last_t > self.config.timeout:
+            self._history.clear()
+        self._history.append((stamp, d))
+        return self._emit(stamp, d, _backward_derivative(self._history))
+
+    def on_imu(
+        self,
+        stamp: float,
+        orientation: ArrayLike,
+        angular_velocity: ArrayLike,
+        linear_acceleration: ArrayLike,
+    ) -> tuple[SheaveSample | None, list[Health]]:
+        """A ``/ship/imu``: orientation (x, y, z, w), angular velocity rad/s, specific force m/s^2."""
+        q, w, f = _floats(orientation, 4), _floats(angular_velocity, 3), _floats(linear_acceleration, 3)
+        fields = {f"orientation.{a}": v for a, v in zip("xyzw", q, strict=True)}
+        fields.update({f"angular_velocity.{a}": v for a, v in zip("xyz", w, strict=True)})
+        fields.update({f"linear_acceleration.{a}": v for a, v in zip("xyz", f, strict=True)})
+        bad = self._admit(stamp, fields, q, "orientation")
+        if bad:
+            return self._reject(stamp, bad)
+        R_in = rotation_from_quaternion(q)
+        omega, force = np.asarray(w), np.asarray(f)
+        if self.config.imu_frame == "ned_frd":
+            R_in = NED_TO_ENU @ R_in @ FRD_TO_FLU
+            omega, force = FRD_TO_FLU @ omega, FRD_TO_FLU @ force
+        R = rot_z(-self._heading(stamp, R_in)) @ R_in
+        est = self._heave.update(stamp, R, force)
+        p = est.displacement - (R @ self._r - self._r)
+        d = displacement_from_rotation(p, R, self._s)
+        v = est.velocity + R @ np.cross(omega, self._s - self._r)
+        return self._emit(stamp, d, v)
+
+    # --- health ---------------------------------------------------------------------------------
+
+    def poll(self, now: float) -> list[Health]:
+        """Status for ``/diagnostics`` at time ``now`` (s, same clock as the stamps)."""
+        stale = self.guard.stale(now)
+        if stale is not None:
+            return [stale]
+        return [self._status]
+
+    # --- internals ------------------------------------------------------------------------------
+
+    def _admit(self, stamp: float, fields: dict[str, float], q: list[float], qname: str) -> list[Health]:
+        extra: list[Health] = []
+        if all(math.isfinite(v) for v in q):
+            tol = self.config.quaternion_tolerance
+            extra = check_unit_quaternion(self.config.topic, qname, q, tolerance=tol)
+            if extra:
+                extra = [
+                    Health(h.name, h.level, h.message + "; holding the last valid displacement", h.values)
+                    for h in extra
+                ]
+        return self.guard.accept(float(stamp), fields, extra)
+
+    def _reject(self, stamp: float, bad: list[Health]) -> tuple[SheaveSample | None, list[Health]]:
+        self.rejected += 1
+        self._status = bad[0]
+        stamp_problem = any(h.values.get("field") == "header.stamp" for h in bad)
+        if stamp_problem or self._last is None:
+            return None, bad
+        held = SheaveSample(float(stamp), self._last.displacement.copy(), np.zeros(3), held=True)
+        return held, bad
+
+    def _heading(self, stamp: float, R_in: NDArray[np.float64]) -> float:
+        mode = self.config.heading_mode
+        if mode == "input":
+            return 0.0
+        if mode == "fixed":
+            return self.config.heading_mean
+        psi = heading_of(R_in)
+        if self._heading_ref is None or self._last_t is None:
+            self._heading_ref = psi
+        else:
+            dt = max(0.0, stamp - self._last_t)
+            gain = min(1.0, dt / self.config.heading_time_constant)
+            self._heading_ref = _wrap(self._heading_ref + gain * _wrap(psi - self._heading_ref))
+        return self._heading_ref
+
+    def _emit(self, stamp: float, d: Vector, v: Vector) -> tuple[SheaveSample | None, list[Health]]:
+        self._last_t = stamp
+        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(v))):  # defensive: never publish NaN
+            msg = "computed; holding the last valid displacement"
+            bad = [problem(self.config.topic, "output", "non-finite", msg)]
+            return self._reject(stamp, bad)
+        self.accepted += 1
+        self._last = SheaveSample(stamp, d, v)
+        self._status = ok(
+            self.config.topic,
+            f"ok ({self.config.input} input)",
+            {"accepted": str(self.accepted), "rejected": str(self.rejected), "stamp": f"{stamp:.9g}"},
+        )
+        return self._last, []
+
+
+def _floats(values: ArrayLike | Any, size: int) -> list[float]:
+    out = []
+    for v in list(values)[:size]:
+        try:
+            out.append(float(v))
+        except (TypeError, ValueError):
+            out.append(math.nan)
+    return out + [math.nan] * (size - len(out))
+
+
+def _backward_derivative(history: deque[tuple[float, Vector]]) -> Vector:
+    """d/dt at the newest sample from the last 1-3 samples (see module docstring)."""
+    if len(history) < 2:
+        return np.zeros(3)
+    if len(history) == 2:
+        (t0, d0), (t1, d1) = history
+        return (d1 - d0) / (t1 - t0)
+    (t0, d0), (t1, d1), (t2, d2) = history
+    h0, h1 = t1 - t0, t2 - t1
+    return d2 * (2 * h1 + h0) / (h1 * (h1 + h0)) - d1 * (h1 + h0) / (h1 * h0) + d0 * h1 / (h0 * (h1 + h0))

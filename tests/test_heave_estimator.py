@@ -1,0 +1,73 @@
+"""Drift-free double integrator: its transfer function, bias rejection and configuration."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tow_compensation.heave_estimator import DriftFreeIntegrator, HeaveEstimator, HeaveFilterConfig
+from tow_compensation.scenario import ScenarioError
+
+
+def _run(cfg: HeaveFilterConfig, accel: np.ndarray, dt: float) -> tuple[np.ndarray, np.ndarray]:
+    f = DriftFreeIntegrator(cfg, axes=1)
+    out = [f.update(dt if i else 0.0, [a]) for i, a in enumerate(accel)]
+    return np.array([o[0][0] for o in out]), np.array([o[1][0] for o in out])
+
+
+def test_polynomials_are_complementary() -> None:
+    cfg = HeaveFilterConfig(cutoff_period=50.0, order=5, zeros=3)
+    num, den = cfg.polynomials()
+    wc = cfg.wc
+    np.testing.assert_allclose(den, [1, 5 * wc, 10 * wc**2, 10 * wc**3, 5 * wc**4, wc**5])
+    np.testing.assert_allclose(num, [1, 5 * wc, 10 * wc**2, 0, 0, 0])
+    # 1 - T = (10 wc^3 s^2 + 5 wc^4 s + wc^5) / D  ->  about 10 (wc/w)^3 well above the cut-off
+    w = 20 * wc
+    assert abs(1 - cfg.transfer([w])[0]) == pytest.approx(10 / 20**3, rel=0.05)
+    assert abs(cfg.transfer([1e-6])[0]) < 1e-9  # no response to DC displacement (drift-free)
+
+
+@pytest.mark.parametrize("period", [4.0, 12.0])
+def test_sinusoid_response_matches_transfer_function(period: float) -> None:
+    cfg = HeaveFilterConfig(cutoff_period=60.0)
+    w, dt = 2 * math.pi / period, 0.02
+    t = np.arange(0.0, 900.0, dt)
+    z, v = _run(cfg, -(w**2) * np.sin(w * t), dt)
+    h = cfg.transfer([w])[0]
+    late = t > 600.0
+    np.testing.assert_allclose(z[late], abs(h) * np.sin(w * t[late] + np.angle(h)), atol=2e-4)
+    np.testing.assert_allclose(v[late], abs(h) * w * np.cos(w * t[late] + np.angle(h)), atol=2e-4)
+
+
+def test_constant_bias_leaves_no_displacement_offset() -> None:
+    cfg = HeaveFilterConfig(cutoff_period=30.0)
+    dt = 0.1
+    t = np.arange(0.0, 1500.0, dt)
+    z, v = _run(cfg, np.full(t.size, 0.01), dt)  # 1 mg bias, or a 0.01 m/s^2 gravity mismatch
+    assert np.max(np.abs(z)) > 0.01  # there is a transient ...
+    assert abs(z[-1]) < 1e-5 and abs(v[-1]) < 1e-6  # ... which dies out: no drift, no offset
+    # two zeros at the origin only: the bias leaves a constant offset (why the default is 3)
+    z2, _ = _run(HeaveFilterConfig(cutoff_period=30.0, order=4, zeros=2), np.full(t.size, 0.01), dt)
+    wc = 2 * math.pi / 30.0
+    assert z2[-1] == pytest.approx(0.01 * 6 / wc**2, rel=1e-3)
+
+
+def test_estimator_removes_gravity_and_restarts_after_gap() -> None:
+    est = HeaveEstimator(HeaveFilterConfig(cutoff_period=20.0), max_gap=0.5)
+    tilt = np.array([[1, 0, 0], [0, 0.8, -0.6], [0, 0.6, 0.8]])  # 36.9 deg roll, at rest
+    for k in range(200):
+        out = est.update(0.05 * k, tilt, tilt.T @ np.array([0, 0, 9.81]))
+    np.testing.assert_allclose(out.acceleration, 0.0, atol=1e-12)
+    np.testing.assert_allclose(out.displacement, 0.0, atol=1e-12)
+    est.update(10.0, np.eye(3), [0, 0, 10.81])
+    out = est.update(20.0, np.eye(3), [0, 0, 10.81])  # 10 s gap: filter restarted, no jump
+    assert np.all(out.displacement == 0.0)
+
+
+def test_config_errors() -> None:
+    with pytest.raises(ScenarioError, match=r"heave\.zeros"):
+        HeaveFilterConfig.from_params({"heave.order": 4, "heave.zeros": 5})
+    with pytest.raises(ScenarioError, match=r"heave\.cutoff_period"):
+        HeaveFilterConfig.from_params({"heave.cutoff_period": 0.1})
