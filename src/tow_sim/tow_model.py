@@ -1,0 +1,495 @@
+"""Public API of the cable and towed-body simulator (docs/architecture.md, docs/simulator.md).
+
+Formulation (defended in full in :mod:`tow_sim.cable_dynamics`): a chain of ``cable.links``
+**rigid links** with lumped node masses, universal joints with rotational stiffness and damping,
+the tow point as a kinematic node moving with the sheave, and the paper's prismatic payout joint
+as a time-varying first-link length with re-meshing. Rigid links, as in the paper's SimMechanics
+model, remove the axial wave of a steel cable (which would force ~1e-5 s steps with explicit
+axial springs); the constraint tensions are solved implicitly each step by RATTLE (a tridiagonal
+Newton solve), leaving only the mild transverse/drag limits (~10-60 ms for the preliminary case).
+
+Frames and units: seakeeping frame (x forward, y port, z up, origin at the ship's mean CG), SI.
+The water flows at ``-x`` with ``flow.speed``; the still waterline is
+``z_w = sheave.offset[2] - sheave.height_above_waterline``.
+
+Usage::
+
+    model = TowModel.from_params(scenario.all_params())
+    steady = model.settle()                       # SteadyTow(trail_m, depth_m, ...)
+    model.step(t_end, sheave_position, sheave_velocity, payout, payout_rate)
+    model.body_position, model.top_angle, model.top_tension, model.node_positions
+
+``sheave_position`` is the **absolute** tow-point position in seakeeping at ``t_end``
+(``sheave.offset + displacement``; nominal = ``sheave.offset``), and the tow point moves linearly
+from its previous position over the step (its velocity over the step is the difference quotient;
+``sheave_velocity`` is recorded but not needed for that). ``payout`` (m, + = more cable out,
+relative to nominal) likewise moves linearly over the step.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from tow_sim import hydrodynamics as hd
+from tow_sim.cable_dynamics import (
+    NEWTON_FAILED,
+    NOT_FINITE,
+    OK,
+    REMESH,
+    RUNAWAY,
+    compute_forces,
+    integrate,
+)
+from tow_sim.flow import Turbulence, profile_arrays
+from tow_sim.static_tow import StaticSolveError, solve_static
+from tow_sim.tow_config import TowConfig
+
+SPLIT_AT = 1.6  # first link split when longer than this many nominal link lengths
+MERGE_AT = 0.35  # first link merged with the next when shorter than this
+RESTORE_RATE = 0.05  # m/s at which length lost to a merge's chord is paid back into link 0
+
+_STATUS_TEXT = {
+    NEWTON_FAILED: "constraint (tension) solve did not converge",
+    NOT_FINITE: "non-finite node position or velocity",
+    RUNAWAY: "node speed above 500 m/s",
+}
+
+
+class SimulationBlowUp(RuntimeError):  # noqa: N818 (name fixed by docs/architecture.md)
+    """The integration failed; ``t`` (s) is when, ``detail`` says what and the state."""
+
+    def __init__(self, t: float, detail: str):
+        super().__init__(f"simulation blew up at t={t:.6f} s: {detail}")
+        self.t = t
+        self.detail = detail
+
+
+@dataclass(frozen=True)
+class SteadyTow:
+    """The settled tow (DESIGN.md ``steady`` keys): horizontal sheave-to-body distance (m),
+    body depth below still water (m), tow-line angle at the sheave below horizontal (deg),
+    tension there (N)."""
+
+    trail_m: float
+    depth_m: float
+    top_angle_deg: float
+    top_tension_n: float
+
+    def as_dict(self) -> dict[str, float]:
+        return asdict(self)
+
+
+def _pack_parameters(cfg: TowConfig) -> np.ndarray:
+    """The flat parameter vector the compiled kernels read (indices in hydrodynamics)."""
+    par = np.zeros(hd.NPAR)
+    par[hd.RHO] = cfg.water_density
+    par[hd.GRAV] = cfg.gravity
+    par[hd.ZW] = cfg.waterline_z
+    par[hd.MU] = cfg.mass_per_length
+    par[hd.AREA] = cfg.area
+    par[hd.DIAM] = cfg.diameter
+    par[hd.CDN] = cfg.cd_normal
+    par[hd.CDT] = cfg.cd_tangential
+    par[hd.CA] = cfg.added_mass
+    par[hd.KJ] = cfg.joint_stiffness
+    par[hd.CJ] = cfg.joint_damping
+    par[hd.PER_AXIS] = 1.0 if cfg.drag_model == "per_axis" else 0.0
+    par[hd.BODY_M] = cfg.body_mass
+    par[hd.BODY_V] = cfg.body_volume
+    par[hd.BODY_D] = cfg.body_diameter
+    sphere = cfg.body_shape == "sphere"
+    par[hd.BODY_SPHERE] = 1.0 if sphere else 0.0
+    par[hd.BODY_CDA] = cfg.body_cd * cfg.body_drag_area
+    par[hd.BODY_CDX] = 0.0 if sphere else cfg.body_cd_cross * cfg.body_length * cfg.body_diameter
+    rho_v = cfg.water_density * cfg.body_volume
+    par[hd.BODY_CA_AX] = cfg.body_added_mass * rho_v
+    par[hd.BODY_CA_CR] = (cfg.body_added_mass if sphere else cfg.body_added_mass_cross) * rho_v
+    if sphere and cfg.buffeting:
+        par[hd.BUFF_AMP] = cfg.buffeting_amplitude * cfg.body_drag_area
+        par[hd.BUFF_OMEGA] = 2.0 * math.pi * cfg.buffeting_strouhal * cfg.flow_speed / (
+            cfg.body_diameter
+        )
+        par[hd.BUFF_LAT] = cfg.buffeting_lateral_ratio
+        par[hd.BUFF_PHASE] = 2.0 * math.pi * np.random.default_rng(cfg.seed + 1).random()
+    par[hd.SPEED] = cfg.flow_speed
+    return par
+
+
+class TowModel:
+    """Lumped-mass cable from the sheave to the towed body; see the module docstring."""
+
+    def __init__(self, cfg: TowConfig):
+        self.cfg = cfg
+        self._par = _pack_parameters(cfg)
+        self._prof_d, self._prof_f = profile_arrays(cfg)
+        self._turb = Turbulence.from_config(cfg)
+        self._l_nom = cfg.link_length
+        n = cfg.links
+        self._L = np.full(n, self._l_nom)
+        self._l0_base = self._l_nom  # L_0 = l0_base + payout - pending restore
+        self._pending = 0.0
+        self._payout = 0.0
+        self._payout_rate = 0.0
+        self._sheave = np.array(cfg.sheave_offset, dtype=float)
+        self._sheave_vel = np.zeros(3)
+        self._t = 0.0
+        self._x = np.zeros((n + 1, 3))
+        self._v = np.zeros((n + 1, 3))
+        self._F = np.zeros((n + 1, 3))
+        self._Minv = np.zeros((n + 1, 3, 3))
+        self._lam = np.zeros(n)
+        self._tension = np.zeros(n)
+        self._steady: SteadyTow | None = None
+        self._steady_tension = np.zeros(n)
+        self.settle()
+
+    @classmethod
+    def from_params(cls, p: Mapping[str, Any]) -> TowModel:
+        """Build from flat scenario keys (raises ScenarioError naming key and value)."""
+        return cls(TowConfig.from_params(p))
+
+    # ---- read-outs ---------------------------------------------------------------------------
+    @property
+    def t(self) -> float:
+        """Simulated time, s."""
+        return self._t
+
+    @property
+    def body_position(self) -> np.ndarray:
+        """Towed body position (3,) m, seakeeping."""
+        return self._x[-1].copy()
+
+    @property
+    def body_velocity(self) -> np.ndarray:
+        """Towed body velocity (3,) m/s, seakeeping."""
+        return self._v[-1].copy()
+
+    @property
+    def node_positions(self) -> np.ndarray:
+        """All nodes (N+1, 3) m from the tow point to the body (N changes with re-meshing)."""
+        return self._x.copy()
+
+    @property
+    def node_velocities(self) -> np.ndarray:
+        """All node velocities (N+1, 3) m/s."""
+        return self._v.copy()
+
+    @property
+    def link_lengths(self) -> np.ndarray:
+        """Current link lengths (N,) m from the sheave down."""
+        return self._L.copy()
+
+    @property
+    def tensions(self) -> np.ndarray:
+        """Link tensions (N,) N from the sheave down."""
+        return self._tension.copy()
+
+    @property
+    def top_tension(self) -> float:
+        """Tension in the link at the sheave, N."""
+        return float(self._tension[0])
+
+    @property
+    def top_angle(self) -> float:
+        """Tow-line angle at the sheave below horizontal, going aft, rad (x-z plane)."""
+        d = self._x[1] - self._x[0]
+        return math.atan2(-d[2], -d[0])
+
+    @property
+    def cable_out(self) -> float:
+        """Cable length between the sheave and the body, m."""
+        return float(np.sum(self._L))
+
+    @property
+    def payout(self) -> float:
+        """Current payout relative to nominal, m."""
+        return self._payout
+
+    @property
+    def payout_limits(self) -> tuple[float, float]:
+        """Smallest and largest payout (m) the model accepts."""
+        return (-(self.cfg.length - 0.5 * self._l_nom), self.cfg.spare_length)
+
+    @property
+    def steady(self) -> SteadyTow | None:
+        """The last settled state (from :meth:`settle`)."""
+        return self._steady
+
+    @property
+    def waterline_z(self) -> float:
+        return self.cfg.waterline_z
+
+    # ---- set-up ------------------------------------------------------------------------------
+    def settle(self) -> SteadyTow:
+        """Put the cable at its static towed shape for the current sheave and payout."""
+        try:
+            x, T = solve_static(self._sheave, self._L, self._par, self._prof_d, self._prof_f)
+        except StaticSolveError as exc:
+            raise SimulationBlowUp(self._t, f"static solver: {exc}") from exc
+        self._x = x
+        self._v = np.zeros_like(x)
+        self._v[0] = self._sheave_vel
+        self._tension = T.copy()
+        self._lam = T.copy()
+        self._steady_tension = T.copy()
+        self._refresh_forces()
+        d = x[-1] - x[0]
+        self._steady = SteadyTow(
+            trail_m=float(math.hypot(d[0], d[1])),
+            depth_m=float(self.cfg.waterline_z - x[-1, 2]),
+            top_angle_deg=math.degrees(self.top_angle),
+            top_tension_n=float(T[0]),
+        )
+        return self._steady
+
+    def set_node_positions(self, positions: np.ndarray, velocities: np.ndarray | None = None) -> None:
+        """Replace the state (initial conditions). Link lengths are taken from ``positions``;
+        node 0 must be the current tow point."""
+        x = np.array(positions, dtype=float)
+        if x.ndim != 2 or x.shape[1] != 3 or x.shape[0] < 2 or not np.all(np.isfinite(x)):
+            raise ValueError(f"positions must be finite (N+1, 3), got shape {x.shape}")
+        if np.linalg.norm(x[0] - self._sheave) > 1e-9:
+            raise ValueError(f"node 0 {x[0]} is not at the tow point {self._sheave}")
+        L = np.linalg.norm(np.diff(x, axis=0), axis=1)
+        if np.any(L <= 0.0):
+            raise ValueError("coincident nodes")
+        v = np.zeros_like(x) if velocities is None else np.array(velocities, dtype=float)
+        self._x, self._v, self._L = x, v, L
+        self._l0_base = L[0] - self._payout
+        self._pending = 0.0
+        n = L.shape[0]
+        self._lam = np.zeros(n)
+        self._tension = np.zeros(n)
+        self._steady_tension = np.zeros(n)
+        self._refresh_forces()
+
+    def pin_body(self, position: np.ndarray) -> None:
+        """Test configuration: hold the body node fixed at ``position`` (both ends pinned).
+
+        The cable starts as a symmetric V between the pins; run :meth:`relax` to settle it.
+        """
+        p = np.asarray(position, dtype=float)
+        span = p - self._sheave
+        s = float(np.linalg.norm(span))
+        total = self.cable_out
+        if not s < total:
+            raise ValueError(f"pins {s:.3f} m apart need a cable longer than {total:.3f} m")
+        self._par[hd.PIN_BODY] = 1.0
+        e = span / s
+        down = np.array([0.0, 0.0, -1.0]) - np.dot([0.0, 0.0, -1.0], e) * e
+        down = down / np.linalg.norm(down) if np.linalg.norm(down) > 0 else np.array([0, 1.0, 0])
+        h = math.sqrt((total / 2.0) ** 2 - (s / 2.0) ** 2)
+        apex = self._sheave + 0.5 * span + h * down
+        arc = np.concatenate([[0.0], np.cumsum(self._L)])
+        x = np.empty((arc.size, 3))
+        for j, a in enumerate(arc):
+            if a <= total / 2.0:
+                x[j] = self._sheave + (apex - self._sheave) * (a / (total / 2.0))
+            else:
+                x[j] = apex + (p - apex) * ((a - total / 2.0) / (total / 2.0))
+        # the chord of a link across the apex is shorter than its rest length: use the chords
+        self.set_node_positions(x)
+
+    def relax(self, duration: float, rate: float = 1.0) -> None:
+        """Integrate ``duration`` s with extra damping ``-rate m v`` (1/s) to reach rest."""
+        self._par[hd.LIN_DAMP] = rate
+        try:
+            self.step(self._t + duration, self._sheave, np.zeros(3), self._payout, 0.0)
+        finally:
+            self._par[hd.LIN_DAMP] = 0.0
+            self._refresh_forces()
+
+    def mechanical_energy(self) -> float:
+        """Kinetic + potential energy, J: the invariant with drag and damping off.
+
+        ``E = sum 1/2 v_j^T M_j v_j + sum m_j g z_j - rho g A sum_i L_i int_sub (z - z_w) ds
+        + sum k theta^2/2 + U_body``, with the body buoyancy potential ``U_body`` of
+        :func:`tow_sim.hydrodynamics.body_submerged_fraction`.
+        """
+        cfg = self.cfg
+        g, rho, zw = cfg.gravity, cfg.water_density, cfg.waterline_z
+        x, v, L = self._x, self._v, self._L
+        n = L.size
+        mass = np.zeros(n + 1)
+        mass[1:] += 0.5 * cfg.mass_per_length * L
+        mass[:-1] += 0.5 * cfg.mass_per_length * L
+        mass[-1] += cfg.body_mass
+        Minv = self._Minv
+        kinetic = 0.0
+        for j in range(1, n + 1):
+            if np.any(Minv[j]):
+                kinetic += 0.5 * v[j] @ np.linalg.solve(Minv[j], v[j])
+        potential = float(np.sum(mass[1:] * g * x[1:, 2]))
+        for i in range(n):
+            za, zb = x[i, 2], x[i + 1, 2]
+            s0, s1 = hd.submerged_interval(za, zb, zw)
+            if s1 > s0:
+                # int_{s0}^{s1} (za + s (zb - za) - zw) ds
+                integral = (za - zw) * (s1 - s0) + 0.5 * (zb - za) * (s1**2 - s0**2)
+                potential -= rho * g * cfg.area * L[i] * integral
+        D = cfg.body_diameter
+        u0 = zw + 0.5 * D - x[-1, 2]
+        if u0 > 0.0:
+            depth_int = u0 * u0 / (2.0 * D) if u0 <= D else u0 - 0.5 * D
+            potential -= rho * cfg.body_volume * g * depth_int
+        if cfg.joint_stiffness > 0.0:
+            t = np.diff(x, axis=0) / L[:, None]
+            c = np.clip(np.sum(t[:-1] * t[1:], axis=1), -1.0, 1.0)
+            potential += 0.5 * cfg.joint_stiffness * float(np.sum(np.arccos(c) ** 2))
+        return float(kinetic + potential)
+
+    # ---- time stepping -----------------------------------------------------------------------
+    def stability_step(self) -> float:
+        """Largest stable explicit step (s) for the current state (see cable_dynamics)."""
+        cfg = self.cfg
+        L = self._L
+        n = L.size
+        m = np.zeros(n + 1)
+        m[1:] += 0.5 * cfg.mass_per_length * L
+        m[:-1] += 0.5 * cfg.mass_per_length * L
+        m[-1] += cfg.body_mass
+        T = np.maximum(np.abs(self._tension), np.abs(self._steady_tension))
+        w2 = np.zeros(n + 1)
+        w2[1:-1] = 2.0 * (T[:-1] / L[:-1] + T[1:] / L[1:]) / m[1:-1]
+        w2[-1] = 2.0 * T[-1] / L[-1] / m[-1]
+        if cfg.joint_stiffness > 0.0:
+            w2[1:] += 16.0 * cfg.joint_stiffness / (m[1:] * float(np.min(L)) ** 2)
+        omega = math.sqrt(float(np.max(w2[1:])))
+        speed = cfg.flow_speed * (1.0 + 3.0 * cfg.turbulence_intensity) + float(
+            np.max(np.linalg.norm(self._v, axis=1))
+        )
+        lump = np.zeros(n + 1)
+        lump[1:] += 0.5 * L
+        lump[:-1] += 0.5 * L
+        c = cfg.water_density * cfg.cd_normal * cfg.diameter * lump[1:] * max(speed, 1e-9)
+        drag_rate = float(np.max(c / m[1:]))
+        limit = 2.0 / max(omega, drag_rate, 1e-9)
+        return limit
+
+    def step(
+        self,
+        t_end: float,
+        sheave_position: np.ndarray,
+        sheave_velocity: np.ndarray,
+        payout: float,
+        payout_rate: float,
+    ) -> None:
+        """Integrate to ``t_end`` (s) with the tow point moving linearly to ``sheave_position``
+        (absolute, m, seakeeping) and the payout linearly to ``payout`` (m).
+
+        Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
+        :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
+        """
+        p_end = np.asarray(sheave_position, dtype=float).reshape(3)
+        v_in = np.asarray(sheave_velocity, dtype=float).reshape(3)
+        values = [t_end, payout, payout_rate, *p_end, *v_in]
+        if not all(math.isfinite(float(a)) for a in values):
+            raise ValueError(f"non-finite step input: t_end={t_end}, sheave={p_end}, "
+                             f"velocity={v_in}, payout={payout}, rate={payout_rate}")
+        lo, hi = self.payout_limits
+        if not lo <= payout <= hi:
+            raise ValueError(f"payout {payout} m outside the cable's limits [{lo:.3f}, {hi:.3f}] m")
+        span = float(t_end) - self._t
+        if span < -1e-12:
+            raise ValueError(f"t_end {t_end} s is before the model time {self._t} s")
+        if span <= 1e-12:
+            return
+        dt_max = min(self.cfg.dt, self.cfg.stability_safety * self.stability_step())
+        nsteps = max(1, math.ceil(span / dt_max - 1e-9))
+        dt = span / nsteps
+        sheave_vel = (p_end - self._sheave) / span
+        restore = min(self._pending, RESTORE_RATE * span)
+        l0_target = self._l0_base + float(payout) - (self._pending - restore)
+        done_total = 0
+        stalled = False
+        noise = self._turb.deviates(nsteps)
+        ou_a, ou_b = self._turb.coefficients(dt)
+        while done_total < nsteps:
+            t0 = self._t
+            remaining = nsteps - done_total
+            l0_now = float(self._L[0])
+            l0_rate = (l0_target - l0_now) / (remaining * dt)
+            low = MERGE_AT * self._l_nom if self._L.size > 1 else 1e-3 * self._l_nom
+            status, done = integrate(
+                self._x, self._v, self._L, t0, dt, remaining, self._sheave.copy(), sheave_vel,
+                l0_now, l0_rate, low, SPLIT_AT * self._l_nom, self._par, self._prof_d,
+                self._prof_f, self._turb.velocity, noise[done_total:], ou_a, ou_b, self._F,
+                self._Minv, self._lam, self._tension,
+            )
+            done_total += done
+            self._t = t0 + done * dt
+            self._sheave = self._sheave + sheave_vel * (done * dt)
+            if status == REMESH:
+                if done == 0 and stalled:
+                    raise SimulationBlowUp(self._t, "re-mesh cannot keep the first link in range")
+                stalled = done == 0
+                l0_target += self._remesh()
+                continue
+            if status != OK:
+                raise SimulationBlowUp(self._t + dt, self._blowup_detail(status))
+        self._t = float(t_end)
+        self._sheave = p_end.copy()
+        self._sheave_vel = v_in.copy()
+        self._pending -= restore
+        self._l0_base = float(self._L[0]) - float(payout) + self._pending
+        self._payout = float(payout)
+        self._payout_rate = float(payout_rate)
+
+    # ---- internals ---------------------------------------------------------------------------
+    def _refresh_forces(self) -> None:
+        compute_forces(
+            self._x, self._v, self._L, self._t, self._par, self._prof_d, self._prof_f,
+            self._turb.velocity, self._F, self._Minv, np.empty((3, 3)),
+        )
+
+    def _remesh(self) -> float:
+        """Split an over-long first link or merge an over-short one into the next.
+
+        Returns the change of the first link's length, m."""
+        x, v, L = self._x, self._v, self._L
+        old = float(L[0])
+        if L[0] >= 0.5 * (SPLIT_AT + MERGE_AT) * self._l_nom:
+            # split: new node on the (straight) first link, l_nom from node 1
+            a = (L[0] - self._l_nom) / L[0]
+            xn = x[0] + a * (x[1] - x[0])
+            vn = v[0] + a * (v[1] - v[0])
+            self._x = np.insert(x, 1, xn, axis=0)
+            self._v = np.insert(v, 1, vn, axis=0)
+            self._L = np.insert(L, 1, self._l_nom)
+            self._L[0] = L[0] - self._l_nom
+            self._lam = np.insert(self._lam, 0, self._lam[0])
+            self._tension = np.insert(self._tension, 0, self._tension[0])
+            self._steady_tension = np.insert(self._steady_tension, 0, self._steady_tension[0])
+        else:
+            # merge: drop node 1; the new first link is the chord to node 2, and the length the
+            # chord is short of L0 + L1 is paid back into the first link at RESTORE_RATE
+            chord = float(np.linalg.norm(x[2] - x[0]))
+            self._pending += float(L[0] + L[1]) - chord
+            self._x = np.delete(x, 1, axis=0)
+            self._v = np.delete(v, 1, axis=0)
+            self._L = np.delete(L, 1)
+            self._L[0] = chord
+            self._lam = np.delete(self._lam, 0)
+            self._tension = np.delete(self._tension, 0)
+            self._steady_tension = np.delete(self._steady_tension, 0)
+        self._F = np.zeros_like(self._x)
+        self._Minv = np.zeros((self._x.shape[0], 3, 3))
+        self._refresh_forces()
+        return float(self._L[0]) - old
+
+    def _blowup_detail(self, status: int) -> str:
+        x, v = self._x, self._v
+        bad = np.where(~np.all(np.isfinite(x) & np.isfinite(v), axis=1))[0]
+        speed = np.linalg.norm(np.nan_to_num(v), axis=1)
+        j = int(bad[0]) if bad.size else int(np.argmax(speed))
+        return (
+            f"{_STATUS_TEXT.get(status, f'status {status}')}; node {j} of {x.shape[0] - 1} at "
+            f"{np.array2string(x[j], precision=3)} m, velocity "
+            f"{np.array2string(v[j], precision=3)} m/s; top tension {self._tension[0]:.1f} N; "
+            f"sheave {np.array2string(self._sheave, precision=3)} m, payout {self._payout:.3f} m"
+        )
