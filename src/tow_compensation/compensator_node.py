@@ -1,0 +1,186 @@
+"""The compensator nodes: one law of :mod:`tow_compensation.compensator` on ROS topics.
+
+Nodes ``simplified_waterline``, ``rigorous_waterline``, ``simplified_sheave``,
+``rigorous_sheave`` and ``no_compensation`` (method ``none``) are the same node with a different
+law. Inputs: ``/sheave/displacement`` and ``/sheave/velocity`` (geometry_msgs/Vector3Stamped,
+seakeeping frame, m and m/s) and, for the rigorous laws, ``/tow/angle`` (sensor_msgs/JointState,
+joint ``tow_line``, position = angle below horizontal, rad). Output ``/winch/setpoint``
+(JointState ``winch``: position = payout m, + = out; velocity = rate m/s) and ``/diagnostics``.
+
+Clocking (docs/architecture.md): data-driven. Each displacement message yields one setpoint
+stamped with the displacement's stamp, computed with the velocity of the same stamp (the node
+waits up to ``compensator.pair_timeout`` s of wall time for it, else takes the newest) and the
+newest tow-line angle. A timer on the node clock (simulated time with ``use_sim_time``) calls
+``Compensator.tick`` every ``compensator.tick_period`` s, so stale inputs produce a diagnostic
+and the safe hold setpoint even when no message arrives. Bad messages never raise: they are
+reported on ``/diagnostics`` (topic, field, value) and the setpoint holds.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Vector3Stamped
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from tow_compensation.compensator import (
+    ANGLE_TOPIC,
+    DISPLACEMENT_TOPIC,
+    VELOCITY_TOPIC,
+    Compensator,
+    Setpoint,
+)
+from tow_compensation.health import Health, Level
+from tow_compensation.input_guard import health_name
+from tow_compensation.node_runtime import (
+    STREAM_QOS,
+    diagnostic_array,
+    node_options,
+    node_params,
+    run_node,
+    seconds_to_stamp,
+    stamp_to_seconds,
+)
+from tow_compensation.scenario import get_float
+
+SETPOINT_TOPIC = "/winch/setpoint"
+DIAGNOSTICS_PERIOD = 1.0  # s, repeat of the last status when nothing changes
+
+
+def _vector(msg: Vector3Stamped) -> np.ndarray:
+    return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
+
+
+class CompensatorNode(Node):
+    """Thin wrapper: parse, call the core, publish the setpoint and diagnostics."""
+
+    def __init__(self, node_name: str, method: str) -> None:
+        super().__init__(node_name, **node_options())
+        params = node_params(self)
+        self.core = Compensator.from_params(params, method)
+        tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
+        self.pair_timeout = get_float(params, "compensator.pair_timeout", 0.05, positive=True)
+        self.pending: tuple[float, np.ndarray, float] | None = None  # (stamp, displacement, wall time)
+        self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
+        self.core_health: list[Health] = []
+        self.last_key: tuple[tuple[str, int], ...] = ()
+        self.pub_setpoint = self.create_publisher(JointState, SETPOINT_TOPIC, STREAM_QOS)
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
+        self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
+        if self.core.needs_angle:
+            self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
+        self.create_timer(tick_period, self.on_tick)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.pair_timeout, self.on_pair_timeout, clock=steady)
+        self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=steady)
+        self.get_logger().info(f"{node_name}: method {method}, setpoints on {SETPOINT_TOPIC}")
+
+    # --- inputs ---------------------------------------------------------------------------------
+
+    def on_displacement(self, msg: Vector3Stamped) -> None:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        if self.pending is not None:
+            self.release(self.pending[0], self.pending[1])
+        if self.core.has_velocity(stamp):
+            self.release(stamp, _vector(msg))
+        else:
+            self.pending = (stamp, _vector(msg), time.monotonic())
+
+    def on_velocity(self, msg: Vector3Stamped) -> None:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        self.core.observe_velocity(stamp, _vector(msg))
+        if self.pending is not None and self.pending[0] == stamp:
+            self.release(self.pending[0], self.pending[1])
+
+    def on_angle(self, msg: JointState) -> None:
+        stamp = stamp_to_seconds(msg.header.stamp)
+        names = list(msg.name)
+        index = names.index("tow_line") if "tow_line" in names else (0 if not names else None)
+        if index is None or index >= len(msg.position):
+            self.extra[ANGLE_TOPIC] = Health(
+                health_name(ANGLE_TOPIC),
+                Level.ERROR,
+                f"{ANGLE_TOPIC}: no position for joint 'tow_line' (name = {names!r}, "
+                f"{len(msg.position)} positions); message ignored",
+                {"topic": ANGLE_TOPIC, "field": "name", "value": repr(names)},
+            )
+            self.publish_diagnostics()
+            return
+        self.extra.pop(ANGLE_TOPIC, None)
+        self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")
+
+    def on_pair_timeout(self) -> None:
+        if self.pending is not None and time.monotonic() - self.pending[2] >= self.pair_timeout:
+            self.release(self.pending[0], self.pending[1])
+
+    def on_tick(self) -> None:
+        now = self.get_clock().now().nanoseconds * 1e-9
+        if now <= 0.0:
+            return  # simulated clock not running yet
+        setpoint = self.core.tick(now)
+        if setpoint is not None:
+            self.publish(setpoint)
+
+    # --- outputs --------------------------------------------------------------------------------
+
+    def release(self, stamp: float, displacement: np.ndarray) -> None:
+        self.pending = None
+        self.publish(self.core.update(stamp, displacement, None))
+
+    def publish(self, setpoint: Setpoint) -> None:
+        if setpoint.publish:
+            msg = JointState()
+            msg.header.stamp = seconds_to_stamp(setpoint.t)
+            msg.name = ["winch"]
+            msg.position = [float(setpoint.payout)]
+            msg.velocity = [float(setpoint.rate)]
+            self.pub_setpoint.publish(msg)
+        self.core_health = setpoint.health
+        key = tuple((h.name, int(h.level)) for h in self.health())
+        if key != self.last_key:
+            self.publish_diagnostics()
+
+    def health(self) -> list[Health]:
+        """The core's statuses of the last setpoint and the node's malformed-message reports."""
+        return [*self.core_health, *self.extra.values()]
+
+    def publish_diagnostics(self) -> None:
+        items = self.health()
+        if items:
+            self.last_key = tuple((h.name, int(h.level)) for h in items)
+            self.pub_diag.publish(diagnostic_array(self, items))
+
+
+def _main(node_name: str, method: str, argv: Sequence[str] | None) -> int:
+    return run_node(lambda: CompensatorNode(node_name, method), argv)
+
+
+def main_simplified_waterline(argv: Sequence[str] | None = None) -> int:
+    """``tow node simplified_waterline [--ros-args ...]``."""
+    return _main("simplified_waterline", "simplified_waterline", argv)
+
+
+def main_rigorous_waterline(argv: Sequence[str] | None = None) -> int:
+    """``tow node rigorous_waterline [--ros-args ...]``."""
+    return _main("rigorous_waterline", "rigorous_waterline", argv)
+
+
+def main_simplified_sheave(argv: Sequence[str] | None = None) -> int:
+    """``tow node simplified_sheave [--ros-args ...]``."""
+    return _main("simplified_sheave", "simplified_sheave", argv)
+
+
+def main_rigorous_sheave(argv: Sequence[str] | None = None) -> int:
+    """``tow node rigorous_sheave [--ros-args ...]``."""
+    return _main("rigorous_sheave", "rigorous_sheave", argv)
+
+
+def main_no_compensation(argv: Sequence[str] | None = None) -> int:
+    """``tow node no_compensation [--ros-args ...]`` (method ``none``: zero payout, same guard)."""
+    return _main("no_compensation", "none", argv)

@@ -1,0 +1,200 @@
+"""A compensator node in its own process: good input tracks the law, bad input is reported and held."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+
+import pytest
+
+from tow_compensation.middleware import apply_host_only
+
+apply_host_only()
+
+import rclpy  # noqa: E402
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
+
+STALE_TIMEOUT = 2.0
+
+
+class Harness:
+    """Test-side node: publishes the compensator's inputs, collects setpoints and diagnostics."""
+
+    def __init__(self) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context)
+        self.node = rclpy.create_node("compensator_test_harness", context=self.context)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+        self.pub_disp = self.node.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
+        self.pub_vel = self.node.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
+        self.pub_angle = self.node.create_publisher(JointState, "/tow/angle", STREAM_QOS)
+        self.setpoints: list[JointState] = []
+        self.diagnostics: list[str] = []
+        self.node.create_subscription(JointState, "/winch/setpoint", self.setpoints.append, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diag, 10)
+
+    def _on_diag(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            values = " ".join(f"{kv.key}={kv.value}" for kv in status.values)
+            self.diagnostics.append(f"[{status.level[0]}] {status.name}: {status.message} {values}")
+
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            self.executor.spin_once(timeout_sec=0.05)
+            if done():
+                return True
+        return done()
+
+    def vector(self, pub, stamp: float, xyz: tuple[float, float, float]) -> None:
+        msg = Vector3Stamped()
+        msg.header.stamp = seconds_to_stamp(stamp)
+        msg.header.frame_id = "seakeeping"
+        msg.vector.x, msg.vector.y, msg.vector.z = xyz
+        pub.publish(msg)
+
+    def angle(self, stamp: float, value: float, name: str = "tow_line") -> None:
+        msg = JointState()
+        msg.header.stamp = seconds_to_stamp(stamp)
+        msg.name = [name]
+        msg.position = [value]
+        self.pub_angle.publish(msg)
+
+    def sample(self, stamp: float, d: tuple[float, float, float], v=(0.0, 0.0, 0.0), angle=None) -> None:
+        if angle is not None:
+            self.angle(stamp, angle)
+        self.vector(self.pub_vel, stamp, v)
+        self.vector(self.pub_disp, stamp, d)
+
+    def has_setpoint(self, stamp: float) -> bool:
+        return any(abs(stamp_to_seconds(m.header.stamp) - stamp) < 1e-6 for m in self.setpoints)
+
+    def diag_has(self, *words: str) -> bool:
+        return any(all(w in line for w in words) for line in self.diagnostics)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def node_process(ros_domain):
+    argv = [
+        sys.executable, "-m", "tow_compensation.cli", "node", "rigorous_sheave", "--ros-args",
+        "-p", "scenario:=preliminary",
+        "-p", f"compensator.stale_timeout:={STALE_TIMEOUT}",
+        "-p", f"compensator.angle_stale_timeout:={STALE_TIMEOUT}",
+    ]  # fmt: skip
+    proc = subprocess.Popen(argv, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    yield proc
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_process):
+    h = Harness()
+    try:
+        connected = h.spin_until(
+            lambda: (
+                h.pub_disp.get_subscription_count() > 0
+                and h.pub_angle.get_subscription_count() > 0
+                and h.node.count_publishers("/winch/setpoint") > 0
+            ),
+            timeout=30.0,
+        )
+        assert connected, f"node did not come up: {node_process.poll()}"
+        t0 = time.time()
+        theta = math.radians(22.0)
+
+        # good input: the setpoint is the projection on the measured angle, stamped like the input
+        h.angle(t0 - 0.05, theta)  # the angle comes first, as in the lockstep graph
+        h.spin_until(lambda: False, 0.3)
+        good = []
+        for k in range(10):
+            stamp = t0 + 0.01 * k
+            d = (0.1 * k / 10, 0.0, 0.3 - 0.02 * k)
+            h.sample(stamp, d, v=(0.2, 0.0, -1.0), angle=theta)
+            good.append((stamp, d))
+            h.spin_until(lambda: False, 0.01)
+        assert h.spin_until(lambda: all(h.has_setpoint(s) for s, _ in good), 10.0), "missing setpoints"
+        for stamp, d in good:
+            msg = next(m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - stamp) < 1e-6)
+            assert list(msg.name) == ["winch"], h.diagnostics
+            expected = d[0] * math.cos(theta) + d[2] * math.sin(theta)
+            assert msg.position[0] == pytest.approx(expected, abs=1e-9), h.diagnostics
+            assert msg.velocity[0] == pytest.approx(0.2 * math.cos(theta) - math.sin(theta), abs=1e-9)
+        last_good = next(
+            m
+            for m in h.setpoints
+            if h.has_setpoint(good[-1][0]) and abs(stamp_to_seconds(m.header.stamp) - good[-1][0]) < 1e-6
+        ).position[0]
+
+        # bad input, one kind at a time
+        t = t0 + 0.2
+        h.sample(t, (0.0, 0.0, math.nan), angle=theta)
+        assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "vector.z = nan", "not finite"), 10.0)
+        t += 0.01
+        h.sample(t, (0.0, 0.0, 0.1), angle=math.radians(100.0))
+        assert h.spin_until(
+            lambda: h.diag_has("/tow/angle", "position[0]", "(100 deg)", "outside (0, 90]"), 10.0
+        )
+        t += 0.01
+        h.sample(t, (0.0, 0.0, 0.1), v=(math.inf, 0.0, 0.0), angle=theta)
+        assert h.spin_until(lambda: h.diag_has("/sheave/velocity", "vector.x = inf"), 10.0)
+        h.vector(h.pub_disp, t, (0.0, 0.0, 0.1))  # duplicated stamp
+        assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "header.stamp", "duplicates"), 10.0)
+        t += 0.01
+        h.sample(t, (0.0, 0.0, 0.1), angle=theta)  # good again
+        h.vector(h.pub_disp, t - 0.05, (0.0, 0.0, 0.1))  # out of order
+        assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "out of order"), 10.0)
+        h.angle(t + 0.001, theta, name="elevation")  # malformed: no tow_line joint
+        assert h.spin_until(lambda: h.diag_has("/tow/angle", "no position for joint 'tow_line'"), 10.0)
+
+        nan_stamp = t0 + 0.2
+        held = [m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - nan_stamp) < 1e-6]
+        assert len(held) == 1, "one setpoint for the NaN sample"
+        assert held[0].position[0] == pytest.approx(last_good, abs=1e-12)  # it holds the last payout
+
+        # stale: nothing for longer than the timeout -> the timer publishes hold setpoints
+        count = len(h.setpoints)
+        assert h.spin_until(
+            lambda: h.diag_has("/sheave/displacement", "stale", "timeout"), STALE_TIMEOUT + 10.0
+        )
+        assert h.spin_until(lambda: len(h.setpoints) > count, 5.0)
+        assert h.setpoints[-1].velocity[0] == pytest.approx(0.0, abs=1e-12) or h.spin_until(
+            lambda: h.setpoints[-1].velocity[0] == 0.0, 5.0
+        )
+
+        for m in h.setpoints:
+            assert all(math.isfinite(x) for x in (*m.position, *m.velocity)), m
+        assert node_process.poll() is None, "the node died"
+
+        # and it recovers
+        t = time.time()
+        h.angle(t - 0.01, theta)
+        h.spin_until(lambda: False, 0.3)
+        h.sample(t, (0.0, 0.0, 0.2))
+        assert h.spin_until(lambda: h.has_setpoint(t), 10.0)
+        msg = next(m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - t) < 1e-6)
+        assert msg.position[0] == pytest.approx(0.2 * math.sin(theta), abs=1e-9)
+    finally:
+        h.close()
+    node_process.send_signal(signal.SIGINT)
+    assert node_process.wait(timeout=15) == 0
