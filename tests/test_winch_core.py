@@ -288,3 +288,22 @@ def test_advance_in_chunks_equals_advance_per_tick_and_ends_at_t_end() -> None:
     assert a.state().true_payout == pytest.approx(b.state().true_payout, rel=1e-9)
     s = b.advance(0.3125)  # not on the tick grid: the plant is integrated to t_end itself
     assert s.t == 0.3125
+
+
+def _t90(params: dict, size: float) -> float:
+    w = Winch.from_params(params)
+    w.advance(0.0)
+    w.command(size, 0.0)
+    for s in run(w, 1.0):
+        if s.true_payout >= 0.9 * size:
+            return s.t
+    return math.inf
+
+
+def test_table3_is_slower_than_the_papers_rise_time_and_the_tuned_set_meets_it() -> None:
+    # Table 3 at the 12 V default supply: about 0.24 s, twice the paper's stated 0.12 s
+    assert _t90({}, 0.005) > 0.2
+    # the tuned set meets 0.12 s on small steps (the claim in docs/winch.md)
+    tuned = {"winch.gain_set": "tuned_0p12s"}
+    for size in (0.002, 0.005):
+        assert 0.11 <= _t90(tuned, size) <= 0.13

@@ -46,9 +46,9 @@ MODELS = ("dc_motor", "ideal")
 GAIN_SETS: dict[str, tuple[float, float]] = {
     # Paper Table 3.
     "table3": (0.0067, 0.00049),
-    # Tuned here for a 90% rise time of about 0.12 s with the 12 V default supply
-    # (bench_winch_response.py); not from the paper.
-    "tuned_0p12s": (0.027, 0.0013),
+    # Tuned here (not from the paper) for the paper's stated 90% rise time of 0.12 s on 2-5 mm
+    # steps with the 12 V default supply and the simulated loop (bench_winch_response.py).
+    "tuned_0p12s": (0.022, 0.0011),
 }
 
 #: Ticks over which the reported payout rate is differenced (10 ms at 1 kHz).
