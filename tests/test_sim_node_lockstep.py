@@ -158,7 +158,30 @@ def test_loop_steps_with_sheave_state_and_guarded_payout() -> None:
     assert any(h.level == Level.WARN and "nan" in h.message for h in events)
     loop.step([SHIP_POSE], 2.0)
     assert model.calls[-1][3] == 0.25
+    assert np.allclose(model.calls[-1][2], 0.0)  # stale pose: sheave held
     assert any(h.name == "lockstep" and SHIP_POSE in h.message for h in loop.pending_events())
+
+
+def test_loop_passes_the_tow_point_extrapolated_to_the_end_of_the_step() -> None:
+    model = FakeModel()
+    loop = _loop(model)
+    q = np.array([0.0, 0.0, 0.0, 1.0])
+    loop.on_pose(-0.01, np.array([0.0, 0.0, 0.0]), q)
+    loop.on_pose(0.0, np.array([0.0, 0.0, 0.02]), q)  # heave rising at 2 m/s
+    loop.on_winch(0.0, 0.0, 0.0)
+    assert loop.step()
+    _, target, vel, _, _ = model.calls[-1]
+    assert np.allclose(vel, [0.0, 0.0, 2.0])
+    assert np.allclose(target, np.array(OFFSET) + np.array([0.0, 0.0, 0.02 + 2.0 * 0.01]))
+
+
+def test_payout_guard_uses_the_model_limits() -> None:
+    model = FakeModel()
+    model.payout_limits = (-39.0, 5.0)  # type: ignore[attr-defined]
+    loop = _loop(model)
+    loop.on_winch(0.0, 6.0, 0.0)
+    assert any("cable allows" in h.message for h in loop.pending_events())
+    assert loop.guard.payout == 0.0
 
 
 def test_loop_blow_up_is_reported_and_no_more_poses() -> None:

@@ -11,8 +11,10 @@ Clocking (docs/architecture.md, "Clocking of a simulated-time graph run"). With
 3. wait until ``/ship/pose`` and ``/winch/state`` stamped ``>= t_k`` have arrived, at most
    ``lockstep_timeout`` wall seconds (default 2 s); after that step anyway and WARN on
    ``/diagnostics`` naming the stale inputs,
-4. step the model to ``t_{k+1}`` with the sheave moving linearly from its position at ``t_k``
-   with the velocity estimated from the last two poses, and with the winch's payout and rate.
+4. step the model to ``t_{k+1}`` with the sheave moving linearly: ``TowModel.step`` takes the
+   tow-point position at ``t_{k+1}`` and moves it linearly from where it was, so the node passes
+   ``x_{k+1} = x_k + v_k (t_{k+1} - t_k)`` (pose at ``t_k`` plus the estimated velocity), and
+   the winch's payout and rate.
 
 ``real_time: true`` paces the steps on wall time instead (one step per ``sim.step_period`` wall
 seconds, latest inputs, no waiting), for live demos; ``lockstep: false`` without ``real_time``
@@ -26,9 +28,10 @@ displacements, ``v_k = (d_k - d_{k-1}) / (s_k - s_{k-1})`` with their stamps ``s
 two poses have arrived, and zero while the pose is stale (the sheave is then held where it was).
 
 Payout guard: a ``/winch/state`` payout ``L`` (m, relative to nominal, + = paid out) is refused,
-with a diagnostic, when it or its rate is not finite, when ``|L| > sim.max_payout`` or when the
-cable would be no longer than ``sim.min_cable_length`` (``cable.length + L``); the sim keeps running
-on the last valid value.
+with a diagnostic, when it or its rate is not finite, when ``|L| > sim.max_payout`` (optional), or
+when it is outside what the cable allows: ``TowModel.payout_limits`` (no more than the spare cable
+on the drum, ``cable.spare_length``, and at least half a link left in the water) and
+``cable.length + L > sim.min_cable_length``. The sim keeps running on the last valid value.
 """
 
 from __future__ import annotations
@@ -72,8 +75,8 @@ class SimNodeConfig:
     lockstep: bool = True
     real_time: bool = False
     lockstep_timeout: float = 2.0
-    max_payout: float = 10.0
-    min_cable_length: float = 1.0
+    max_payout: float = math.inf
+    min_cable_length: float = 0.0
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
     cable_length: float = 1.0
     cable_period: float = 0.1
@@ -92,8 +95,10 @@ class SimNodeConfig:
             lockstep=get_bool(p, "lockstep", True),
             real_time=get_bool(p, "real_time", False),
             lockstep_timeout=get_float(p, "lockstep_timeout", 2.0, positive=True),
-            max_payout=get_float(p, "sim.max_payout", 10.0, positive=True),
-            min_cable_length=get_float(p, "sim.min_cable_length", 1.0, positive=True),
+            max_payout=get_float(p, "sim.max_payout", positive=True)
+            if "sim.max_payout" in p
+            else math.inf,
+            min_cable_length=get_float(p, "sim.min_cable_length", 0.0, non_negative=True),
             offset=get_vector(p, "sheave.offset"),  # type: ignore[arg-type]
             cable_length=cable_length,
             cable_period=get_float(p, "sim.cable_marker_period", 0.1, non_negative=True),
@@ -205,12 +210,17 @@ class PayoutGuard:
     max_payout: float
     cable_length: float
     min_cable_length: float
+    limits: tuple[float, float] = (-math.inf, math.inf)
     payout: float = 0.0
     rate: float = 0.0
 
     @staticmethod
-    def from_config(config: SimNodeConfig) -> PayoutGuard:
-        return PayoutGuard(config.max_payout, config.cable_length, config.min_cable_length)
+    def from_config(
+        config: SimNodeConfig, limits: tuple[float, float] = (-math.inf, math.inf)
+    ) -> PayoutGuard:
+        """Guard with the node's limits and the model's ``payout_limits`` (m)."""
+        return PayoutGuard(config.max_payout, config.cable_length, config.min_cable_length,
+                           (float(limits[0]), float(limits[1])))
 
     def check(self, payout: float, rate: float) -> str | None:
         """Why ``(payout, rate)`` is refused, or None if it is acceptable."""
@@ -220,6 +230,9 @@ class PayoutGuard:
             return f"payout rate {rate} is not finite"
         if abs(payout) > self.max_payout:
             return f"payout {payout:.3f} m is beyond sim.max_payout = {self.max_payout:.3f} m"
+        lo, hi = self.limits
+        if not lo <= payout <= hi:
+            return f"payout {payout:.3f} m is outside what the cable allows [{lo:.3f}, {hi:.3f}] m"
         if self.cable_length + payout <= self.min_cable_length:
             return (
                 f"payout {payout:.3f} m leaves {self.cable_length + payout:.3f} m of cable "
@@ -310,7 +323,8 @@ class SimLoop:
         self._blow_up = blow_up
         self.gate = LockstepGate(config.lockstep_timeout)
         self.track = SheaveTrack.with_offset(config.offset)
-        self.guard = PayoutGuard.from_config(config)
+        limits = getattr(model, "payout_limits", (-math.inf, math.inf))
+        self.guard = PayoutGuard.from_config(config, limits)
         self.k = 0
         self.failure: Health | None = None
         self.steady = model.settle()
@@ -394,17 +408,19 @@ class SimLoop:
             self._events.append(stale_health(self.t, stale, waited))
         position, velocity = self.track.state(fresh=SHIP_POSE not in stale)
         t_next = step_time(self.k + 1, self.config.step_period)
+        target = position + velocity * (t_next - self.t)  # tow point at t_{k+1}
         try:
-            self.model.step(t_next, position, velocity, self.guard.payout, self.guard.rate)
-        except self._blow_up as exc:
+            self.model.step(t_next, target, velocity, self.guard.payout, self.guard.rate)
+        except (self._blow_up, ValueError) as exc:
+            what = "numerical blow-up" if isinstance(exc, self._blow_up) else "step refused"
             self.failure = Health(
                 "simulation",
                 Level.ERROR,
-                f"numerical blow-up between t = {self.t:.4f} s and {t_next:.4f} s: {exc}; "
+                f"{what} between t = {self.t:.4f} s and {t_next:.4f} s: {exc}; "
                 "no more poses are published",
                 {
                     "t": f"{self.t:.6f}",
-                    "sheave_position": str(np.round(position, 6).tolist()),
+                    "sheave_position": str(np.round(target, 6).tolist()),
                     "sheave_velocity": str(np.round(velocity, 6).tolist()),
                     "payout_m": f"{self.guard.payout:.6f}",
                     "payout_rate_m_s": f"{self.guard.rate:.6f}",

@@ -5,8 +5,8 @@ notion of a towing ship, so the tow is modelled as MoorDyn does it: the water fl
 fairlead that the ship carries. Mapping of a scenario (flat keys, read by
 :class:`tow_sim.tow_config.TowConfig`) to a MoorDyn v2 input file:
 
-- sheave (tow point): point 2, ``Coupled``, moved with ``Step(x, v)`` (x at the step start,
-  then x + v t over the step, the same convention as ``TowModel.step``);
+- sheave (tow point): point 2, ``Coupled``, moved with ``Step(x, v)`` (MoorDyn: x at the step
+  start, then x + v t); :meth:`MoorDynReference.step` takes the end position like ``TowModel``;
 - towed body: point 1, ``Free``, ``Mass = body.mass``, ``Volume = body.volume``,
   ``CdA = body.cd * body.drag_area``, ``Ca = body.added_mass``. A MoorDyn point is isotropic:
   exact for a sphere; for a cylinder only the frontal drag and axial added mass are represented
@@ -84,6 +84,11 @@ def _quiet() -> Iterator[None]:
             os.close(fd)
 
 
+def _num(value: float) -> str:
+    """A float as MoorDyn reads it (shortest round-trip text, no numpy repr)."""
+    return repr(float(value))
+
+
 def moordyn_input(cfg: TowConfig, *, ea: float, dt: float, scheme: str = "RK2") -> str:
     """Text of the MoorDyn v2 input file for ``cfg`` (see the module docstring)."""
     mass_per_m = cfg.mass_per_length
@@ -100,25 +105,25 @@ def moordyn_input(cfg: TowConfig, *, ea: float, dt: float, scheme: str = "RK2") 
             "---------------------- LINE TYPES -----------------------------------------------",
             "TypeName Diam Mass/m EA BA/-zeta EI Cd Ca CdAx CaAx",
             "(name) (m) (kg/m) (N) (N-s/-) (N-m^2) (-) (-) (-) (-)",
-            f"towline {cfg.diameter!r} {mass_per_m!r} {ea!r} -1.0 {ei!r} {cfg.cd_normal!r} "
-            f"{cfg.added_mass!r} {cfg.cd_tangential!r} 0.0",
+            f"towline {_num(cfg.diameter)} {_num(mass_per_m)} {_num(ea)} -1.0 {_num(ei)} "
+            f"{_num(cfg.cd_normal)} {_num(cfg.added_mass)} {_num(cfg.cd_tangential)} 0.0",
             "---------------------- POINTS ---------------------------------------------------",
             "ID Attachment X Y Z Mass Volume CdA Ca",
             "(#) (word) (m) (m) (m) (kg) (m^3) (m^2) (-)",
-            f"1 Free {body0[0]!r} {body0[1]!r} {body0[2]!r} {cfg.body_mass!r} "
-            f"{cfg.body_volume!r} {body_cda!r} {cfg.body_added_mass!r}",
-            f"2 Coupled {fair[0]!r} {fair[1]!r} {fair[2]!r} 0 0 0 0",
+            f"1 Free {_num(body0[0])} {_num(body0[1])} {_num(body0[2])} {_num(cfg.body_mass)} "
+            f"{_num(cfg.body_volume)} {_num(body_cda)} {_num(cfg.body_added_mass)}",
+            f"2 Coupled {_num(fair[0])} {_num(fair[1])} {_num(fair[2])} 0 0 0 0",
             "---------------------- LINES ----------------------------------------------------",
             "ID LineType AttachA AttachB UnstrLen NumSegs LineOutputs",
             "(#) (name) (#) (#) (m) (-) (-)",
-            f"1 towline 1 2 {cfg.length!r} {cfg.links} -",
+            f"1 towline 1 2 {_num(cfg.length)} {cfg.links} -",
             "---------------------- OPTIONS --------------------------------------------------",
             "0 writeLog",
-            f"{dt!r} dtM",
+            f"{_num(dt)} dtM",
             f"{scheme} tScheme",
-            f"{cfg.gravity!r} g",
-            f"{cfg.water_density!r} rho",
-            f"{depth!r} WtrDpth",
+            f"{_num(cfg.gravity)} g",
+            f"{_num(cfg.water_density)} rho",
+            f"{_num(depth)} WtrDpth",
             "1 Currents",
             "1 disableOutput",
             "1 disableOutTime",
@@ -145,7 +150,7 @@ def current_profile(cfg: TowConfig) -> str:
         "towcomp tow speed as a current along -x",
         "z (m), ux (m/s), uy (m/s), uz (m/s)",
     ]
-    lines += [f"{z!r} {u!r} 0.0 0.0" for z, u in rows]
+    lines += [f"{_num(z)} {_num(u)} 0.0 0.0" for z, u in rows]
     return "\n".join(lines) + "\n"
 
 
@@ -236,14 +241,21 @@ class MoorDynReference:
         self.close()
 
     # --- stepping ------------------------------------------------------------------------------
-    def step(self, t_end: float, sheave_position: Any, sheave_velocity: Any) -> None:
-        """Integrate to ``t_end`` with the sheave (seakeeping, m and m/s) moving linearly."""
+    def step(self, t_end: float, sheave_position: Any, sheave_velocity: Any | None = None) -> None:
+        """Integrate to ``t_end`` with the sheave moving linearly to ``sheave_position``.
+
+        Same convention as ``TowModel.step``: ``sheave_position`` (seakeeping, m) is where the
+        tow point is at ``t_end``; it moves there linearly from where it was, i.e. MoorDyn gets
+        the start position and the difference quotient as velocity (``sheave_velocity`` is
+        accepted for the same signature and not needed).
+        """
         dt = float(t_end) - self.t
         if dt <= 0.0:
             return
-        x = sheave_to_moordyn(self.cfg, np.asarray(sheave_position, dtype=float))
-        self._md.Step(self._system, x.tolist(), [float(v) for v in sheave_velocity], self.t, dt)
-        self._sheave = x + np.asarray(sheave_velocity, dtype=float) * dt
+        end = sheave_to_moordyn(self.cfg, np.asarray(sheave_position, dtype=float))
+        velocity = (end - self._sheave) / dt
+        self._md.Step(self._system, self._sheave.tolist(), velocity.tolist(), self.t, dt)
+        self._sheave = end
         self.t = float(t_end)
 
     def settle(self, *, max_time: float = 400.0, tol: float = 1e-4, chunk: float = 1.0

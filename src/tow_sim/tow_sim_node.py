@@ -19,6 +19,14 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import Point, PoseStamped
+from rclpy.node import Node
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import JointState
+from visualization_msgs.msg import Marker
+
 from tow_compensation.health import Health, Level
 from tow_compensation.node_runtime import (
     STREAM_QOS,
@@ -29,15 +37,6 @@ from tow_compensation.node_runtime import (
     seconds_to_stamp,
     stamp_to_seconds,
 )
-
-import rclpy  # noqa: I001  (node_runtime configures DDS before rclpy is first imported)
-from diagnostic_msgs.msg import DiagnosticArray
-from geometry_msgs.msg import Point, PoseStamped
-from rclpy.node import Node
-from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
-from visualization_msgs.msg import Marker
-
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.lockstep import SHIP_POSE, WINCH_STATE, SimLoop, SimNodeConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel

@@ -1,0 +1,91 @@
+"""Issue 3, validation 5: the steady submerged tow side by side with MoorDyn (independent code).
+
+Case (``tow_sim.moordyn_reference.comparison_case``): the preliminary 40 m steel line, 20 links,
+towing a 0.5 m sphere at 3 m/s with the tow point 1 m below the surface. Body depth and trail
+must agree within 2 %, the top tension within 3 %. Skipped when ``moordyn`` is not installed.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from tow_compensation.scenario import ScenarioError
+
+try:
+    import moordyn  # noqa: F401
+except ImportError as exc:  # pragma: no cover - depends on the dev install
+    pytest.skip(f"moordyn (dev dependency) is not importable: {exc}", allow_module_level=True)
+
+from tow_sim.moordyn_reference import (
+    MoorDynReference,
+    SteadyReference,
+    comparison_case,
+    current_profile,
+    moordyn_input,
+)
+from tow_sim.tow_config import TowConfig
+from tow_sim.tow_model import TowModel
+
+
+@pytest.fixture(scope="module")
+def reference() -> SteadyReference:
+    with MoorDynReference.from_params(comparison_case()) as md:
+        return md.settle()
+
+
+@pytest.fixture(scope="module")
+def ours() -> object:
+    return TowModel.from_params(comparison_case()).settle()
+
+
+def test_moordyn_settled(reference: SteadyReference) -> None:
+    assert reference.residual_drift_m_s < 1e-4
+    # sanity of the reference itself: the body trails aft and hangs below the tow point
+    assert reference.body_position[0] < -5.5 and reference.depth_m > 1.0
+
+
+def test_body_depth_within_2_percent(ours, reference: SteadyReference) -> None:
+    assert ours.depth_m == pytest.approx(reference.depth_m, rel=0.02)
+
+
+def test_trail_within_2_percent(ours, reference: SteadyReference) -> None:
+    assert ours.trail_m == pytest.approx(reference.trail_m, rel=0.02)
+
+
+def test_top_tension_within_3_percent(ours, reference: SteadyReference) -> None:
+    assert ours.top_tension_n == pytest.approx(reference.top_tension_n, rel=0.03)
+
+
+def test_input_file_follows_moordyn_conventions() -> None:
+    cfg = TowConfig.from_params(comparison_case())
+    text = moordyn_input(cfg, ea=2.4e7, dt=2e-4)
+    line = next(row.split() for row in text.splitlines() if row.startswith("towline "))
+    diam, mass, ea, _ba, ei, cd, ca, cdax, caax = (float(v) for v in line[1:])
+    assert diam == 0.012 and ea == 2.4e7 and ei == 0.0
+    assert mass == pytest.approx(7850.0 * math.pi * 0.012**2 / 4)
+    assert (cd, ca, cdax, caax) == (1.0, 1.0, 0.01, 0.0)
+    body = next(row.split() for row in text.splitlines() if row.startswith("1 Free"))
+    assert float(body[7]) == pytest.approx(0.47 * math.pi * 0.25**2)  # CdA = Cd * frontal area
+    fair = next(row.split() for row in text.splitlines() if row.startswith("2 Coupled"))
+    assert float(fair[4]) == pytest.approx(-1.0)  # 1 m below MoorDyn's surface z = 0
+    rows = [r.split() for r in current_profile(cfg).splitlines()[3:]]
+    assert all(float(r[1]) == -3.0 for r in rows)  # water flows at -x with the tow speed
+
+
+def test_refuses_a_tow_point_above_water() -> None:
+    case = comparison_case()
+    case["sheave.height_above_waterline"] = 2.0
+    with pytest.raises(ScenarioError, match="height_above_waterline"):
+        MoorDynReference.from_params(case)
+
+
+def test_node_order_and_frames_match_the_tow_model() -> None:
+    case = comparison_case(links=4)
+    with MoorDynReference.from_params(case) as md:
+        nodes = md.node_positions
+    assert nodes.shape == (5, 3)
+    assert np.allclose(nodes[0], case["sheave.offset"])  # index 0 is the tow point
+    assert nodes[-1][2] < nodes[0][2]

@@ -1,0 +1,168 @@
+"""The tow_sim node as a process: /clock and /towfish/pose, lockstep waiting, bad payouts, exit."""
+
+from __future__ import annotations
+
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from typing import Any
+
+import pytest
+
+pytestmark = pytest.mark.ros
+
+rclpy = pytest.importorskip("rclpy")
+
+from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
+from geometry_msgs.msg import PoseStamped  # noqa: E402
+from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+from sensor_msgs.msg import JointState  # noqa: E402
+
+from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
+
+
+def _start(*params: str) -> subprocess.Popen[bytes]:
+    argv = [sys.executable, "-m", "tow_compensation.cli", "node", "tow_sim", "--ros-args",
+            "-p", "scenario:=preliminary"]
+    for p in params:
+        argv += ["-p", p]
+    return subprocess.Popen(argv, env=dict(os.environ), stdout=subprocess.PIPE,
+                            stderr=subprocess.STDOUT)
+
+
+class Probe:
+    """The test's own rclpy node: records what tow_sim publishes and feeds it inputs."""
+
+    def __init__(self, domain: int) -> None:
+        self.context = rclpy.Context()
+        rclpy.init(context=self.context, domain_id=domain)
+        self.node = rclpy.create_node("sim_probe", context=self.context)
+        self.clock: list[float] = []
+        self.poses: list[tuple[float, tuple[float, float, float]]] = []
+        self.diags: list[Any] = []
+        self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(
+            stamp_to_seconds(m.clock)), STREAM_QOS)
+        self.node.create_subscription(PoseStamped, "/towfish/pose", self._on_pose, STREAM_QOS)
+        self.node.create_subscription(DiagnosticArray, "/diagnostics",
+                                      lambda m: self.diags.extend(m.status), STREAM_QOS)
+        self.pub_pose = self.node.create_publisher(PoseStamped, "/ship/pose", STREAM_QOS)
+        self.pub_winch = self.node.create_publisher(JointState, "/winch/state", STREAM_QOS)
+        self.executor = SingleThreadedExecutor(context=self.context)
+        self.executor.add_node(self.node)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p = msg.pose.position
+        self.poses.append((stamp_to_seconds(msg.header.stamp), (p.x, p.y, p.z)))
+
+    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if done():
+                return True
+            self.executor.spin_once(timeout_sec=0.02)
+        return done()
+
+    def feed(self, t: float, payout: float, heave: float = 0.0) -> None:
+        pose = PoseStamped()
+        pose.header.stamp = seconds_to_stamp(t)
+        pose.header.frame_id = "seakeeping"
+        pose.pose.position.z = heave
+        pose.pose.orientation.w = 1.0
+        self.pub_pose.publish(pose)
+        state = JointState()
+        state.header.stamp = seconds_to_stamp(t)
+        state.name = ["winch"]
+        state.position = [payout]
+        state.velocity = [0.0]
+        self.pub_winch.publish(state)
+
+    def close(self) -> None:
+        self.executor.shutdown()
+        self.node.destroy_node()
+        rclpy.shutdown(context=self.context)
+
+
+@pytest.fixture
+def probe(ros_domain: int) -> Iterator[Probe]:
+    p = Probe(ros_domain)
+    yield p
+    p.close()
+
+
+def _stop(proc: subprocess.Popen[bytes]) -> tuple[int, str]:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+    try:
+        out, _ = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        out, _ = proc.communicate()
+    return proc.returncode, out.decode(errors="replace")
+
+
+def test_free_run_publishes_clock_and_finite_poses_then_exits_at_duration(probe: Probe) -> None:
+    proc = _start("lockstep:=false", "sim.duration:=3.0")
+    try:
+        assert probe.spin_until(lambda: len(probe.poses) > 20 and len(probe.clock) > 20, 90), (
+            _stop(proc)[1])
+        assert probe.spin_until(lambda: proc.poll() is not None, 60)
+    finally:
+        code, log = _stop(proc)
+    assert code == 0, log
+    assert probe.clock == sorted(probe.clock)
+    assert max(probe.clock) == pytest.approx(3.0, abs=1e-6)
+    stamps = [t for t, _ in probe.poses]
+    assert stamps == sorted(stamps)
+    assert all(math.isfinite(v) for _, xyz in probe.poses for v in xyz)
+    # the body trails behind and below the sheave (x < -5.5 m, below the waterline at z = 0)
+    _, (x, _, z) = probe.poses[-1]
+    assert x < -10.0 and z < -1.0
+    steady = [s for s in probe.diags if s.name.endswith("steady tow")]
+    assert steady and any(kv.key == "trail_m" for kv in steady[0].values)
+
+
+def test_lockstep_waits_for_inputs_and_refuses_nan_payout(probe: Probe) -> None:
+    proc = _start("lockstep_timeout:=60.0")
+    try:
+        assert probe.spin_until(lambda: bool(probe.clock), 90), _stop(proc)[1]
+        assert probe.clock == [0.0]
+        # no inputs yet: the clock must not advance
+        probe.spin_until(lambda: len(probe.clock) > 1, 1.0)
+        assert probe.clock == [0.0]
+        assert probe.spin_until(
+            lambda: probe.node.count_subscribers("/ship/pose") > 0
+            and probe.node.count_subscribers("/winch/state") > 0, 10)
+        for k in range(5):
+            t = 0.01 * k
+            probe.feed(t, payout=0.0, heave=0.1 * k)
+            assert probe.spin_until(lambda k=k: len(probe.clock) >= k + 2, 20), probe.clock
+            assert probe.clock[-1] == pytest.approx(0.01 * (k + 1), abs=1e-9)
+        probe.feed(0.05, payout=float("nan"))
+        assert probe.spin_until(lambda: len(probe.clock) >= 7, 20), probe.clock
+        assert probe.spin_until(
+            lambda: any("refused" in s.message and "nan" in s.message for s in probe.diags), 10)
+        probe.feed(0.06, payout=0.2)
+        assert probe.spin_until(lambda: len(probe.clock) >= 8, 20), probe.clock
+        assert probe.spin_until(lambda: len(probe.poses) >= 8, 5)
+    finally:
+        code, log = _stop(proc)
+    assert code == 0, log
+    assert all(math.isfinite(v) for _, xyz in probe.poses for v in xyz)
+    assert [round(t, 6) for t, _ in probe.poses] == [round(0.01 * k, 6) for k in range(len(probe.poses))]
+
+
+def test_lockstep_timeout_steps_anyway_and_names_the_stale_input(probe: Probe) -> None:
+    proc = _start("lockstep_timeout:=0.3")
+    try:
+        assert probe.spin_until(lambda: len(probe.clock) >= 3, 90), _stop(proc)[1]
+        assert probe.spin_until(
+            lambda: any("/ship/pose" in s.message and "/winch/state" in s.message
+                        and s.level == b"\x01" for s in probe.diags), 10)
+    finally:
+        code, log = _stop(proc)
+    assert code == 0, log
