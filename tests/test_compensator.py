@@ -275,6 +275,24 @@ def test_tick_is_silent_while_fresh_and_holds_when_stale():
     assert "input /tow/angle" in {h.name for h in later.health if h.level == Level.STALE}
 
 
+def test_tick_publishes_only_for_a_stale_displacement():
+    c = make("rigorous_sheave")
+    run_good(c)
+    c.update(1.0, D, V, None, None)
+    sp = c.tick(1.2)  # displacement fresh, angle (0.09) stale
+    assert sp is not None and sp.holding and not sp.publish
+    assert by_name(sp)["input /tow/angle"].level == Level.STALE
+
+
+def test_a_dropped_angle_sample_does_not_clear_a_bad_value():
+    c = make("rigorous_sheave")
+    run_good(c)
+    c.observe_angle(0.1, NAN)
+    c.observe_angle(0.1, TH)  # same stamp: dropped
+    sp = c.update(0.1, D, V, None, None)
+    assert sp.holding and by_name(sp)["input /tow/angle"].level == Level.ERROR
+
+
 def test_tick_reports_a_stream_that_never_started():
     c = make("simplified_sheave")
     assert c.tick(5.0) is None

@@ -209,7 +209,7 @@ class Compensator:
         if bad:
             # A dropped sample (stamp: WARN) keeps the previous angle in use; a bad value (ERROR)
             # makes the angle unusable until the next valid sample, so the compensator holds.
-            self._angle_status = bad[0]
+            self._angle_status = _worse(self._angle_status, bad[0])
             return bad
         theta = value
         if self._angle_prev is not None:
@@ -232,7 +232,7 @@ class Compensator:
         assert vec is not None
         bad = self._vel.accept(stamp, _fields(vec))
         if bad:
-            self._vel_status = bad[0]
+            self._vel_status = _worse(self._vel_status, bad[0])
             return bad
         self._vel_status = None
         self._velocities[float(stamp)] = vec
@@ -321,7 +321,8 @@ class Compensator:
         """Staleness check at clock time ``t`` (s) without new input.
 
         ``None`` while every input is fresh (the data-driven updates publish); otherwise the safe
-        hold setpoint stamped ``t`` (``publish`` False if ``t`` is not newer than the last output).
+        hold setpoint stamped ``t`` with the stale inputs' diagnostics. ``publish`` is True only
+        when the displacement itself is stale and ``t`` is newer than the last output.
         """
         t = float(t)
         problems: list[Health] = []
@@ -333,7 +334,10 @@ class Compensator:
             problems.append(h)
         if not problems:
             return None
-        newer = self._last_t is None or t > self._last_t
+        # Only a stale displacement makes the timer publish: otherwise each displacement sample
+        # already yields a (holding) setpoint and the timer's would interleave with them.
+        displacement_stale = problems[0].name == health_name(DISPLACEMENT_TOPIC)
+        newer = displacement_stale and (self._last_t is None or t > self._last_t)
         if newer:
             self._last_t = t
         return self._hold(t, problems, publish=newer)
@@ -414,6 +418,13 @@ class Compensator:
         return Setpoint(
             self._payout, rate, [*self._statuses(problems), status], t, holding=True, publish=publish
         )
+
+
+def _worse(current: Health | None, new: Health) -> Health:
+    """``new`` unless ``current`` is a more severe problem (a dropped sample must not clear an error)."""
+    if current is not None and current.level >= Level.ERROR and new.level < current.level:
+        return current
+    return new
 
 
 def _waiting(topic: str) -> Health:
