@@ -10,7 +10,7 @@ import pytest
 from tow_compensation import sheave_kinematics as sk
 from tow_compensation.scenario import ScenarioError, load_scenario
 from tow_sim.imu_model import ImuModel
-from tow_sim.ship_motion import ShipMotion
+from tow_sim.ship_motion import PublishSchedule, ShipMotion
 from tow_sim.wave_spectrum import SeaState, Vessel, jonswap, response_operators, wave_components
 
 DEG = math.pi / 180.0
@@ -159,3 +159,19 @@ def test_imu_noise_bias_seeded() -> None:
     np.testing.assert_allclose(tilt.std(axis=0), 0.5 * DEG, rtol=0.1)
     with pytest.raises(ScenarioError, match=r"imu\.accel_bias"):
         ImuModel.from_params({"imu.accel_bias": "big"})
+
+
+def test_publish_schedule_one_sample_per_tick() -> None:
+    sched = PublishSchedule(100.0)
+    ticks = [0.01 * k for k in range(1, 201)]
+    out = [sched.on_clock(t) for t in ticks]
+    assert out == ticks  # rates match: one sample per 10 ms tick, at the tick's own time
+    assert sched.on_clock(ticks[-1]) is None  # same tick again: nothing
+    fine = PublishSchedule(100.0)
+    got = [fine.on_clock(0.001 * k) for k in range(0, 50)]  # 1 kHz clock: every 10th tick
+    assert [g for g in got if g is not None] == pytest.approx([0.0, 0.01, 0.02, 0.03, 0.04])
+    coarse = PublishSchedule(100.0)
+    assert [coarse.on_clock(t) for t in (0.05, 0.1, 0.1)] == [0.05, 0.1, None]
+    assert coarse.on_clock(0.02) == 0.02  # clock went back (sim restarted): schedule restarts
+    with pytest.raises(ValueError, match=r"motion\.rate"):
+        PublishSchedule(0.0)

@@ -180,3 +180,34 @@ def _sinusoid_params(p: Params) -> dict[str, np.ndarray]:
         freq[j] = get_float(p, pre + "frequency", 0.0, non_negative=True, high=50.0)
         phase[j] = math.radians(get_float(p, pre + "phase_deg", 0.0))
     return {"amplitude": amp, "frequency_hz": freq, "phase": phase}
+
+
+class PublishSchedule:
+    """When to publish in simulated time (data-driven on ``/clock``), pure.
+
+    Sample times are the grid ``k / rate``. ``on_clock(t)`` returns the newest grid time not after
+    ``t`` (with a 1 us tolerance, so a clock tick ``t_k = k * period`` counts as reached) if it has
+    not been published yet, else ``None``. When ``/clock`` ticks at the publishing rate this gives
+    exactly one sample per tick, at the tick's own time; a coarser clock gives one sample per tick
+    (the newest, no burst of old ones); a finer clock gives one sample every ``1/rate`` s. A clock
+    that jumps backwards (a restarted sim or a looped bag) restarts the schedule.
+    """
+
+    TOLERANCE = 1e-6  #: s
+
+    def __init__(self, rate: float) -> None:
+        if not (rate > 0.0 and math.isfinite(rate)):
+            raise ValueError(f"motion.rate must be a positive number of Hz, got {rate}")
+        self.rate = float(rate)
+        self._last_k: int | None = None
+
+    def on_clock(self, t: float) -> float | None:
+        """The sample time to publish for a ``/clock`` reading ``t`` s, or ``None``."""
+        k = math.floor(t * self.rate + self.TOLERANCE * self.rate)
+        if self._last_k is not None and k < self._last_k:
+            self._last_k = None  # clock went backwards
+        if self._last_k is not None and k == self._last_k:
+            return None
+        self._last_k = k
+        grid = k / self.rate
+        return t if abs(t - grid) <= self.TOLERANCE else grid
