@@ -146,6 +146,7 @@ def main() -> int:
         f"{'gains':12s} {'kp':>7s} {'kd':>8s} {'step':>7s} {'t90 s':>7s} {'t10-90':>7s} {'ovs %':>6s} "
         f"{'settle':>7s} {'err mm':>7s} {'i_pk A':>6s} {'duty':>5s} | analytic wn, zeta, t90"
     )
+    print("  (duty = peak |duty|; below 1 in a large step: the current limit capped the voltage)")
     for name, p in sets.items():
         cfg = Winch.from_params(p).config
         wn, zeta, t90a = second_order(p)

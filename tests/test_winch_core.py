@@ -307,3 +307,16 @@ def test_table3_is_slower_than_the_papers_rise_time_and_the_tuned_set_meets_it()
     tuned = {"winch.gain_set": "tuned_0p12s"}
     for size in (0.002, 0.005):
         assert 0.11 <= _t90(tuned, size) <= 0.13
+
+
+def test_direct_command_after_a_nan_hold_catches_up_instead_of_stepping() -> None:
+    w = Winch.from_params({})
+    w.advance(0.0)
+    w.command(0.0, 0.0)
+    run(w, 0.1)
+    assert not w.command(math.nan, 0.0)
+    run(w, 0.2)
+    assert w.command(0.05, 0.0)
+    assert w.mode == Mode.CATCH_UP
+    refs = [s.reference for s in run(w, 0.6)]
+    assert np.max(np.abs(np.diff(refs))) <= w.config.rate_max * 1e-3 + 1e-12

@@ -162,7 +162,8 @@ class Winch:
     at ``winch.hold_deceleration`` to a stop and holds there. When valid setpoints return, the
     reference catches up at most at ``rate_max`` and ``hold_deceleration`` (no jump), then tracks.
     Setpoints are clamped to ``[payout_min, payout_max]``, the rate to ``+-rate_max``.
-    ``command(..., t=None)`` is a direct command (no jump or stale check): characterisation.
+    ``command(..., t=None)`` is a direct command (no jump or stale check; used for
+    characterisation): it steps the reference, except after a hold for a fault, where it catches up.
     """
 
     def __init__(self, config: WinchConfig, backend: WinchBackend | None = None) -> None:
@@ -243,8 +244,9 @@ class Winch:
                 self._enter_hold("jump")
                 return False
         self._target, self._target_rate = clamped, rate_c
-        if t is None:
-            self._mode = Mode.TRACK
+        if t is None:  # direct command: a step, unless it ends a hold for a fault (then catch up)
+            fault_hold = self._mode == Mode.HOLD and self._hold_reason != "waiting"
+            self._mode = Mode.CATCH_UP if fault_hold else Mode.TRACK
         if self._mode == Mode.TRACK:
             self._ref, self._ref_rate = clamped, rate_c
         if t is not None:
