@@ -198,3 +198,69 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
         h.close()
     node_process.send_signal(signal.SIGINT)
     assert node_process.wait(timeout=15) == 0
+
+
+@pytest.fixture
+def sim_time_node(ros_domain):
+    argv = [
+        sys.executable, "-m", "tow_compensation.cli", "node", "simplified_sheave", "--ros-args",
+        "-p", "scenario:=preliminary", "-p", "use_sim_time:=true",
+    ]  # fmt: skip
+    proc = subprocess.Popen(argv, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    yield proc
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(timeout=10)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_sim_time_node_pairs_by_stamp_and_goes_stale_on_the_simulated_clock(sim_time_node):
+    from rosgraph_msgs.msg import Clock
+
+    h = Harness()
+    try:
+        pub_clock = h.node.create_publisher(Clock, "/clock", 10)
+        assert h.spin_until(
+            lambda: (
+                h.pub_disp.get_subscription_count() > 0
+                and h.pub_vel.get_subscription_count() > 0
+                and pub_clock.get_subscription_count() > 0
+                and h.node.count_publishers("/winch/setpoint") > 0
+            ),
+            timeout=30.0,
+        ), f"node did not come up: {sim_time_node.poll()}"
+        h.spin_until(lambda: False, 0.3)
+
+        def clock(t: float) -> None:
+            msg = Clock()
+            msg.clock = seconds_to_stamp(t)
+            pub_clock.publish(msg)
+
+        theta0 = math.radians(20.0)  # preliminary scenario's nominal angle
+        stamps = [10.0 + 0.01 * k for k in range(1, 41)]
+        for k, t in enumerate(stamps, start=1):
+            clock(t)
+            h.vector(h.pub_disp, t, (0.0, 0.0, 0.01 * k))  # displacement before its velocity:
+            h.vector(h.pub_vel, t, (0.0, 0.0, 1.0 + k))  # the node waits for the pair
+            h.executor.spin_once(timeout_sec=0.005)
+        assert h.spin_until(lambda: all(h.has_setpoint(t) for t in stamps), 10.0)
+        got = [m for m in h.setpoints if stamp_to_seconds(m.header.stamp) <= stamps[-1] + 1e-9]
+        assert [stamp_to_seconds(m.header.stamp) for m in got] == pytest.approx(stamps)
+        for k, m in enumerate(got, start=1):
+            assert m.position[0] == pytest.approx(0.01 * k * math.sin(theta0), abs=1e-12)
+            assert m.velocity[0] == pytest.approx((1.0 + k) * math.sin(theta0), abs=1e-12)
+
+        # the simulated clock runs on without data: stale after 0.5 s of simulated time, hold, ramp
+        for k in range(1, 13):
+            clock(stamps[-1] + 0.1 * k)
+            h.spin_until(lambda: False, 0.1)
+        assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "stale", "timeout 0.5 s"), 5.0)
+        held = [m for m in h.setpoints if stamp_to_seconds(m.header.stamp) > stamps[-1] + 0.5]
+        assert held and all(m.position[0] == pytest.approx(got[-1].position[0], abs=1e-12) for m in held)
+        assert abs(held[-1].velocity[0]) < abs(got[-1].velocity[0])
+        assert sim_time_node.poll() is None
+    finally:
+        h.close()
