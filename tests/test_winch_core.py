@@ -320,3 +320,12 @@ def test_direct_command_after_a_nan_hold_catches_up_instead_of_stepping() -> Non
     assert w.mode == Mode.CATCH_UP
     refs = [s.reference for s in run(w, 0.6)]
     assert np.max(np.abs(np.diff(refs))) <= w.config.rate_max * 1e-3 + 1e-12
+
+
+def test_hold_never_brakes_past_a_payout_limit() -> None:
+    w, t = _tracking_winch(**{"winch.payout_max": 0.21, "winch.hold_deceleration": 0.1})
+    # ramp at 0.2 m/s is at 0.2 m; stale now, braking at 0.1 m/s^2 would need 0.2 m more
+    states = run(w, t + 2.0)
+    assert any(s.mode == Mode.HOLD.value for s in states)
+    assert max(s.reference for s in states) <= 0.21
+    assert states[-1].payout <= 0.21 + 2 * w.motor.metres_per_count

@@ -261,13 +261,16 @@ class Winch:
 
         Ticks fall on ``t0 + k dt`` (``t0`` = the first time given); the plant is integrated
         exactly between ticks and on to ``t_end`` itself. A ``t_end`` before the current time
-        changes nothing. A non-finite tension is replaced by 0 N and reported.
+        changes nothing, nor does a non-finite one (reported). A non-finite tension is replaced by
+        0 N and reported.
         """
         if not math.isfinite(line_tension_n):
             self._event("tension_invalid")
             line_tension_n = 0.0
         self._tension = line_tension_n
-        if self._t0 is None:
+        if not math.isfinite(t_end):
+            self._event("time_invalid")
+        elif self._t0 is None:
             self._start(t_end)
         elif t_end > self._t:
             t0, dt = self._t0, self._dt
@@ -395,6 +398,9 @@ class Winch:
             v = min(max(v, -rmax), rmax)
             self._ref_rate = v
             self._ref += v * dt
+        if not cfg.payout_min <= self._ref <= cfg.payout_max:  # a hold never brakes past a limit
+            self._ref = min(max(self._ref, cfg.payout_min), cfg.payout_max)
+            self._ref_rate = 0.0
 
     def _control(self) -> float:
         """PD (+ optional feed-forward) duty with saturation, current and speed limits."""
