@@ -74,7 +74,7 @@ SETPOINT_NAME = "setpoint"
 VECTOR_FIELDS = ("vector.x", "vector.y", "vector.z")
 
 #: Velocities kept by stamp for pairing with displacements.
-_VELOCITY_BUFFER = 16
+_VELOCITY_BUFFER = 64
 
 
 @dataclass(frozen=True)
@@ -239,6 +239,11 @@ class Compensator:
         while len(self._velocities) > _VELOCITY_BUFFER:
             del self._velocities[min(self._velocities)]
         return []
+
+    @property
+    def velocity_stamp(self) -> float | None:
+        """Newest stamp seen on the velocity stream (valid or not), s; None before any."""
+        return self._vel.last_stamp
 
     def has_velocity(self, stamp: float) -> bool:
         """True if a valid velocity with exactly this stamp has been observed."""

@@ -8,17 +8,18 @@ joint ``tow_line``, position = angle below horizontal, rad). Output ``/winch/set
 (JointState ``winch``: position = payout m, + = out; velocity = rate m/s) and ``/diagnostics``.
 
 Clocking (docs/architecture.md): data-driven. Each displacement message yields one setpoint
-stamped with the displacement's stamp, computed with the velocity of the same stamp (the node
-waits up to ``compensator.pair_timeout`` s of wall time for it, else takes the newest) and the
-newest tow-line angle. A timer on the node clock (simulated time with ``use_sim_time``) calls
-``Compensator.tick`` every ``compensator.tick_period`` s, so stale inputs produce a diagnostic
-and the safe hold setpoint even when no message arrives. Bad messages never raise: they are
-reported on ``/diagnostics`` (topic, field, value) and the setpoint holds.
+stamped with the displacement's stamp, computed with the velocity of the same stamp (see
+``release_ready``: else the newest) and the newest tow-line angle. A timer on the node clock
+(simulated time with ``use_sim_time``) calls ``Compensator.tick`` every
+``compensator.tick_period`` s, so stale inputs produce a diagnostic and the safe hold setpoint
+even when no message arrives. Bad messages never raise: they are reported on ``/diagnostics``
+(topic, field, value) and the setpoint holds.
 """
 
 from __future__ import annotations
 
 import time
+from collections import deque
 from collections.abc import Sequence
 
 import numpy as np
@@ -50,6 +51,7 @@ from tow_compensation.scenario import get_float
 
 SETPOINT_TOPIC = "/winch/setpoint"
 DIAGNOSTICS_PERIOD = 1.0  # s, repeat of the last status when nothing changes
+MAX_PENDING = 32  # displacements waiting for their velocity
 
 
 def _vector(msg: Vector3Stamped) -> np.ndarray:
@@ -65,7 +67,7 @@ class CompensatorNode(Node):
         self.core = Compensator.from_params(params, method)
         tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
         self.pair_timeout = get_float(params, "compensator.pair_timeout", 0.05, positive=True)
-        self.pending: tuple[float, np.ndarray, float] | None = None  # (stamp, displacement, wall time)
+        self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
@@ -84,19 +86,14 @@ class CompensatorNode(Node):
     # --- inputs ---------------------------------------------------------------------------------
 
     def on_displacement(self, msg: Vector3Stamped) -> None:
-        stamp = stamp_to_seconds(msg.header.stamp)
-        if self.pending is not None:
-            self.release(self.pending[0], self.pending[1])
-        if self.core.has_velocity(stamp):
-            self.release(stamp, _vector(msg))
-        else:
-            self.pending = (stamp, _vector(msg), time.monotonic())
+        self.pending.append((stamp_to_seconds(msg.header.stamp), _vector(msg), time.monotonic()))
+        self.release_ready()
 
     def on_velocity(self, msg: Vector3Stamped) -> None:
-        stamp = stamp_to_seconds(msg.header.stamp)
-        self.core.observe_velocity(stamp, _vector(msg))
-        if self.pending is not None and self.pending[0] == stamp:
-            self.release(self.pending[0], self.pending[1])
+        problems = self.core.observe_velocity(stamp_to_seconds(msg.header.stamp), _vector(msg))
+        if problems:
+            self.publish_diagnostics(problems)
+        self.release_ready()
 
     def on_angle(self, msg: JointState) -> None:
         stamp = stamp_to_seconds(msg.header.stamp)
@@ -110,14 +107,37 @@ class CompensatorNode(Node):
                 f"{len(msg.position)} positions); message ignored",
                 {"topic": ANGLE_TOPIC, "field": "name", "value": repr(names)},
             )
-            self.publish_diagnostics()
+            self.publish_diagnostics([self.extra[ANGLE_TOPIC]])
             return
         self.extra.pop(ANGLE_TOPIC, None)
-        self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")
+        problems = self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")
+        if problems:
+            self.publish_diagnostics(problems)
 
     def on_pair_timeout(self) -> None:
-        if self.pending is not None and time.monotonic() - self.pending[2] >= self.pair_timeout:
-            self.release(self.pending[0], self.pending[1])
+        self.release_ready()
+
+    def release_ready(self) -> None:
+        """Compute, in stamp order, every pending displacement whose velocity is settled.
+
+        A displacement waits for the velocity of its own stamp; it goes ahead with the newest
+        velocity once a newer velocity has arrived (its own will not come), once it has waited
+        ``compensator.pair_timeout`` s of wall time, or when too many are queued.
+        """
+        now = time.monotonic()
+        while self.pending:
+            stamp, displacement, arrived = self.pending[0]
+            newest = self.core.velocity_stamp
+            ready = (
+                self.core.has_velocity(stamp)
+                or (newest is not None and newest > stamp)
+                or now - arrived >= self.pair_timeout
+                or len(self.pending) > MAX_PENDING
+            )
+            if not ready:
+                return
+            self.pending.popleft()
+            self.publish(self.core.update(stamp, displacement, None))
 
     def on_tick(self) -> None:
         now = self.get_clock().now().nanoseconds * 1e-9
@@ -128,10 +148,6 @@ class CompensatorNode(Node):
             self.publish(setpoint)
 
     # --- outputs --------------------------------------------------------------------------------
-
-    def release(self, stamp: float, displacement: np.ndarray) -> None:
-        self.pending = None
-        self.publish(self.core.update(stamp, displacement, None))
 
     def publish(self, setpoint: Setpoint) -> None:
         if setpoint.publish:
@@ -150,8 +166,10 @@ class CompensatorNode(Node):
         """The core's statuses of the last setpoint and the node's malformed-message reports."""
         return [*self.core_health, *self.extra.values()]
 
-    def publish_diagnostics(self) -> None:
-        items = self.health()
+    def publish_diagnostics(self, reports: Sequence[Health] = ()) -> None:
+        """Publish the current statuses, ``reports`` (fresh input problems) replacing their stream's."""
+        names = {h.name for h in reports}
+        items = [h for h in self.health() if h.name not in names] + list(reports)
         if items:
             self.last_key = tuple((h.name, int(h.level)) for h in items)
             self.pub_diag.publish(diagnostic_array(self, items))
