@@ -21,9 +21,11 @@ Joints (interior nodes, universal joints as in the paper): bending angle
 ``theta = acos(t_{j-1} . t_j)``, potential ``k theta^2 / 2`` and damping moment ``c (w_j - w_{j-1})``
 with link angular velocities ``w_i = t_i x (v_{i+1} - v_i) / L_i``. As forces::
 
-    F_{j+1} += k theta/sin(theta) (t_a - cos(theta) t_b)/L_b     (t_a = t_{j-1}, t_b = t_j)
-    F_{j-1} += k theta/sin(theta) (t_b - cos(theta) t_a)/L_a * (-1)... (exact gradient, see code)
-    damping: couple (M x t)/L on the far node, -(M x t)/L on the near node of each link
+    moment on link b = t_j:  M_b = -k theta n - c (w_b - w_a),  n = (t_a x t_b)/sin(theta)
+    moment on link a = t_{j-1}: M_a = -M_b
+    a moment M on a link (unit t, length L) acts as the couple (M x t)/L on its far node and
+    -(M x t)/L on its near node; for the stiffness part this is exactly -grad(k theta^2/2),
+    e.g. F_{j+1} = k theta/sin(theta) (t_a - cos(theta) t_b)/L_b
 
 Integrator: RATTLE (velocity Verlet with constraint projection; Andersen 1983)::
 
@@ -53,11 +55,14 @@ import numpy as np
 
 from tow_sim.hydrodynamics import (
     BODY_M,
+    CDN,
     CJ,
+    DIAM,
     KJ,
     LIN_DAMP,
     MU,
     PIN_BODY,
+    RHO,
     body_loads,
     link_loads,
 )
@@ -74,17 +79,16 @@ NEWTON_TOL = 1e-12  # relative constraint residual |g_i| / L_i^2
 NEWTON_MAX = 30
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def _inv3(m: np.ndarray, out: np.ndarray) -> None:
-    """``out = inv(m)`` for a symmetric positive-definite 3x3 matrix (cofactors)."""
+    """``out = inv(m)`` for a 3x3 matrix (cofactors)."""
     a, b, c = m[0, 0], m[0, 1], m[0, 2]
     d, e, f = m[1, 0], m[1, 1], m[1, 2]
     g, h, i = m[2, 0], m[2, 1], m[2, 2]
     c00 = e * i - f * h
     c01 = f * g - d * i
     c02 = d * h - e * g
-    det = a * c00 + b * c01 + c * c02
-    r = 1.0 / det
+    r = 1.0 / (a * c00 + b * c01 + c * c02)
     out[0, 0] = c00 * r
     out[0, 1] = (c * h - b * i) * r
     out[0, 2] = (b * f - c * e) * r
@@ -96,7 +100,24 @@ def _inv3(m: np.ndarray, out: np.ndarray) -> None:
     out[2, 2] = (a * e - b * d) * r
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _mv(M: np.ndarray, j: int, u: np.ndarray, i: int) -> tuple[float, float, float]:
+    """``M[j] @ u[i]`` as three floats."""
+    return (
+        M[j, 0, 0] * u[i, 0] + M[j, 0, 1] * u[i, 1] + M[j, 0, 2] * u[i, 2],
+        M[j, 1, 0] * u[i, 0] + M[j, 1, 1] * u[i, 1] + M[j, 1, 2] * u[i, 2],
+        M[j, 2, 0] * u[i, 0] + M[j, 2, 1] * u[i, 1] + M[j, 2, 2] * u[i, 2],
+    )
+
+
+@numba.njit(cache=True, error_model="numpy", inline="always")
+def _quad(M: np.ndarray, j: int, a: np.ndarray, i: int, b: np.ndarray, k: int) -> float:
+    """``a[i] . M[j] @ b[k]``."""
+    p0, p1, p2 = _mv(M, j, b, k)
+    return a[i, 0] * p0 + a[i, 1] * p1 + a[i, 2] * p2
+
+
+@numba.njit(cache=True, error_model="numpy")
 def compute_forces(
     x: np.ndarray,
     v: np.ndarray,
@@ -108,31 +129,31 @@ def compute_forces(
     turb: np.ndarray,
     F: np.ndarray,
     Minv: np.ndarray,
-    mass: np.ndarray,
+    madd: np.ndarray,
 ) -> None:
     """External + joint forces ``F`` (N+1, 3) in N and inverse node masses ``Minv`` (N+1, 3, 3).
 
     ``Minv[0]`` is zero (the tow point is kinematic), as is ``Minv[N]`` when the body is pinned.
-    ``mass`` (3, 3) is scratch space.
+    ``madd`` (N+1, 3, 3) is scratch space for the mass matrices.
     """
     n = L.shape[0]
     F[:, :] = 0.0
-    madd = np.zeros((n + 1, 3, 3))
-    fa = np.zeros(3)
-    fb = np.zeros(3)
+    madd[:, :, :] = 0.0
     for i in range(n):
-        fa[:] = 0.0
-        fb[:] = 0.0
-        ma, sc = link_loads(x[i], x[i + 1], v[i], v[i + 1], L[i], par, prof_d, prof_f, turb, fa, fb)
-        for k in range(3):
-            F[i, k] += fa[k]
-            F[i + 1, k] += fb[k]
+        ma, sc = link_loads(x, v, i, L[i], par, prof_d, prof_f, turb, F)
         if ma > 0.0:
-            d = x[i + 1] - x[i]
-            d = d / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+            dx = x[i + 1, 0] - x[i, 0]
+            dy = x[i + 1, 1] - x[i, 1]
+            dz = x[i + 1, 2] - x[i, 2]
+            ln2 = dx * dx + dy * dy + dz * dz
+            d0 = dx
+            d1 = dy
+            d2 = dz
             for r in range(3):
+                dr = d0 if r == 0 else (d1 if r == 1 else d2)
                 for c in range(3):
-                    p = (1.0 if r == c else 0.0) - d[r] * d[c]
+                    dc = d0 if c == 0 else (d1 if c == 1 else d2)
+                    p = (1.0 if r == c else 0.0) - dr * dc / ln2
                     madd[i, r, c] += (1.0 - sc) * ma * p
                     madd[i + 1, r, c] += sc * ma * p
     # joints at interior nodes
@@ -140,43 +161,68 @@ def compute_forces(
     cj = par[CJ]
     if kj > 0.0 or cj > 0.0:
         for j in range(1, n):
-            da = x[j] - x[j - 1]
-            db = x[j + 1] - x[j]
-            la = math.sqrt(da[0] ** 2 + da[1] ** 2 + da[2] ** 2)
-            lb = math.sqrt(db[0] ** 2 + db[1] ** 2 + db[2] ** 2)
-            ta = da / la
-            tb = db / lb
-            # moment on link b (link a gets the opposite), N m
-            m_b = np.zeros(3)
+            ax = x[j, 0] - x[j - 1, 0]
+            ay = x[j, 1] - x[j - 1, 1]
+            az = x[j, 2] - x[j - 1, 2]
+            bx = x[j + 1, 0] - x[j, 0]
+            by = x[j + 1, 1] - x[j, 1]
+            bz = x[j + 1, 2] - x[j, 2]
+            la = math.sqrt(ax * ax + ay * ay + az * az)
+            lb = math.sqrt(bx * bx + by * by + bz * bz)
+            ax /= la
+            ay /= la
+            az /= la
+            bx /= lb
+            by /= lb
+            bz /= lb
+            mx = 0.0
+            my = 0.0
+            mz = 0.0
             if kj > 0.0:
-                cth = ta[0] * tb[0] + ta[1] * tb[1] + ta[2] * tb[2]
-                cth = min(1.0, max(-1.0, cth))
+                cth = min(1.0, max(-1.0, ax * bx + ay * by + az * bz))
                 th = math.acos(cth)
                 sth = math.sqrt(max(0.0, 1.0 - cth * cth))
                 ratio = th / sth if sth > 1e-8 else 1.0
-                # -k theta n with n = (ta x tb)/sin(theta)
-                m_b[0] -= kj * ratio * (ta[1] * tb[2] - ta[2] * tb[1])
-                m_b[1] -= kj * ratio * (ta[2] * tb[0] - ta[0] * tb[2])
-                m_b[2] -= kj * ratio * (ta[0] * tb[1] - ta[1] * tb[0])
+                # -k theta n, n = (t_a x t_b)/sin(theta)
+                mx -= kj * ratio * (ay * bz - az * by)
+                my -= kj * ratio * (az * bx - ax * bz)
+                mz -= kj * ratio * (ax * by - ay * bx)
             if cj > 0.0:
-                dva = v[j] - v[j - 1]
-                dvb = v[j + 1] - v[j]
-                wa = np.cross(ta, dva) / la
-                wb = np.cross(tb, dvb) / lb
-                m_b -= cj * (wb - wa)
-            # couple on link b: (M x t_b)/L_b at node j+1, opposite at node j
-            cb = np.cross(m_b, tb) / lb
-            ca = np.cross(-m_b, ta) / la
-            for k in range(3):
-                F[j + 1, k] += cb[k]
-                F[j, k] -= cb[k]
-                F[j, k] += ca[k]
-                F[j - 1, k] -= ca[k]
-    # body
+                ux = v[j, 0] - v[j - 1, 0]
+                uy = v[j, 1] - v[j - 1, 1]
+                uz = v[j, 2] - v[j - 1, 2]
+                wx = v[j + 1, 0] - v[j, 0]
+                wy = v[j + 1, 1] - v[j, 1]
+                wz = v[j + 1, 2] - v[j, 2]
+                # w_b - w_a with w = t x dv / L
+                mx -= cj * ((by * wz - bz * wy) / lb - (ay * uz - az * uy) / la)
+                my -= cj * ((bz * wx - bx * wz) / lb - (az * ux - ax * uz) / la)
+                mz -= cj * ((bx * wy - by * wx) / lb - (ax * uy - ay * ux) / la)
+            # couple on link b: (M x t_b)/L_b at node j+1, minus at node j
+            cbx = (my * bz - mz * by) / lb
+            cby = (mz * bx - mx * bz) / lb
+            cbz = (mx * by - my * bx) / lb
+            # couple on link a (moment -M): (-M x t_a)/L_a at node j, minus at node j-1
+            cax = -(my * az - mz * ay) / la
+            cay = -(mz * ax - mx * az) / la
+            caz = -(mx * ay - my * ax) / la
+            F[j + 1, 0] += cbx
+            F[j + 1, 1] += cby
+            F[j + 1, 2] += cbz
+            F[j, 0] += cax - cbx
+            F[j, 1] += cay - cby
+            F[j, 2] += caz - cbz
+            F[j - 1, 0] -= cax
+            F[j - 1, 1] -= cay
+            F[j - 1, 2] -= caz
+    # body: its added-mass diagonal goes into madd[n] directly
     bm = np.zeros(3)
-    body_loads(x[n], v[n], t, par, prof_d, prof_f, turb, F[n], bm)
-    # mass matrices
+    body_loads(x, v, n, t, par, prof_d, prof_f, turb, F, bm)
+    for r in range(3):
+        madd[n, r, r] += bm[r]
+    # mass matrices and linear relaxation damping
     mu = par[MU]
+    lin = par[LIN_DAMP]
     Minv[0, :, :] = 0.0
     for j in range(1, n + 1):
         mj = 0.5 * mu * L[j - 1]
@@ -185,43 +231,67 @@ def compute_forces(
         else:
             mj += par[BODY_M]
         for r in range(3):
-            for c in range(3):
-                mass[r, c] = madd[j, r, c]
-            mass[r, r] += mj
-        if j == n:
+            madd[j, r, r] += mj
+        if lin > 0.0:
             for r in range(3):
-                mass[r, r] += bm[r]
-        if par[LIN_DAMP] > 0.0:
-            for r in range(3):
-                F[j, r] -= par[LIN_DAMP] * mj * v[j, r]
-        _inv3(mass, Minv[j])
+                F[j, r] -= lin * mj * v[j, r]
+        _inv3(madd[j], Minv[j])
     if par[PIN_BODY] > 0.5:
         Minv[n, :, :] = 0.0
 
 
-@numba.njit(cache=True)
-def _thomas(a: np.ndarray, b: np.ndarray, c: np.ndarray, r: np.ndarray, out: np.ndarray) -> None:
-    """Solve the tridiagonal system ``a_i y_{i-1} + b_i y_i + c_i y_{i+1} = r_i`` into ``out``."""
+@numba.njit(cache=True, error_model="numpy")
+def _thomas(
+    a: np.ndarray, b: np.ndarray, c: np.ndarray, r: np.ndarray, out: np.ndarray, cp: np.ndarray
+) -> None:
+    """Solve ``a_i y_{i-1} + b_i y_i + c_i y_{i+1} = r_i`` into ``out`` (``cp`` scratch)."""
     n = b.shape[0]
-    cp = np.empty(n)
-    dp = np.empty(n)
     cp[0] = c[0] / b[0]
-    dp[0] = r[0] / b[0]
+    out[0] = r[0] / b[0]
     for i in range(1, n):
         den = b[i] - a[i] * cp[i - 1]
         cp[i] = c[i] / den
-        dp[i] = (r[i] - a[i] * dp[i - 1]) / den
-    out[n - 1] = dp[n - 1]
+        out[i] = (r[i] - a[i] * out[i - 1]) / den
     for i in range(n - 2, -1, -1):
-        out[i] = dp[i] - cp[i] * out[i + 1]
+        out[i] -= cp[i] * out[i + 1]
 
 
-@numba.njit(cache=True)
-def _mv(m: np.ndarray, u: np.ndarray) -> np.ndarray:
-    return m @ u
+@numba.njit(cache=True, error_model="numpy")
+def _directions(x: np.ndarray, n: int, out: np.ndarray) -> None:
+    for i in range(n):
+        dx = x[i + 1, 0] - x[i, 0]
+        dy = x[i + 1, 1] - x[i, 1]
+        dz = x[i + 1, 2] - x[i, 2]
+        ln = math.sqrt(dx * dx + dy * dy + dz * dz)
+        out[i, 0] = dx / ln
+        out[i, 1] = dy / ln
+        out[i, 2] = dz / ln
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
+def _constraint_kick(
+    base: np.ndarray, Minv: np.ndarray, T: np.ndarray, t: np.ndarray, s: float, out: np.ndarray
+) -> None:
+    """``out_j = base_j + s Minv_j (T_j t_j - T_{j-1} t_{j-1})`` for all nodes."""
+    n = T.shape[0]
+    for j in range(n + 1):
+        gx = 0.0
+        gy = 0.0
+        gz = 0.0
+        if j < n:
+            gx += T[j] * t[j, 0]
+            gy += T[j] * t[j, 1]
+            gz += T[j] * t[j, 2]
+        if j > 0:
+            gx -= T[j - 1] * t[j - 1, 0]
+            gy -= T[j - 1] * t[j - 1, 1]
+            gz -= T[j - 1] * t[j - 1, 2]
+        out[j, 0] = base[j, 0] + s * (Minv[j, 0, 0] * gx + Minv[j, 0, 1] * gy + Minv[j, 0, 2] * gz)
+        out[j, 1] = base[j, 1] + s * (Minv[j, 1, 0] * gx + Minv[j, 1, 1] * gy + Minv[j, 1, 2] * gz)
+        out[j, 2] = base[j, 2] + s * (Minv[j, 2, 0] * gx + Minv[j, 2, 1] * gy + Minv[j, 2, 2] * gz)
+
+
+@numba.njit(cache=True, error_model="numpy")
 def rattle_step(
     x: np.ndarray,
     v: np.ndarray,
@@ -239,127 +309,121 @@ def rattle_step(
     Minv: np.ndarray,
     lam: np.ndarray,
     tension: np.ndarray,
+    W3: np.ndarray,
+    W1: np.ndarray,
+    Wm: np.ndarray,
 ) -> int:
     """One RATTLE step from ``t_n`` to ``t_next`` in place; ``L`` already holds ``L(t_next)``.
 
     ``F``/``Minv`` hold the forces and inverse masses at ``t_n`` on entry and at ``t_next`` on
-    exit; ``lam`` (N,) the position multipliers (warm start), ``tension`` (N,) the link tensions at
-    ``t_next`` (N). Returns a status code.
+    exit; ``lam`` (N,) the position multipliers (warm start), ``tension`` (N,) the link tensions
+    at ``t_next`` (N). ``W3`` (6, N+1, 3), ``W1`` (7, N+1) and ``Wm`` (N+1, 3, 3) are scratch.
+    Returns a status code.
     """
     n = L.shape[0]
     h = 0.5 * dt * dt
     k = 0.5 * dt
     pin = par[PIN_BODY] > 0.5
-    # old link directions
-    tt = np.empty((n, 3))
-    for i in range(n):
-        d = x[i + 1] - x[i]
-        tt[i] = d / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+    tt = W3[0]  # old link directions
+    xp = W3[1]  # unconstrained drift
+    vh = W3[2]  # half-step velocity
+    xn = W3[3]  # constrained positions (Newton iterate)
+    ts = W3[4]  # new link directions
+    vs = W3[5]  # unconstrained end velocity
+    a = W1[0, :n]
+    b = W1[1, :n]
+    c = W1[2, :n]
+    r = W1[3, :n]
+    delta = W1[4, :n]
+    cp = W1[5, :n]
+    _directions(x, n, tt)
     # unconstrained half kick and drift
-    xp = np.empty_like(x)
-    vh = np.empty_like(v)
-    xp[0] = sheave_next
-    vh[0] = sheave_vel
     for j in range(1, n + 1):
-        vh[j] = v[j] + k * _mv(Minv[j], F[j])
-        xp[j] = x[j] + dt * vh[j]
+        f0, f1, f2 = _mv(Minv, j, F, j)
+        vh[j, 0] = v[j, 0] + k * f0
+        vh[j, 1] = v[j, 1] + k * f1
+        vh[j, 2] = v[j, 2] + k * f2
+        for q in range(3):
+            xp[j, q] = x[j, q] + dt * vh[j, q]
+    for q in range(3):
+        xp[0, q] = sheave_next[q]
+        vh[0, q] = sheave_vel[q]
     if pin:
-        xp[n] = x[n]
-        vh[n] = 0.0
-    # Newton on the multipliers: g_i = 1/2 (|d_i|^2 - L_i^2) = 0
-    xn = np.empty_like(x)
-    a = np.zeros(n)
-    b = np.zeros(n)
-    c = np.zeros(n)
-    r = np.zeros(n)
-    delta = np.zeros(n)
-    wt_same = np.empty((n, 3))  # (Minv_i + Minv_{i+1}) t_i
-    wt_up = np.empty((n, 3))  # Minv_{i+1} t_{i+1}
-    wt_dn = np.empty((n, 3))  # Minv_i t_{i-1}
-    for i in range(n):
-        wt_same[i] = _mv(Minv[i] + Minv[i + 1], tt[i])
-        if i + 1 < n:
-            wt_up[i] = _mv(Minv[i + 1], tt[i + 1])
-        if i > 0:
-            wt_dn[i] = _mv(Minv[i], tt[i - 1])
+        for q in range(3):
+            xp[n, q] = x[n, q]
+            vh[n, q] = 0.0
+    # Newton on the multipliers: g_i = 1/2 (|d_i|^2 - L_i^2) = 0, tridiagonal Jacobian with
+    # entries h d_i . Minv_i t_{i-1}, -h d_i . (Minv_i + Minv_{i+1}) t_i, h d_i . Minv_{i+1} t_{i+1}
     converged = False
     for _it in range(NEWTON_MAX):
-        for j in range(n + 1):
-            g = np.zeros(3)
-            if j < n:
-                g += lam[j] * tt[j]
-            if j > 0:
-                g -= lam[j - 1] * tt[j - 1]
-            xn[j] = xp[j] + h * _mv(Minv[j], g)
+        _constraint_kick(xp, Minv, lam, tt, h, xn)
         worst = 0.0
         for i in range(n):
-            d = xn[i + 1] - xn[i]
-            r[i] = -0.5 * (d[0] ** 2 + d[1] ** 2 + d[2] ** 2 - L[i] * L[i])
+            d0 = xn[i + 1, 0] - xn[i, 0]
+            d1 = xn[i + 1, 1] - xn[i, 1]
+            d2 = xn[i + 1, 2] - xn[i, 2]
+            r[i] = -0.5 * (d0 * d0 + d1 * d1 + d2 * d2 - L[i] * L[i])
             worst = max(worst, abs(r[i]) / (L[i] * L[i]))
-            b[i] = -h * (d[0] * wt_same[i, 0] + d[1] * wt_same[i, 1] + d[2] * wt_same[i, 2])
+            p0, p1, p2 = _mv(Minv, i, tt, i)
+            q0, q1, q2 = _mv(Minv, i + 1, tt, i)
+            b[i] = -h * (d0 * (p0 + q0) + d1 * (p1 + q1) + d2 * (p2 + q2))
             c[i] = 0.0
             a[i] = 0.0
             if i + 1 < n:
-                c[i] = h * (d[0] * wt_up[i, 0] + d[1] * wt_up[i, 1] + d[2] * wt_up[i, 2])
+                p0, p1, p2 = _mv(Minv, i + 1, tt, i + 1)
+                c[i] = h * (d0 * p0 + d1 * p1 + d2 * p2)
             if i > 0:
-                a[i] = h * (d[0] * wt_dn[i, 0] + d[1] * wt_dn[i, 1] + d[2] * wt_dn[i, 2])
+                p0, p1, p2 = _mv(Minv, i, tt, i - 1)
+                a[i] = h * (d0 * p0 + d1 * p1 + d2 * p2)
         if worst < NEWTON_TOL:
             converged = True
             break
-        _thomas(a, b, c, r, delta)
+        _thomas(a, b, c, r, delta, cp)
         for i in range(n):
             lam[i] += delta[i]
     if not converged:
         return NEWTON_FAILED
     # positions and constrained half-step velocities
+    _constraint_kick(vh, Minv, lam, tt, k, vh)
     for j in range(n + 1):
-        g = np.zeros(3)
-        if j < n:
-            g += lam[j] * tt[j]
-        if j > 0:
-            g -= lam[j - 1] * tt[j - 1]
-        vh[j] = vh[j] + k * _mv(Minv[j], g)
-        x[j] = xn[j]
-    x[0] = sheave_next
-    vh[0] = sheave_vel
-    # forces at the new positions
-    mass = np.empty((3, 3))
-    compute_forces(x, vh, L, t_next, par, prof_d, prof_f, turb_next, F, Minv, mass)
+        for q in range(3):
+            x[j, q] = xn[j, q]
+    for q in range(3):
+        x[0, q] = sheave_next[q]
+        vh[0, q] = sheave_vel[q]
+    # forces at the new positions (velocity-dependent loads use the half-step velocity)
+    compute_forces(x, vh, L, t_next, par, prof_d, prof_f, turb_next, F, Minv, Wm)
     # second half kick with velocity projection: t_i . (v_{i+1} - v_i) = Ldot_i
-    ts = np.empty((n, 3))
-    for i in range(n):
-        d = x[i + 1] - x[i]
-        ts[i] = d / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-    vs = np.empty_like(v)
-    vs[0] = sheave_vel
+    _directions(x, n, ts)
     for j in range(1, n + 1):
-        vs[j] = vh[j] + k * _mv(Minv[j], F[j])
+        f0, f1, f2 = _mv(Minv, j, F, j)
+        vs[j, 0] = vh[j, 0] + k * f0
+        vs[j, 1] = vh[j, 1] + k * f1
+        vs[j, 2] = vh[j, 2] + k * f2
+    for q in range(3):
+        vs[0, q] = sheave_vel[q]
     if pin:
-        vs[n] = 0.0
+        for q in range(3):
+            vs[n, q] = 0.0
     for i in range(n):
-        dv = vs[i + 1] - vs[i]
-        r[i] = -(ts[i, 0] * dv[0] + ts[i, 1] * dv[1] + ts[i, 2] * dv[2])
+        r[i] = -(
+            ts[i, 0] * (vs[i + 1, 0] - vs[i, 0])
+            + ts[i, 1] * (vs[i + 1, 1] - vs[i, 1])
+            + ts[i, 2] * (vs[i + 1, 2] - vs[i, 2])
+        )
         if i == 0:
             r[i] += ldot0
-        w = _mv(Minv[i] + Minv[i + 1], ts[i])
-        b[i] = -k * (ts[i, 0] * w[0] + ts[i, 1] * w[1] + ts[i, 2] * w[2])
+        b[i] = -k * (_quad(Minv, i, ts, i, ts, i) + _quad(Minv, i + 1, ts, i, ts, i))
         a[i] = 0.0
         c[i] = 0.0
         if i + 1 < n:
-            w = _mv(Minv[i + 1], ts[i + 1])
-            c[i] = k * (ts[i, 0] * w[0] + ts[i, 1] * w[1] + ts[i, 2] * w[2])
+            c[i] = k * _quad(Minv, i + 1, ts, i, ts, i + 1)
         if i > 0:
-            w = _mv(Minv[i], ts[i - 1])
-            a[i] = k * (ts[i, 0] * w[0] + ts[i, 1] * w[1] + ts[i, 2] * w[2])
-    _thomas(a, b, c, r, tension)
-    for j in range(n + 1):
-        g = np.zeros(3)
-        if j < n:
-            g += tension[j] * ts[j]
-        if j > 0:
-            g -= tension[j - 1] * ts[j - 1]
-        v[j] = vs[j] + k * _mv(Minv[j], g)
-    v[0] = sheave_vel
+            a[i] = k * _quad(Minv, i, ts, i, ts, i - 1)
+    _thomas(a, b, c, r, tension, cp)
+    _constraint_kick(vs, Minv, tension, ts, k, v)
+    for q in range(3):
+        v[0, q] = sheave_vel[q]
     # blow-up checks
     for j in range(n + 1):
         for q in range(3):
@@ -370,7 +434,7 @@ def rattle_step(
     return OK
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def integrate(
     x: np.ndarray,
     v: np.ndarray,
@@ -404,6 +468,10 @@ def integrate(
     with ``REMESH`` before a step that would take ``L_0`` outside ``[l0_low, l0_high]``.
     Returns ``(status, steps done)``.
     """
+    n = L.shape[0]
+    W3 = np.empty((6, n + 1, 3))
+    W1 = np.empty((7, n + 1))
+    Wm = np.empty((n + 1, 3, 3))
     sn = np.empty(3)
     for s in range(nsteps):
         tau = (s + 1) * dt
@@ -416,8 +484,52 @@ def integrate(
             sn[q] = sheave0[q] + sheave_vel[q] * tau
         status = rattle_step(
             x, v, L, l0_rate, t0 + tau, dt, sn, sheave_vel, par, prof_d, prof_f, turb,
-            F, Minv, lam, tension,
+            F, Minv, lam, tension, W3, W1, Wm,
         )
         if status != OK:
             return status, s
     return OK, nsteps
+
+
+@numba.njit(cache=True, error_model="numpy")
+def stability_limit(
+    L: np.ndarray,
+    tension: np.ndarray,
+    tension_ref: np.ndarray,
+    v: np.ndarray,
+    par: np.ndarray,
+    flow_speed: float,
+) -> float:
+    """Largest stable explicit step (s), the minimum over nodes of (module docstring)::
+
+        2 / sqrt(2 (T_a/L_a + T_b/L_b)/m_j + 16 k/(m_j L_min^2)),  2 m_j / (rho Cdn d l_j |v_r|)
+
+    with ``T = max(|tension|, |tension_ref|)``, dry node masses ``m_j`` and the node's share
+    ``l_j`` of cable; ``|v_r|`` is bounded by ``flow_speed`` plus the fastest node's speed.
+    """
+    n = L.shape[0]
+    mu = par[MU]
+    lmin = L[0]
+    vmax = 0.0
+    for i in range(n):
+        lmin = min(lmin, L[i])
+    for j in range(n + 1):
+        vmax = max(vmax, math.sqrt(v[j, 0] ** 2 + v[j, 1] ** 2 + v[j, 2] ** 2))
+    speed = flow_speed + vmax
+    w2max = 0.0
+    rate = 0.0
+    for j in range(1, n + 1):
+        ta = max(abs(tension[j - 1]), abs(tension_ref[j - 1]))
+        share = 0.5 * L[j - 1]
+        stiff = ta / L[j - 1]
+        if j < n:
+            tb = max(abs(tension[j]), abs(tension_ref[j]))
+            stiff += tb / L[j]
+            share += 0.5 * L[j]
+            m = mu * share
+        else:
+            m = mu * share + par[BODY_M]
+        w2 = 2.0 * stiff / m + 16.0 * par[KJ] / (m * lmin * lmin)
+        w2max = max(w2max, w2)
+        rate = max(rate, par[RHO] * par[CDN] * par[DIAM] * share * speed / m)
+    return 2.0 / max(math.sqrt(w2max), rate, 1e-9)

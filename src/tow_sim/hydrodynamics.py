@@ -72,7 +72,7 @@ LIN_DAMP = 26  # mass-proportional damping to the frame, 1/s (relaxation only; 0
 NPAR = 27
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy", inline="always")
 def flow_factor(depth: float, prof_d: np.ndarray, prof_f: np.ndarray) -> float:
     """Speed multiplier at ``depth`` below the waterline: ``np.interp(depth, prof_d, prof_f)``."""
     if prof_d.shape[0] == 0:
@@ -80,7 +80,7 @@ def flow_factor(depth: float, prof_d: np.ndarray, prof_f: np.ndarray) -> float:
     return np.interp(depth, prof_d, prof_f)
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def submerged_interval(za: float, zb: float, zw: float) -> tuple[float, float]:
     """Fractions ``(s0, s1)`` of a straight link below ``zw`` (``s0 == s1`` when dry)."""
     if za < zw and zb < zw:
@@ -93,35 +93,37 @@ def submerged_interval(za: float, zb: float, zw: float) -> tuple[float, float]:
     return sw, 1.0
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def link_loads(
-    xa: np.ndarray,
-    xb: np.ndarray,
-    va: np.ndarray,
-    vb: np.ndarray,
+    x: np.ndarray,
+    v: np.ndarray,
+    i: int,
     rest: float,
     par: np.ndarray,
     prof_d: np.ndarray,
     prof_f: np.ndarray,
     turb: np.ndarray,
-    fa: np.ndarray,
-    fb: np.ndarray,
+    F: np.ndarray,
 ) -> tuple[float, float]:
-    """Add the link's loads (N) to ``fa``/``fb``; return (added mass kg, its centroid ``sc``)."""
+    """Add the loads (N) of link ``i`` (nodes ``i``, ``i+1`` of ``x``/``v``) to ``F[i]``, ``F[i+1]``.
+
+    Returns (added mass of the submerged part kg, its centroid fraction ``sc``).
+    """
     rho = par[RHO]
     g = par[GRAV]
     zw = par[ZW]
-    dx = xb[0] - xa[0]
-    dy = xb[1] - xa[1]
-    dz = xb[2] - xa[2]
+    j = i + 1
+    dx = x[j, 0] - x[i, 0]
+    dy = x[j, 1] - x[i, 1]
+    dz = x[j, 2] - x[i, 2]
     ln = math.sqrt(dx * dx + dy * dy + dz * dz)
     tx = dx / ln
     ty = dy / ln
     tz = dz / ln
     w = par[MU] * g * rest
-    fa[2] -= 0.5 * w
-    fb[2] -= 0.5 * w
-    s0, s1 = submerged_interval(xa[2], xb[2], zw)
+    F[i, 2] -= 0.5 * w
+    F[j, 2] -= 0.5 * w
+    s0, s1 = submerged_interval(x[i, 2], x[j, 2], zw)
     phi = s1 - s0
     if phi <= 0.0:
         return 0.0, 0.5
@@ -129,14 +131,14 @@ def link_loads(
     ca = 1.0 - sc
     lsub = rest * phi
     buoy = rho * g * par[AREA] * lsub
-    fa[2] += ca * buoy
-    fb[2] += sc * buoy
+    F[i, 2] += ca * buoy
+    F[j, 2] += sc * buoy
     # relative velocity at the centroid of the submerged part
-    zc = xa[2] + sc * dz
+    zc = x[i, 2] + sc * dz
     fac = flow_factor(zw - zc, prof_d, prof_f)
-    rx = ca * va[0] + sc * vb[0] - (-par[SPEED] * fac + turb[0])
-    ry = ca * va[1] + sc * vb[1] - turb[1]
-    rz = ca * va[2] + sc * vb[2] - turb[2]
+    rx = ca * v[i, 0] + sc * v[j, 0] - (-par[SPEED] * fac + turb[0])
+    ry = ca * v[i, 1] + sc * v[j, 1] - turb[1]
+    rz = ca * v[i, 2] + sc * v[j, 2] - turb[2]
     d = par[DIAM]
     if par[PER_AXIS] > 0.5:
         k = -0.5 * rho * par[CDN] * d * lsub
@@ -154,16 +156,16 @@ def link_loads(
         gx = kn * nx + kt * vt * tx
         gy = kn * ny + kt * vt * ty
         gz = kn * nz + kt * vt * tz
-    fa[0] += ca * gx
-    fa[1] += ca * gy
-    fa[2] += ca * gz
-    fb[0] += sc * gx
-    fb[1] += sc * gy
-    fb[2] += sc * gz
+    F[i, 0] += ca * gx
+    F[i, 1] += ca * gy
+    F[i, 2] += ca * gz
+    F[j, 0] += sc * gx
+    F[j, 1] += sc * gy
+    F[j, 2] += sc * gz
     return par[CA] * rho * par[AREA] * lsub, sc
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def body_submerged_fraction(z: float, par: np.ndarray) -> float:
     """``f_b = clip((z_w - z)/D + 1/2, 0, 1)``: linear over the body diameter."""
     f = (par[ZW] - z) / par[BODY_D] + 0.5
@@ -174,30 +176,33 @@ def body_submerged_fraction(z: float, par: np.ndarray) -> float:
     return f
 
 
-@numba.njit(cache=True)
+@numba.njit(cache=True, error_model="numpy")
 def body_loads(
     x: np.ndarray,
     v: np.ndarray,
+    j: int,
     t: float,
     par: np.ndarray,
     prof_d: np.ndarray,
     prof_f: np.ndarray,
     turb: np.ndarray,
-    f: np.ndarray,
+    F: np.ndarray,
     madd: np.ndarray,
 ) -> None:
-    """Add the body's loads (N) to ``f`` (3,) and its added-mass diagonal (kg) to ``madd`` (3,)."""
+    """Add the loads (N) of the body at node ``j`` to ``F[j]`` and its added-mass diagonal (kg)
+    to ``madd`` (3,)."""
     rho = par[RHO]
     g = par[GRAV]
+    f = F[j]
     f[2] -= par[BODY_M] * g
-    fb = body_submerged_fraction(x[2], par)
+    fb = body_submerged_fraction(x[j, 2], par)
     if fb <= 0.0:
         return
     f[2] += rho * par[BODY_V] * g * fb
-    fac = flow_factor(par[ZW] - x[2], prof_d, prof_f)
-    rx = v[0] - (-par[SPEED] * fac + turb[0])
-    ry = v[1] - turb[1]
-    rz = v[2] - turb[2]
+    fac = flow_factor(par[ZW] - x[j, 2], prof_d, prof_f)
+    rx = v[j, 0] - (-par[SPEED] * fac + turb[0])
+    ry = v[j, 1] - turb[1]
+    rz = v[j, 2] - turb[2]
     if par[BODY_SPHERE] > 0.5:
         vr = math.sqrt(rx * rx + ry * ry + rz * rz)
         k = -0.5 * rho * fb * par[BODY_CDA] * vr

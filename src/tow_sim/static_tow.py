@@ -32,11 +32,10 @@ def _link_share(
     xa: np.ndarray, xb: np.ndarray, rest: float, par: np.ndarray, prof: tuple[np.ndarray, ...]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Loads (N) of one link at rest on its upper (``a``) and lower (``b``) node."""
-    fa = np.zeros(3)
-    fb = np.zeros(3)
-    zero = np.zeros(3)
-    link_loads(xa, xb, zero, zero, rest, par, prof[0], prof[1], zero, fa, fb)
-    return fa, fb
+    x = np.stack((xa, xb))
+    F = np.zeros((2, 3))
+    link_loads(x, np.zeros((2, 3)), 0, rest, par, prof[0], prof[1], np.zeros(3), F)
+    return F[0], F[1]
 
 
 def _shoot(
@@ -47,9 +46,10 @@ def _shoot(
     x = np.empty((n + 1, 3))
     T = np.empty(n)
     x[n] = body
-    load = np.zeros(3)
+    F = np.zeros((1, 3))
     zero = np.zeros(3)
-    body_loads(body, zero, 0.0, par, prof[0], prof[1], zero, load, np.zeros(3))
+    body_loads(body[None, :], np.zeros((1, 3)), 0, 0.0, par, prof[0], prof[1], zero, F, np.zeros(3))
+    load = F[0].copy()
     u = load / max(np.linalg.norm(load), 1e-300)
     for j in range(n, 0, -1):
         # fixed point u = normalize(load + share of link j-1 on node j (depends on u))

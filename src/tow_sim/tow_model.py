@@ -44,6 +44,7 @@ from tow_sim.cable_dynamics import (
     RUNAWAY,
     compute_forces,
     integrate,
+    stability_limit,
 )
 from tow_sim.flow import Turbulence, profile_arrays
 from tow_sim.static_tow import StaticSolveError, solve_static
@@ -336,7 +337,7 @@ class TowModel:
         u0 = zw + 0.5 * D - x[-1, 2]
         if u0 > 0.0:
             depth_int = u0 * u0 / (2.0 * D) if u0 <= D else u0 - 0.5 * D
-            potential -= rho * cfg.body_volume * g * depth_int
+            potential += rho * cfg.body_volume * g * depth_int
         if cfg.joint_stiffness > 0.0:
             t = np.diff(x, axis=0) / L[:, None]
             c = np.clip(np.sum(t[:-1] * t[1:], axis=1), -1.0, 1.0)
@@ -346,30 +347,10 @@ class TowModel:
     # ---- time stepping -----------------------------------------------------------------------
     def stability_step(self) -> float:
         """Largest stable explicit step (s) for the current state (see cable_dynamics)."""
-        cfg = self.cfg
-        L = self._L
-        n = L.size
-        m = np.zeros(n + 1)
-        m[1:] += 0.5 * cfg.mass_per_length * L
-        m[:-1] += 0.5 * cfg.mass_per_length * L
-        m[-1] += cfg.body_mass
-        T = np.maximum(np.abs(self._tension), np.abs(self._steady_tension))
-        w2 = np.zeros(n + 1)
-        w2[1:-1] = 2.0 * (T[:-1] / L[:-1] + T[1:] / L[1:]) / m[1:-1]
-        w2[-1] = 2.0 * T[-1] / L[-1] / m[-1]
-        if cfg.joint_stiffness > 0.0:
-            w2[1:] += 16.0 * cfg.joint_stiffness / (m[1:] * float(np.min(L)) ** 2)
-        omega = math.sqrt(float(np.max(w2[1:])))
-        speed = cfg.flow_speed * (1.0 + 3.0 * cfg.turbulence_intensity) + float(
-            np.max(np.linalg.norm(self._v, axis=1))
+        speed = self.cfg.flow_speed * (1.0 + 3.0 * self.cfg.turbulence_intensity)
+        return stability_limit(
+            self._L, self._tension, self._steady_tension, self._v, self._par, speed
         )
-        lump = np.zeros(n + 1)
-        lump[1:] += 0.5 * L
-        lump[:-1] += 0.5 * L
-        c = cfg.water_density * cfg.cd_normal * cfg.diameter * lump[1:] * max(speed, 1e-9)
-        drag_rate = float(np.max(c / m[1:]))
-        limit = 2.0 / max(omega, drag_rate, 1e-9)
-        return limit
 
     def step(
         self,
@@ -385,10 +366,16 @@ class TowModel:
         Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
         :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
         """
-        p_end = np.asarray(sheave_position, dtype=float).reshape(3)
-        v_in = np.asarray(sheave_velocity, dtype=float).reshape(3)
-        values = [t_end, payout, payout_rate, *p_end, *v_in]
-        if not all(math.isfinite(float(a)) for a in values):
+        p_end = np.array(sheave_position, dtype=float).reshape(3)
+        v_in = np.array(sheave_velocity, dtype=float).reshape(3)
+        t_end = float(t_end)
+        payout = float(payout)
+        payout_rate = float(payout_rate)
+        if not (
+            math.isfinite(t_end + payout + payout_rate)
+            and np.isfinite(p_end).all()
+            and np.isfinite(v_in).all()
+        ):
             raise ValueError(f"non-finite step input: t_end={t_end}, sheave={p_end}, "
                              f"velocity={v_in}, payout={payout}, rate={payout_rate}")
         lo, hi = self.payout_limits
@@ -442,9 +429,14 @@ class TowModel:
 
     # ---- internals ---------------------------------------------------------------------------
     def _refresh_forces(self) -> None:
+        """Forces and inverse masses for the current state (sized to the current mesh)."""
+        m = self._x.shape[0]
+        if self._F.shape[0] != m:
+            self._F = np.zeros((m, 3))
+            self._Minv = np.zeros((m, 3, 3))
         compute_forces(
             self._x, self._v, self._L, self._t, self._par, self._prof_d, self._prof_f,
-            self._turb.velocity, self._F, self._Minv, np.empty((3, 3)),
+            self._turb.velocity, self._F, self._Minv, np.empty((m, 3, 3)),
         )
 
     def _remesh(self) -> float:
@@ -477,8 +469,6 @@ class TowModel:
             self._lam = np.delete(self._lam, 0)
             self._tension = np.delete(self._tension, 0)
             self._steady_tension = np.delete(self._steady_tension, 0)
-        self._F = np.zeros_like(self._x)
-        self._Minv = np.zeros((self._x.shape[0], 3, 3))
         self._refresh_forces()
         return float(self._L[0]) - old
 
