@@ -192,8 +192,12 @@ class TowModel:
 
     @property
     def top_tension(self) -> float:
-        """Tension in the link at the sheave, N."""
-        return float(self._tension[0])
+        """Line tension at the tow point, N: the magnitude of the force the cable puts on the
+        sheave, ``|T_0 t_0 + F_0|`` (first-link tension plus the loads lumped on node 0, i.e.
+        half the first link's weight, buoyancy and drag)."""
+        d = self._x[1] - self._x[0]
+        f = self._tension[0] * d / np.linalg.norm(d) + self._F[0]
+        return float(np.linalg.norm(f))
 
     @property
     def top_angle(self) -> float:
@@ -244,7 +248,7 @@ class TowModel:
             trail_m=float(math.hypot(d[0], d[1])),
             depth_m=float(self.cfg.waterline_z - x[-1, 2]),
             top_angle_deg=math.degrees(self.top_angle),
-            top_tension_n=float(T[0]),
+            top_tension_n=self.top_tension,
         )
         return self._steady
 
