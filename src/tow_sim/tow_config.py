@@ -56,7 +56,8 @@ class TowConfig:
     ``length`` m (cylinder), ``diameter`` m, ``cd`` (frontal), ``drag_area`` m^2 (frontal,
     overrides the shape's), ``added_mass`` (cylinder: axial; sphere: isotropic; on rho*volume),
     ``cd_cross`` and ``added_mass_cross`` (cylinder cross-flow, on L*D and rho*volume),
-    ``buffeting.enabled|amplitude_coefficient|strouhal|lateral_ratio`` (sphere only).
+    ``buffeting.enabled|amplitude_coefficient|strouhal|lateral_ratio`` (sphere only;
+    ``buffeting.lift_coefficient`` is accepted for ``amplitude_coefficient``).
 
     Flow: ``flow.speed`` m/s (water flows at -x), ``flow.profile.depth`` m below the still
     waterline with ``flow.profile.factor`` (speed multiplier, linear interpolation, held beyond
@@ -184,7 +185,11 @@ class TowConfig:
             body_added_mass_cross=get_float(p, "body.added_mass_cross", 1.0, non_negative=True),
             buffeting=get_bool(p, "body.buffeting.enabled", False),
             buffeting_amplitude=get_float(
-                p, "body.buffeting.amplitude_coefficient", 0.1, non_negative=True
+                p,
+                "body.buffeting.amplitude_coefficient",
+                # accepted alias (the flume scenarios use it)
+                get_float(p, "body.buffeting.lift_coefficient", 0.1, non_negative=True),
+                non_negative=True,
             ),
             buffeting_strouhal=get_float(p, "body.buffeting.strouhal", 0.2, positive=True),
             buffeting_lateral_ratio=get_float(
