@@ -275,6 +275,15 @@ def test_tick_is_silent_while_fresh_and_holds_when_stale():
     assert "input /tow/angle" in {h.name for h in later.health if h.level == Level.STALE}
 
 
+def test_published_stamps_never_go_back_after_a_stale_period():
+    c = make("simplified_sheave")
+    run_good(c)
+    assert c.tick(0.7).publish  # stale: hold stamped with the clock
+    late = c.update(0.65, D, V, None, None)  # data lagging the clock: computed, not published
+    assert not late.publish and not late.holding
+    assert c.update(0.75, D, V, None, None).publish
+
+
 def test_tick_publishes_only_for_a_stale_displacement():
     c = make("rigorous_sheave")
     run_good(c)

@@ -25,6 +25,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
 
 STALE_TIMEOUT = 2.0
+LEAD = 1.0  # s, see test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input
 
 
 class Harness:
@@ -80,8 +81,8 @@ class Harness:
     def has_setpoint(self, stamp: float) -> bool:
         return any(abs(stamp_to_seconds(m.header.stamp) - stamp) < 1e-6 for m in self.setpoints)
 
-    def diag_has(self, *words: str) -> bool:
-        return any(all(w in line for w in words) for line in self.diagnostics)
+    def diag_has(self, *words: str, since: int = 0) -> bool:
+        return any(all(w in line for w in words) for line in self.diagnostics[since:])
 
     def close(self) -> None:
         self.executor.shutdown()
@@ -120,7 +121,10 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
             timeout=30.0,
         )
         assert connected, f"node did not come up: {node_process.poll()}"
-        t0 = time.time()
+        # Stamps run LEAD s ahead of the node's wall clock: the timer's hold setpoints (published
+        # before any data arrives, stamped with the clock) then never come after the data's
+        # stamps, which the node would not publish (the setpoint stream stays monotonic).
+        t0 = time.time() + LEAD
         theta = math.radians(22.0)
 
         # good input: the setpoint is the projection on the measured angle, stamped like the input
@@ -173,9 +177,10 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
         assert held[0].position[0] == pytest.approx(last_good, abs=1e-12)  # it holds the last payout
 
         # stale: nothing for longer than the timeout -> the timer publishes hold setpoints
-        count = len(h.setpoints)
+        count, seen = len(h.setpoints), len(h.diagnostics)
         assert h.spin_until(
-            lambda: h.diag_has("/sheave/displacement", "stale", "timeout"), STALE_TIMEOUT + 10.0
+            lambda: h.diag_has("/sheave/displacement", "stale", "timeout", since=seen),
+            LEAD + STALE_TIMEOUT + 10.0,
         )
         assert h.spin_until(lambda: len(h.setpoints) > count, 5.0)
         assert h.setpoints[-1].velocity[0] == pytest.approx(0.0, abs=1e-12) or h.spin_until(
@@ -186,14 +191,23 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
             assert all(math.isfinite(x) for x in (*m.position, *m.velocity)), m
         assert node_process.poll() is None, "the node died"
 
-        # and it recovers
-        t = time.time()
-        h.angle(t - 0.01, theta)
-        h.spin_until(lambda: False, 0.3)
-        h.sample(t, (0.0, 0.0, 0.2))
-        assert h.spin_until(lambda: h.has_setpoint(t), 10.0)
-        msg = next(m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - t) < 1e-6)
-        assert msg.position[0] == pytest.approx(0.2 * math.sin(theta), abs=1e-9)
+        # and it recovers (samples stamped no later than the timer's last hold are computed but
+        # not published, so the setpoint stream stays monotonic: send a few)
+        h.angle(time.time() + LEAD, theta)
+        h.spin_until(lambda: False, 0.2)
+        sent = []
+        for _ in range(10):
+            t = time.time() + LEAD
+            sent.append(t)
+            h.sample(t, (0.0, 0.0, 0.2))
+            h.spin_until(lambda: False, 0.03)
+        assert h.spin_until(lambda: any(h.has_setpoint(t) for t in sent), 10.0)
+        resumed = [
+            m for m in h.setpoints if any(abs(stamp_to_seconds(m.header.stamp) - t) < 1e-6 for t in sent)
+        ]
+        assert all(m.position[0] == pytest.approx(0.2 * math.sin(theta), abs=1e-9) for m in resumed)
+        stamps = [stamp_to_seconds(m.header.stamp) for m in h.setpoints[-len(resumed) - 3 :]]
+        assert stamps == sorted(stamps)
     finally:
         h.close()
     node_process.send_signal(signal.SIGINT)

@@ -183,6 +183,7 @@ class Compensator:
         self._hold_start: float | None = None
         self._hold_rate = 0.0
         self._last_t: float | None = None  # newest accepted displacement stamp or tick time
+        self._last_published: float | None = None  # stamp of the last setpoint with publish=True
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any], method: str) -> Compensator:
@@ -265,7 +266,18 @@ class Compensator:
         observed with :meth:`observe_velocity` at stamp ``t`` (else the newest one).
         ``measured_angle``/``angle_stamp``: the newest tow-line angle (rad) and its stamp; passing
         the same pair again is not a new sample. ``None`` = no new angle (use the held one).
+        ``publish`` is False unless ``t`` is newer than the last published setpoint.
         """
+        return self._monotonic(self._update(t, displacement, velocity, measured_angle, angle_stamp))
+
+    def _update(
+        self,
+        t: float,
+        displacement: Sequence[float] | np.ndarray,
+        velocity: Sequence[float] | np.ndarray | None,
+        measured_angle: float | None,
+        angle_stamp: float | None,
+    ) -> Setpoint:
         t = float(t)
         if measured_angle is not None:
             stamp = t if angle_stamp is None else float(angle_stamp)
@@ -342,10 +354,22 @@ class Compensator:
         # Only a stale displacement makes the timer publish: otherwise each displacement sample
         # already yields a (holding) setpoint and the timer's would interleave with them.
         displacement_stale = problems[0].name == health_name(DISPLACEMENT_TOPIC)
-        newer = displacement_stale and (self._last_t is None or t > self._last_t)
-        if newer:
+        if displacement_stale and (self._last_t is None or t > self._last_t):
             self._last_t = t
-        return self._hold(t, problems, publish=newer)
+        return self._monotonic(self._hold(t, problems, publish=displacement_stale))
+
+    def _monotonic(self, setpoint: Setpoint) -> Setpoint:
+        """Keep the published setpoint stream strictly increasing in time.
+
+        After a stale period the timer's hold setpoints carry the clock time, which can be newer
+        than the next displacement stamps (latency); those are then computed but not published.
+        """
+        if not setpoint.publish:
+            return setpoint
+        if self._last_published is not None and setpoint.t <= self._last_published:
+            return replace(setpoint, publish=False)
+        self._last_published = setpoint.t
+        return setpoint
 
     # --- internals --------------------------------------------------------------------------
 
