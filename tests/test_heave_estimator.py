@@ -3,11 +3,18 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
 
-from tow_compensation.heave_estimator import DriftFreeIntegrator, HeaveEstimator, HeaveFilterConfig
+from tow_compensation.heave_estimator import (
+    DriftFreeIntegrator,
+    HeaveEstimator,
+    HeaveFilterConfig,
+    bank_periods,
+    blend_weights,
+)
 from tow_compensation.scenario import ScenarioError
 
 
@@ -71,3 +78,34 @@ def test_config_errors() -> None:
         HeaveFilterConfig.from_params({"heave.order": 4, "heave.zeros": 5})
     with pytest.raises(ScenarioError, match=r"heave\.cutoff_period"):
         HeaveFilterConfig.from_params({"heave.cutoff_period": 0.1})
+
+
+def test_bank_and_blend_weights() -> None:
+    cfg = HeaveFilterConfig()
+    periods = bank_periods(cfg)
+    assert periods == [25.0, 50.0, 100.0, 200.0]
+    np.testing.assert_allclose(blend_weights(periods, 50.0), [0, 1, 0, 0], atol=1e-12)
+    w = blend_weights(periods, math.sqrt(50.0 * 100.0))  # halfway in log period
+    np.testing.assert_allclose(w, [0, 0.5, 0.5, 0])
+    np.testing.assert_allclose(blend_weights(periods, 5.0), [1, 0, 0, 0])
+    np.testing.assert_allclose(blend_weights(periods, 900.0), [0, 0, 0, 1])
+
+
+def test_adaptive_cutoff_follows_the_motion_period() -> None:
+    # a 4 s heave: T_m = 2 pi rms(v)/rms(a) = 4 s, so the cut-off goes to 10 x 4 = 40 s
+    cfg = HeaveFilterConfig(adaptive=True, period_time_constant=60.0)
+    est = HeaveEstimator(cfg)
+    w, dt = 2 * math.pi / 4.0, 0.05
+    t = np.arange(0.0, 900.0, dt)
+    z_hat = np.empty(t.size)
+    for i, tk in enumerate(t):
+        a = -(w**2) * math.sin(w * tk)
+        z_hat[i] = est.update(tk, np.eye(3), [0.0, 0.0, 9.81 + a]).displacement[2]
+    assert est.cutoff_period == pytest.approx(40.0, rel=0.03)
+    # the output is the blend of the two bank members around 40 s: sum_i w_i T_i(j w)
+    weights = blend_weights(bank_periods(cfg), est.cutoff_period)
+    h = sum(wi * replace(cfg, cutoff_period=p).transfer([w])[0]
+            for wi, p in zip(weights, bank_periods(cfg), strict=True))
+    assert abs(h - 1) > 0.005  # the blend is not perfect at 4 s, so the check below can fail
+    late = t > 600.0
+    np.testing.assert_allclose(z_hat[late], abs(h) * np.sin(w * t[late] + np.angle(h)), atol=2e-3)

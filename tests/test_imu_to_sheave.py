@@ -150,7 +150,8 @@ def _imu_run(core: ImuToSheave, motion: ShipMotion, imu: ImuModel, dt: float, n:
 def test_imu_input_follows_the_documented_transfer_function() -> None:
     # heave 1 m at 8 s and 10 deg pitch at 10 s, IMU 3 m forward of the CG; short filter for speed
     motion = ShipMotion.sinusoid([0, 0, 1.0, 0, 10 * DEG, 0], [0, 0, 1 / 8, 0, 1 / 10, 0])
-    params = {"input": "imu", "imu.offset": [3.0, 0.0, 1.0], "heave.cutoff_period": 40.0}
+    params = {"input": "imu", "imu.offset": [3.0, 0.0, 1.0], "heave.cutoff_period": 40.0,
+              "heave.adaptive": False}
     core = _core(**params)
     dt, n = 0.05, 8000
     run = _imu_run(core, motion, ImuModel.from_params(params), dt, n)

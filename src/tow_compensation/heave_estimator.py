@@ -31,34 +31,59 @@ axis of seakeeping (x surge, y sway, z heave) runs the same filter.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from math import comb
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 from scipy.linalg import expm
 
-from tow_compensation.scenario import Params, ScenarioError, get_float, get_int
+from tow_compensation.scenario import Params, ScenarioError, get_bool, get_float, get_int
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  #: m/s^2 in seakeeping (z up)
 
 
 @dataclass(frozen=True)
 class HeaveFilterConfig:
-    """``cutoff_period`` 2 pi / wc (s), filter order ``order`` (n), zeros at the origin ``zeros`` (m)."""
+    """``cutoff_period`` 2 pi / wc (s), filter order ``order`` (n), zeros at the origin ``zeros`` (m).
+
+    ``adaptive``: run a bank of filters with cut-off periods ``min_cutoff_period * 2^k`` up to
+    ``max_cutoff_period`` and blend the two that bracket ``cutoff_ratio * T_m``, where ``T_m`` is the
+    measured mean period of the vertical motion (see :class:`AdaptiveIntegrator`).
+    """
 
     cutoff_period: float = 120.0
     order: int = 5
     zeros: int = 3
+    adaptive: bool = True
+    cutoff_ratio: float = 10.0
+    min_cutoff_period: float = 25.0
+    max_cutoff_period: float = 200.0
+    period_time_constant: float = 120.0
 
     @classmethod
     def from_params(cls, p: Params) -> HeaveFilterConfig:
-        """Keys ``heave.cutoff_period`` (s), ``heave.order``, ``heave.zeros``."""
+        """Keys ``heave.cutoff_period`` (s), ``heave.order``, ``heave.zeros``, ``heave.adaptive``,
+        ``heave.cutoff_ratio``, ``heave.min_cutoff_period``, ``heave.max_cutoff_period`` (s),
+        ``heave.period_time_constant`` (s)."""
         cfg = cls(
             cutoff_period=get_float(p, "heave.cutoff_period", cls.cutoff_period, low=1.0),
             order=get_int(p, "heave.order", cls.order, low=2),
             zeros=get_int(p, "heave.zeros", cls.zeros, low=2),
+            adaptive=get_bool(p, "heave.adaptive", cls.adaptive),
+            cutoff_ratio=get_float(p, "heave.cutoff_ratio", cls.cutoff_ratio, low=2.0),
+            min_cutoff_period=get_float(p, "heave.min_cutoff_period", cls.min_cutoff_period, low=1.0),
+            max_cutoff_period=get_float(p, "heave.max_cutoff_period", cls.max_cutoff_period, low=1.0),
+            period_time_constant=get_float(
+                p, "heave.period_time_constant", cls.period_time_constant, positive=True
+            ),
         )
+        if cfg.max_cutoff_period < cfg.min_cutoff_period:
+            raise ScenarioError(
+                f"must be >= heave.min_cutoff_period={cfg.min_cutoff_period:g}, "
+                f"got {cfg.max_cutoff_period:g}",
+                key="heave.max_cutoff_period",
+            )
         if not 2 <= cfg.zeros <= cfg.order:
             raise ScenarioError(
                 f"must be between 2 and heave.order={cfg.order}, got {cfg.zeros}", key="heave.zeros"
@@ -155,6 +180,73 @@ class MotionEstimate:
     acceleration: NDArray[np.float64]
 
 
+def bank_periods(config: HeaveFilterConfig) -> list[float]:
+    """Cut-off periods of the adaptive bank: ``min * 2^k`` for k = 0.. while <= max (at least 2)."""
+    periods = [config.min_cutoff_period]
+    while periods[-1] * 2.0 <= config.max_cutoff_period * (1 + 1e-9) or len(periods) < 2:
+        periods.append(periods[-1] * 2.0)
+    return periods
+
+
+def blend_weights(periods: list[float], target: float) -> NDArray[np.float64]:
+    """Weights of the bank members: linear in log(period) between the two that bracket ``target``."""
+    logs = np.log(periods)
+    x = float(np.clip(math.log(target), logs[0], logs[-1]))
+    w = np.zeros(len(periods))
+    i = int(np.searchsorted(logs, x, side="right")) - 1
+    if i >= len(periods) - 1:
+        w[-1] = 1.0
+        return w
+    f = (x - logs[i]) / (logs[i + 1] - logs[i])
+    w[i], w[i + 1] = 1.0 - f, f
+    return w
+
+
+class AdaptiveIntegrator:
+    """A bank of drift-free integrators blended by the measured period of the vertical motion.
+
+    ``T_m = 2 pi sqrt(<v_z^2> / <a_z^2>)`` with exponentially weighted means (time constant
+    ``period_time_constant``) of the vertical velocity estimate of the member nearest
+    ``cutoff_period`` and the vertical acceleration; the target cut-off period is
+    ``cutoff_ratio * T_m`` clamped to the bank, and the output is the blend of the two bracketing
+    members (weights linear in log period). Each member is a valid drift-free estimate, so the blend
+    is one too, and a slowly moving weight causes no transient. Until one time constant has passed
+    the target is ``cutoff_period``.
+    """
+
+    def __init__(self, config: HeaveFilterConfig, axes: int = 3) -> None:
+        self.config = config
+        self.periods = bank_periods(config)
+        self.members = [DriftFreeIntegrator(replace(config, cutoff_period=T), axes) for T in self.periods]
+        self._ref = int(np.argmin([abs(math.log(T / config.cutoff_period)) for T in self.periods]))
+        self.reset()
+
+    def reset(self) -> None:
+        for m in self.members:
+            m.reset()
+        self._vv = 0.0
+        self._aa = 0.0
+        self._elapsed = 0.0
+        self.cutoff_period = self.config.cutoff_period
+        self.mean_period = math.nan
+
+    def update(self, dt: float, accel: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        u = np.asarray(accel, dtype=float)
+        outs = [m.update(dt, u) for m in self.members]
+        if dt > 0.0:
+            g = min(1.0, dt / self.config.period_time_constant)
+            self._vv += g * (float(outs[self._ref][1][-1]) ** 2 - self._vv)
+            self._aa += g * (float(u[-1]) ** 2 - self._aa)
+            self._elapsed += dt
+            if self._elapsed >= self.config.period_time_constant and self._aa > 0.0:
+                self.mean_period = 2.0 * math.pi * math.sqrt(self._vv / self._aa)
+                self.cutoff_period = self.config.cutoff_ratio * self.mean_period
+        w = blend_weights(self.periods, self.cutoff_period)
+        disp = sum(wi * o[0] for wi, o in zip(w, outs, strict=True) if wi > 0.0)
+        vel = sum(wi * o[1] for wi, o in zip(w, outs, strict=True) if wi > 0.0)
+        return np.asarray(disp), np.asarray(vel)
+
+
 class HeaveEstimator:
     """Specific force + attitude -> drift-free displacement and velocity of the IMU point.
 
@@ -165,13 +257,22 @@ class HeaveEstimator:
     """
 
     def __init__(self, config: HeaveFilterConfig | None = None, max_gap: float = 1.0) -> None:
-        self.filter = DriftFreeIntegrator(config)
+        cfg = config or HeaveFilterConfig()
+        self.filter: DriftFreeIntegrator | AdaptiveIntegrator = (
+            AdaptiveIntegrator(cfg) if cfg.adaptive else DriftFreeIntegrator(cfg)
+        )
         self.max_gap = max_gap
         self._t: float | None = None
 
     @property
     def config(self) -> HeaveFilterConfig:
         return self.filter.config
+
+    @property
+    def cutoff_period(self) -> float:
+        """The cut-off period in use, s (the blend target when adaptive)."""
+        f = self.filter
+        return f.cutoff_period if isinstance(f, AdaptiveIntegrator) else f.config.cutoff_period
 
     def reset(self) -> None:
         self.filter.reset()

@@ -56,6 +56,7 @@ from tow_compensation.scenario import Params, get_float, get_str, get_vector
 from tow_compensation.sheave_kinematics import (
     FRD_TO_FLU,
     NED_TO_ENU,
+    cross,
     displacement_from_rotation,
     heading_of,
     rot_z,
@@ -114,12 +115,14 @@ class ImuToSheaveConfig:
 @dataclass(frozen=True)
 class SheaveSample:
     """One output: ``stamp`` s, ``displacement`` m and ``velocity`` m/s (seakeeping); ``held`` when
-    it repeats the last valid displacement because the input sample was rejected."""
+    it repeats the last valid displacement because the input sample was rejected. ``position`` is
+    the CG displacement (surge, sway, heave) m it was computed from (measured or estimated)."""
 
     stamp: float
     displacement: Vector
     velocity: Vector
     held: bool = False
+    position: Vector | None = None
 
 
 def _wrap(angle: float) -> float:
@@ -167,7 +170,7 @@ class ImuToSheave:
         if self._last_t is not None and stamp - self._last_t > self.config.timeout:
             self._history.clear()
         self._history.append((stamp, d))
-        return self._emit(stamp, d, _backward_derivative(self._history))
+        return self._emit(stamp, d, _backward_derivative(self._history), Rh @ np.asarray(pos))
 
     def on_imu(
         self,
@@ -193,8 +196,13 @@ class ImuToSheave:
         est = self._heave.update(stamp, R, force)
         p = est.displacement - (R @ self._r - self._r)
         d = displacement_from_rotation(p, R, self._s)
-        v = est.velocity + R @ np.cross(omega, self._s - self._r)
-        return self._emit(stamp, d, v)
+        v = est.velocity + R @ cross(omega, self._s - self._r)
+        return self._emit(stamp, d, v, p)
+
+    @property
+    def heave_cutoff_period(self) -> float:
+        """Cut-off period (s) the IMU heave filter uses now (varies when ``heave.adaptive``)."""
+        return self._heave.cutoff_period
 
     # --- health ---------------------------------------------------------------------------------
 
@@ -243,14 +251,16 @@ class ImuToSheave:
             self._heading_ref = _wrap(self._heading_ref + gain * _wrap(psi - self._heading_ref))
         return self._heading_ref
 
-    def _emit(self, stamp: float, d: Vector, v: Vector) -> tuple[SheaveSample | None, list[Health]]:
+    def _emit(
+        self, stamp: float, d: Vector, v: Vector, position: Vector
+    ) -> tuple[SheaveSample | None, list[Health]]:
         self._last_t = stamp
         if not (np.all(np.isfinite(d)) and np.all(np.isfinite(v))):  # defensive: never publish NaN
             msg = "computed; holding the last valid displacement"
             bad = [problem(self.config.topic, "output", "non-finite", msg)]
             return self._reject(stamp, bad)
         self.accepted += 1
-        self._last = SheaveSample(stamp, d, v)
+        self._last = SheaveSample(stamp, d, v, position=position)
         self._status = ok(
             self.config.topic,
             f"ok ({self.config.input} input)",

@@ -46,6 +46,13 @@ def _vec3(value: ArrayLike, name: str) -> Vector:
     return arr
 
 
+def cross(a: ArrayLike, b: ArrayLike) -> Vector:
+    """Cross product of two 3-vectors (``numpy.cross`` is slow for single vectors)."""
+    ax, ay, az = np.asarray(a, dtype=float).reshape(3)
+    bx, by, bz = np.asarray(b, dtype=float).reshape(3)
+    return np.array([ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx])
+
+
 def rot_x(angle: float) -> Matrix:
     """Right-hand rotation about x by ``angle`` rad."""
     c, s = math.cos(angle), math.sin(angle)
@@ -236,7 +243,7 @@ def velocity_from_rotation(
     """:func:`sheave_velocity` with the attitude given as its rotation matrix ``R``."""
     off = _vec3(offset, "offset")
     omega = _vec3(angular_velocity_body, "angular_velocity_body")
-    return _vec3(velocity, "velocity") + np.asarray(R, dtype=float) @ np.cross(omega, off)
+    return _vec3(velocity, "velocity") + np.asarray(R, dtype=float) @ cross(omega, off)
 
 
 def heading_of(R: ArrayLike) -> float:

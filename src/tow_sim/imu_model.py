@@ -25,7 +25,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from tow_compensation.scenario import Params, ScenarioError, get_float, get_int, get_vector
-from tow_compensation.sheave_kinematics import quaternion_from_rotation, rotation
+from tow_compensation.sheave_kinematics import cross, quaternion_from_rotation, rotation
 from tow_sim.ship_motion import ShipState
 
 GRAVITY = np.array([0.0, 0.0, -9.81])  #: gravitational acceleration in seakeeping, m/s^2
@@ -109,7 +109,7 @@ class ImuModel:
         c = self.config
         R = rotation(state.attitude)
         w, alpha, r = state.angular_velocity, state.angular_acceleration, self._r
-        f = R.T @ (state.acceleration - GRAVITY) + np.cross(alpha, r) + np.cross(w, np.cross(w, r))
+        f = R.T @ (state.acceleration - GRAVITY) + cross(alpha, r) + cross(w, cross(w, r))
         f = f + np.asarray(c.accel_bias)
         w_meas = w + np.asarray(c.gyro_bias)
         if c.accel_noise > 0.0:
