@@ -109,7 +109,7 @@ def simulate(
             angle, angle_stamp = measured, t
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
         state = winch.advance(t, model.top_tension)
-        winch.command(setpoint.payout, setpoint.rate)
+        winch.command(setpoint.payout, setpoint.rate, t)
         trace.t.append(t)
         trace.body.append(np.array(model.body_position, dtype=float))
         trace.sheave.append(disp)

@@ -46,5 +46,7 @@
         resolution_deg: 0.087890625     # ASSUMPTION: 12-bit absolute encoder, 360/4096
     winch:
       model: dc_motor                   # Table 3 motor and PD gains (the winch core's defaults)
+      drum_radius: 0.01                 # ASSUMPTION: not given; a 10 mm spool keeps the settled line
+                                        # tension (~0.1 N) well inside what the Table 3 motor holds
     compensator:
       nominal_tow_angle_deg: 47.0       # ASSUMPTION: the settled angle of this set-up (see tow batch steady)

@@ -33,5 +33,8 @@
       added_mass: 0.1                   # ASSUMPTION: axial added-mass coefficient of a slender body
     flow:
       speed: 3.0                        # Table 1: nominal tow speed, m/s
+    winch:
+      model: ideal                      # section III: "does not account for any delays or dynamics
+                                        # associated with the winch itself" (see preliminary_winch)
     compensator:
       nominal_tow_angle_deg: 20.0       # ASSUMPTION: near the bare-cable critical angle for this line
