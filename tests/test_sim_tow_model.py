@@ -205,3 +205,18 @@ def test_non_physical_parameters_are_rejected_naming_key_and_value(key: str, val
         TowModel.from_params(_preliminary(**{key: value}))
     assert key in str(err.value)
     assert str(value) in str(err.value)
+
+
+def test_health_warns_when_a_link_would_be_slack() -> None:
+    p = _preliminary(**{"flow.speed": 0.0})
+    model = TowModel.from_params(p)
+    assert model.health().ok
+    off = np.array(p["sheave.offset"])
+    # lower the tow point of the hanging line at 10 m/s: the body's inertia and drag resist
+    # more than its wet weight pulls, so the rigid links push (a real cable would go slack)
+    for k in range(1, 6):
+        model.step(0.01 * k, off - np.array([0.0, 0.0, 0.1 * k]), [0, 0, -10.0], 0.0, 0.0)
+    h = model.health()
+    assert not h.ok
+    assert "compression" in h.message
+    assert float(h.values["min_tension_n"]) < 0.0

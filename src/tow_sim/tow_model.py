@@ -35,6 +35,7 @@ from typing import Any
 
 import numpy as np
 
+from tow_compensation.health import Health, Level
 from tow_sim import hydrodynamics as hd
 from tow_sim.cable_dynamics import (
     NEWTON_FAILED,
@@ -227,7 +228,25 @@ class TowModel:
 
     @property
     def waterline_z(self) -> float:
+        """Still waterline z in seakeeping, m."""
         return self.cfg.waterline_z
+
+    def health(self) -> Health:
+        """WARN when a link is in compression: a real cable would go slack there, the rigid
+        links of this model push instead (figures: time, least tension, which link)."""
+        i = int(np.argmin(self._tension))
+        values = {
+            "t_s": f"{self._t:.3f}",
+            "min_tension_n": f"{self._tension[i]:.3f}",
+            "link": str(i),
+            "links": str(self._L.size),
+            "top_tension_n": f"{self.top_tension:.3f}",
+        }
+        if self._tension[i] < 0.0:
+            return Health("tow_model", Level.WARN,
+                          f"link {i} in compression ({self._tension[i]:.1f} N): slack cable",
+                          values)
+        return Health("tow_model", Level.OK, "cable taut", values)
 
     # ---- set-up ------------------------------------------------------------------------------
     def settle(self) -> SteadyTow:
