@@ -75,12 +75,11 @@ def simulate(
     progress: Callable[[float], None] | None = None,
 ) -> tuple[dict[str, Any], RunTrace]:
     """Run one method on ``scenario`` for ``duration`` s; the steady-tow values and the trace."""
-    from tow_sim.tow_model import TowModel
-
     from tow_compensation.compensator import Compensator
     from tow_compensation.sheave_kinematics import sheave_displacement, sheave_velocity
     from tow_compensation.winch import Winch
     from tow_sim.angle_sensor import AngleSensor
+    from tow_sim.tow_model import TowModel
 
     if not (duration > 0 and math.isfinite(duration)):
         raise ScenarioError(f"duration must be a positive number of seconds, got {duration}")

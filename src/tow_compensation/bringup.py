@@ -198,15 +198,13 @@ def run_graph(
                 watcher.spin(0.5)
             return time.monotonic() - start
         sim_child: Child = group.start(sim.name, _node_argv(sim, scenario))
-        print(f"{label} graph up; tow_sim started", file=sys.stderr)
+        print(f"{label} graph up; tow_sim started (settling the tow)", file=sys.stderr)
+        progress = Progress(label, duration)
         while sim_child.popen.poll() is None:
             _check_alive(group, {"tow_sim"})
             watcher.spin(0.25)
-            wall = time.monotonic() - start
-            factor = watcher.sim_time / wall if wall > 0 else 0.0
-            print(f"\r{label} t = {watcher.sim_time:6.1f} / {duration:.0f} s  ({factor:4.1f}x real time)",
-                  end="", file=sys.stderr, flush=True)
-        print(file=sys.stderr)
+            progress.show(watcher.sim_time)
+        progress.close()
         if sim_child.popen.returncode != 0:
             raise LaunchError(f"node tow_sim exited with code {sim_child.popen.returncode}; "
                               f"its log ({sim_child.log_path}) ends:\n{sim_child.tail()}")
@@ -215,6 +213,35 @@ def run_graph(
         group.stop_all()
         watcher.close()
         lease.close()
+
+
+class Progress:
+    """Sim-time progress on stderr: a live line on a terminal, a line per 10% otherwise."""
+
+    def __init__(self, label: str, duration: float):
+        self.label, self.duration = label, duration
+        self.tty = sys.stderr.isatty()
+        self.first: tuple[float, float] | None = None  # (wall, sim) when sim time started moving
+        self.next_decile = 1
+
+    def show(self, sim_time: float) -> None:
+        now = time.monotonic()
+        if self.first is None:
+            if sim_time <= 0.0:
+                return
+            self.first = (now, sim_time)
+        wall = now - self.first[0]
+        factor = (sim_time - self.first[1]) / wall if wall > 0.5 else 0.0
+        text = f"{self.label} t = {sim_time:6.1f} / {self.duration:.0f} s  ({factor:4.1f}x real time)"
+        if self.tty:
+            print(f"\r{text}", end="", file=sys.stderr, flush=True)
+        elif sim_time >= self.next_decile * 0.1 * self.duration:
+            self.next_decile = int(10 * sim_time / self.duration) + 1
+            print(text, file=sys.stderr, flush=True)
+
+    def close(self) -> None:
+        if self.tty:
+            print(file=sys.stderr)
 
 
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:

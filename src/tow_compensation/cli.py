@@ -12,6 +12,8 @@ import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 
+from tow_compensation.middleware import apply_host_only
+
 #: Node name -> "module:function" running that node with rclpy arguments.
 NODES: dict[str, str] = {
     "ship_motion": "tow_sim.ship_motion_node:main",
@@ -64,6 +66,7 @@ def _load(target: str, what: str) -> Callable[[list[str]], int] | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tow`` console script."""
+    apply_host_only()  # before anything can start DDS in this process or its children
     args = list(sys.argv[1:] if argv is None else argv)
     if not args or args[0] in {"-h", "--help", "help"}:
         print(USAGE.format(nodes=", ".join(NODES)))
