@@ -220,3 +220,36 @@ def test_health_warns_when_a_link_would_be_slack() -> None:
     assert not h.ok
     assert "compression" in h.message
     assert float(h.values["min_tension_n"]) < 0.0
+
+
+def test_depth_profile_scales_the_flow() -> None:
+    """A profile with factor 0 everywhere is still water (the line hangs straight down); a
+    profile that weakens with depth trails the body less far than uniform flow."""
+    still = TowModel.from_params(_preliminary(**{
+        "flow.profile.depth": [0.0, 100.0], "flow.profile.factor": [0.0, 0.0]}))
+    assert still.steady.trail_m == pytest.approx(0.0, abs=1e-9)
+    assert math.degrees(still.top_angle) == pytest.approx(90.0)
+    uniform = TowModel.from_params(_preliminary())
+    weaker = TowModel.from_params(_preliminary(**{
+        "flow.profile.depth": [0.0, 30.0], "flow.profile.factor": [1.0, 0.5]}))
+    assert weaker.steady.trail_m < uniform.steady.trail_m
+    assert weaker.steady.depth_m > uniform.steady.depth_m
+
+
+@pytest.mark.parametrize("shape", ["cylinder", "sphere"])
+def test_body_drag_sets_the_line_angle_of_a_weightless_line(shape: str) -> None:
+    """With a neutrally buoyant, drag-free line the line is straight along the body's load:
+    tan(angle) = wet weight / (1/2 rho Cd A U^2), tension = |load| (analytic)."""
+    p = _preliminary(**{
+        "cable.density": 1025.0, "cable.cd_normal": 0.0, "cable.cd_tangential": 0.0,
+        "sheave.height_above_waterline": -1.0, "body.shape": shape, "body.cd": 0.3,
+    })
+    model = TowModel.from_params(p)
+    cfg = model.cfg
+    area = math.pi * cfg.body_diameter**2 / 4.0
+    drag = 0.5 * cfg.water_density * 0.3 * area * cfg.flow_speed**2
+    wet = cfg.body_wet_weight
+    d = np.diff(model.node_positions, axis=0)
+    angles = np.degrees(np.arctan2(-d[:, 2], -d[:, 0]))
+    assert np.allclose(angles, math.degrees(math.atan2(wet, drag)), atol=1e-9)
+    assert model.top_tension == pytest.approx(math.hypot(wet, drag), rel=1e-9)

@@ -257,7 +257,7 @@ class TowModel:
             raise SimulationBlowUp(self._t, f"static solver: {exc}") from exc
         self._x = x
         self._v = np.zeros_like(x)
-        self._v[0] = self._sheave_vel
+        self._sheave_vel = np.zeros(3)
         self._tension = T.copy()
         self._lam = T.copy()
         self._steady_tension = T.copy()
