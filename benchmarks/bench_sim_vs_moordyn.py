@@ -19,7 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from tow_sim.moordyn_reference import MoorDynReference, comparison_case
+from tow_sim.moordyn_reference import STEEL_E_PA, MoorDynReference, comparison_case
 from tow_sim.tow_model import TowModel
 
 #: Sheave motion of the moving run (paper Table 2 surge and heave): amplitude m, frequency Hz.
@@ -67,18 +67,19 @@ def run_moving(model: object, duration: float, offset: np.ndarray, *, payout: bo
     tension = np.empty(n + 1)
     angle = np.empty(n + 1)
     wall = 0.0
+    t0 = float(model.t)  # type: ignore[attr-defined]  # MoorDyn's clock runs on after settling
     for k in range(n + 1):
         body[k] = model.body_position  # type: ignore[attr-defined]
         tension[k] = model.top_tension  # type: ignore[attr-defined]
         angle[k] = model.top_angle  # type: ignore[attr-defined]
         if k == n:
             break
-        pos, vel = motion(t[k])
+        pos, vel = motion(t[k + 1])  # both codes take the tow point at the end of the step
         start = time.perf_counter()
         if payout:
-            model.step(t[k + 1], pos, vel, 0.0, 0.0)  # type: ignore[attr-defined]
+            model.step(t0 + t[k + 1], pos, vel, 0.0, 0.0)  # type: ignore[attr-defined]
         else:
-            model.step(t[k + 1], pos, vel)  # type: ignore[attr-defined]
+            model.step(t0 + t[k + 1], pos, vel)  # type: ignore[attr-defined]
         wall += time.perf_counter() - start
     return Run(t, body, tension, angle, wall, duration)
 
@@ -107,22 +108,35 @@ def _diff(a: Run, b: Run) -> dict[str, float]:
     }
 
 
+def _moordyn_run(case: dict, duration: float, offset: np.ndarray, ea_scale: float, dt: float
+                 ) -> tuple[object, Run, float]:
+    """Settle and run MoorDyn with EA scaled from steel and step ``dt``; steady, run, settle wall."""
+    cfg_area = math.pi * float(case["cable.diameter"]) ** 2 / 4.0
+    md = MoorDynReference.from_params(case, ea=ea_scale * STEEL_E_PA * cfg_area, dt=dt)
+    try:
+        start = time.perf_counter()
+        ref = md.settle()
+        settle_wall = time.perf_counter() - start
+        run = run_moving(md, duration, offset, payout=False)
+    finally:
+        md.close()
+    return ref, run, settle_wall
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--duration", type=float, default=60.0, help="simulated s of the moving run")
     parser.add_argument("--links", type=int, default=20)
     parser.add_argument("--moordyn-dt", type=float, default=2e-4,
-                        help="MoorDyn dtM, s (2e-4 is about its RK2 stability limit with steel EA)")
+                        help="MoorDyn dtM with steel EA, s (2e-4 is about its RK2 stability limit)")
     args = parser.parse_args()
     case = comparison_case(args.links)
     offset = np.asarray(case["sheave.offset"], dtype=float)
 
     ours = TowModel.from_params(case)
     steady = ours.settle()
-    md = MoorDynReference.from_params(case, dt=args.moordyn_dt)
-    start = time.perf_counter()
-    ref = md.settle()
-    md_settle_wall = time.perf_counter() - start
+    ours_dt = min(ours.cfg.dt, ours.cfg.stability_safety * ours.stability_step())
+    ref, run_md, md_settle_wall = _moordyn_run(case, args.duration, offset, 1.0, args.moordyn_dt)
     print(f"case: {args.links}-link 40 m steel line, 0.5 m sphere, 3 m/s, tow point 1 m below water")
     print(f"{'steady':<10} {'trail m':>10} {'depth m':>10} {'angle deg':>10} {'tension N':>10}")
     print(f"{'ours':<10} {steady.trail_m:10.3f} {steady.depth_m:10.3f} "
@@ -139,33 +153,38 @@ def main() -> None:
     print(f"\nmoving sheave: surge {SURGE[0]} m @ {SURGE[1]} Hz, heave {HEAVE[0]} m @ {HEAVE[1]} Hz, "
           f"{args.duration:.0f} s, coupling step {COUPLING_DT} s, stats after {TRANSIENT_S:.0f} s")
     run_ours = run_moving(ours, args.duration, offset, payout=True)
-    run_md = run_moving(md, args.duration, offset, payout=False)
-    md.close()
     s_ours, s_md = _stats(run_ours), _stats(run_md)
     print(f"{'':<10} " + " ".join(f"{k:>12}" for k in s_ours))
-    for name, s in (("ours", s_ours), ("MoorDyn", s_md)):
-        print(f"{name:<10} " + " ".join(f"{v:12.4f}" for v in s.values()))
+    for name, st in (("ours", s_ours), ("MoorDyn", s_md)):
+        print(f"{name:<10} " + " ".join(f"{v:12.4f}" for v in st.values()))
     diff = _diff(run_ours, run_md)
     print("difference ours - MoorDyn: " + ", ".join(f"{k} {v:.4f}" for k, v in diff.items()))
 
     # self-convergence: each code at half its step, same motion
     half = dict(case)
-    half["sim.dt"] = 0.5 * ours.dt if hasattr(ours, "dt") else 0.0025
+    half["sim.dt"] = 0.5 * ours_dt
     ours_half = TowModel.from_params(half)
     ours_half.settle()
     run_ours_half = run_moving(ours_half, args.duration, offset, payout=True)
-    md_half = MoorDynReference.from_params(case, dt=0.5 * args.moordyn_dt)
-    md_half.settle()
-    run_md_half = run_moving(md_half, args.duration, offset, payout=False)
-    md_half.close()
-    print("self-convergence (step vs half step): "
-          f"ours {_diff(run_ours, run_ours_half)}, MoorDyn {_diff(run_md, run_md_half)}")
+    _, run_md_half, _ = _moordyn_run(case, args.duration, offset, 1.0, 0.5 * args.moordyn_dt)
+    fmt = lambda d: ", ".join(f"{k} {v:.2g}" for k, v in d.items())  # noqa: E731
+    print(f"self-convergence, step vs half step: ours {fmt(_diff(run_ours, run_ours_half))}; "
+          f"MoorDyn {fmt(_diff(run_md, run_md_half))}")
 
-    ratio = run_md.wall_per_sim / run_ours.wall_per_sim
-    print(f"\nwall s per simulated s: ours {run_ours.wall_per_sim:.5f} "
-          f"({1 / run_ours.wall_per_sim:.0f}x real time), MoorDyn {run_md.wall_per_sim:.5f} "
-          f"({1 / run_md.wall_per_sim:.0f}x real time, dtM {args.moordyn_dt:g} s); "
-          f"MoorDyn / ours = {ratio:.1f}")
+    # a softer MoorDyn line (EA / 10, still under 0.1 % strain) allows a 3x larger step
+    soft_ref, run_soft, _ = _moordyn_run(case, args.duration, offset, 0.1, 3 * args.moordyn_dt)
+    print(f"MoorDyn with EA/10 (dtM {3 * args.moordyn_dt:g} s): trail {soft_ref.trail_m:.3f} m, "
+          f"depth {soft_ref.depth_m:.3f} m, tension {soft_ref.top_tension_n:.1f} N; "
+          f"vs steel EA {fmt(_diff(run_soft, run_md))}")
+
+    print("\nwall s per simulated s (moving run, stepping only):")
+    rows = [("ours", run_ours, f"step {ours_dt:.3g} s"),
+            ("MoorDyn", run_md, f"steel EA, dtM {args.moordyn_dt:g} s"),
+            ("MoorDyn", run_soft, f"EA/10, dtM {3 * args.moordyn_dt:g} s")]
+    for name, run, what in rows:
+        print(f"  {name:<8} {run.wall_per_sim:.5f}  ({1 / run.wall_per_sim:6.0f}x real time)  {what}")
+    print(f"ratio MoorDyn / ours: {run_md.wall_per_sim / run_ours.wall_per_sim:.2f} (steel EA), "
+          f"{run_soft.wall_per_sim / run_ours.wall_per_sim:.2f} (EA/10)")
 
 
 if __name__ == "__main__":

@@ -167,9 +167,9 @@ def moordyn_to_seakeeping(cfg: TowConfig, position: Any) -> Vector:
 class MoorDynReference:
     """One MoorDyn system built from a scenario; stepped like :class:`tow_sim.tow_model.TowModel`.
 
-    Read-outs are in the seakeeping frame: ``body_position``, ``top_tension`` (tension of the top
-    segment, N), ``top_angle`` (its angle below horizontal going aft, rad), ``node_positions``
-    ordered from the sheave (index 0) to the body (index N).
+    Read-outs are in the seakeeping frame: ``body_position``, ``top_tension`` (force on the
+    sheave, N), ``segment_tension`` (top segment, N), ``top_angle`` (top segment below
+    horizontal going aft, rad), ``node_positions`` from the sheave (index 0) to the body (N).
     """
 
     def __init__(
@@ -201,6 +201,7 @@ class MoorDynReference:
             moordyn.Init(self._system, self._sheave.tolist(), [0.0, 0.0, 0.0])
         self._body = moordyn.GetPoint(self._system, 1)
         self._line = moordyn.GetLine(self._system, 1)
+        self._fairlead_force: Vector | None = None
 
     @staticmethod
     def from_params(p: Mapping[str, Any], **kwargs: Any) -> MoorDynReference:
@@ -254,7 +255,8 @@ class MoorDynReference:
             return
         end = sheave_to_moordyn(self.cfg, np.asarray(sheave_position, dtype=float))
         velocity = (end - self._sheave) / dt
-        self._md.Step(self._system, self._sheave.tolist(), velocity.tolist(), self.t, dt)
+        force = self._md.Step(self._system, self._sheave.tolist(), velocity.tolist(), self.t, dt)
+        self._fairlead_force = np.asarray(force, dtype=float)[:3]
         self._sheave = end
         self.t = float(t_end)
 
@@ -304,7 +306,16 @@ class MoorDynReference:
 
     @property
     def top_tension(self) -> float:
-        """Tension of the top segment (at the sheave), N."""
+        """Line tension at the tow point, N: the magnitude of the force the line puts on the
+        sheave (MoorDyn's force on the coupled point: top-segment tension plus the loads lumped on
+        the top node), the same definition as ``TowModel.top_tension``."""
+        if self._fairlead_force is None:
+            return self.segment_tension
+        return float(np.linalg.norm(self._fairlead_force))
+
+    @property
+    def segment_tension(self) -> float:
+        """Tension in the top segment alone (MoorDyn's FAIRTEN), N."""
         return float(self._md.GetLineFairTen(self._line))
 
     @property
