@@ -17,7 +17,8 @@ IMU profiles (white noise given as a density, turned into a per-sample sigma at 
 - ``mru``: 10 ug/rtHz, 0.1 mg, 0.002 deg/s/rtHz, 0.01 deg (a marine MRU class).
 
 Run: ``.venv/bin/python benchmarks/bench_heave_estimation.py [--profile mems|mru|both]
-[--rate 50] [--duration 1200] [--warmup 600] [--cutoff 120] [--periods 3 5 8 ...]``.
+[--rate 50] [--duration 1200] [--warmup 600] [--fixed --cutoff 120] [--periods 3 5 8 ...]``.
+The filter is the default adaptive bank unless ``--fixed``. Takes about a minute per case.
 """
 
 from __future__ import annotations
@@ -95,7 +96,7 @@ def run(tp: float, profile: str, args: argparse.Namespace, seed: int) -> dict[st
         "sheave.offset": OFFSET,
         "input": "imu",
         "heave.cutoff_period": args.cutoff,
-        "heave.adaptive": args.adaptive,
+        "heave.adaptive": not args.fixed,
     }
     motion = ShipMotion.from_params(params)
     imu = ImuModel.from_params(params)
@@ -147,13 +148,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--rate", type=float, default=50.0, help="IMU rate, Hz")
     ap.add_argument("--duration", type=float, default=1200.0, help="measured window, s")
     ap.add_argument("--warmup", type=float, default=600.0, help="filter settling before measuring, s")
-    ap.add_argument("--cutoff", type=float, default=120.0, help="heave.cutoff_period, s")
-    ap.add_argument("--adaptive", action="store_true", help="heave.adaptive: true (filter bank)")
+    ap.add_argument("--cutoff", type=float, default=120.0,
+                    help="heave.cutoff_period, s (the start value when adaptive)")
+    ap.add_argument("--fixed", action="store_true", help="heave.adaptive: false (fixed --cutoff)")
     ap.add_argument("--periods", type=float, nargs="+", default=[3, 4, 5, 6, 8, 10, 12, 15, 20])
     ap.add_argument("--seed", type=int, default=1)
     args = ap.parse_args(argv)
     profiles = list(PROFILES) if args.profile == "both" else [args.profile]
-    mode = "adaptive cut-off" if args.adaptive else f"cut-off period {args.cutoff:g} s"
+    mode = f"fixed cut-off period {args.cutoff:g} s" if args.fixed else "adaptive cut-off"
     print(f"heave estimation, IMU-only, {args.rate:g} Hz, {mode}, warm-up {args.warmup:g} s, "
           f"window {args.duration:g} s, IMU at {IMU_OFFSET} m, sheave at {OFFSET} m")
     print(" ".join(f"{h:>{w}}" for h, _, w in COLUMNS))

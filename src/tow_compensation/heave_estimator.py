@@ -22,6 +22,13 @@ displacement response to a constant accelerometer bias (or a gravity mismatch) z
 having a simple zero at ``s = 0``; its transient settles in a few cut-off periods. The price is
 gain above 1 near the cut-off (peak ``|T|`` about 1.95 for n = 5) that amplifies noise there.
 
+Adaptive cut-off (``heave.adaptive``, default true). A fixed cut-off is a compromise: the noise
+of the estimate grows as ``cutoff_period^1.5`` (white accelerometer noise through ``T/s^2``), the
+in-band error shrinks as ``cutoff_period^-3``. Like commercial MRUs, the estimator measures the
+mean period of the vertical motion, ``T_m = 2 pi rms(v_z) / rms(a_z)``, and runs a bank of these
+filters (cut-off periods 25, 50, 100, 200 s by default) whose two members bracketing
+``cutoff_ratio * T_m`` (10 by default) are blended (see :class:`AdaptiveIntegrator`).
+
 Implementation: ``G_z`` and ``G_v`` share the state of ``1/D(s)`` in controllable canonical form
 (``x' = A x + B a``), discretised exactly for each step's ``dt`` (zero-order hold on the average
 of the two end accelerations, which removes the half-sample delay), cached per ``dt``. Each
