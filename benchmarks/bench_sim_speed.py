@@ -4,9 +4,10 @@ Runs the shipped ``preliminary`` scenario: the tow point follows the Table 2 shi
 (surge, heave, roll, pitch through the full rigid-body transform), no compensation (payout 0),
 the model stepped every ``--period`` s (default 0.01 s, the tow_sim node's ``sim.step_period``),
 for ``--duration`` simulated seconds. Prints wall seconds per simulated second and the
-real-time factor, for one process on one core. The JIT warm-up (compiling, or loading numba's
-on-disk cache) and the ship-motion evaluation are excluded: the sheave track is computed first,
-and the model takes one untimed step before the clock starts. The load average is printed
+real-time factor, for one process on one core (fastest of ``--repeat`` runs, plus the process
+CPU time, which other load on the machine disturbs less). The JIT warm-up (compiling, or loading
+numba's on-disk cache) and the ship-motion evaluation are excluded: the sheave track is computed
+first, and the model takes one untimed step before the clock starts. The load average is printed
 because the figures are only as good as the core is free.
 
 Also prints the uncompensated body motion (peak-to-peak in x and z) next to the paper's
@@ -53,15 +54,18 @@ def run(duration: float, period: float, payout_amplitude: float = 0.0) -> dict[s
     model.step(times[0], pos[0], vel[0], payout[0], rate[0])  # warm-up, not timed
     body = np.empty((times.size - 1, 3))
     start = time.perf_counter()
+    cpu_start = time.process_time()
     for i in range(1, times.size):
         model.step(times[i], pos[i], vel[i], payout[i], rate[i])
         body[i - 1] = model.body_position
     wall = time.perf_counter() - start
+    cpu = time.process_time() - cpu_start
     sim = times[-1] - times[0]
     settle = int(10.0 / period)  # skip the first 10 s (start-up from the static shape)
     return {
         "sim_s": sim,
         "wall_s": wall,
+        "cpu_s": cpu,
         "wall_per_sim": wall / sim,
         "rtf": sim / wall,
         "pp_x": float(np.ptp(body[settle:, 0])),
@@ -77,15 +81,22 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--duration", type=float, default=60.0, help="simulated seconds")
     ap.add_argument("--period", type=float, default=0.01, help="step() call period, s")
+    ap.add_argument("--repeat", type=int, default=3, help="runs per case; the fastest is shown")
     args = ap.parse_args()
     print(f"load average before: {os.getloadavg()[0]:.2f} (2 cores shared)")
     for label, amp in (("no payout", 0.0), ("payout +-2 m at 0.2 Hz", 2.0)):
-        r = run(args.duration, args.period, amp)
+        runs = [run(args.duration, args.period, amp) for _ in range(max(1, args.repeat))]
+        r = min(runs, key=lambda x: x["wall_s"])
         print(
             f"preliminary, 20 links, {label}: {r['sim_s']:.1f} s simulated in {r['wall_s']:.3f} s"
             f" wall -> {r['wall_per_sim'] * 1e3:.2f} ms wall per simulated s, real-time factor "
             f"{r['rtf']:.0f}x (step() every {args.period * 1e3:.0f} ms, integrator dt "
-            f"{r['dt'] * 1e3:.1f} ms; JIT warm-up excluded)"
+            f"{r['dt'] * 1e3:.1f} ms; JIT warm-up excluded; fastest of {len(runs)})"
+        )
+        print(
+            f"  process CPU time {r['cpu_s']:.3f} s -> {r['cpu_s'] / r['sim_s'] * 1e3:.2f} ms per "
+            f"simulated s ({r['sim_s'] / r['cpu_s']:.0f}x); wall of all runs: "
+            + ", ".join(f"{x['wall_s']:.3f} s" for x in runs)
         )
         print(
             f"  body motion p-p x {r['pp_x']:.3f} m, z {r['pp_z']:.3f} m (sheave p-p x "

@@ -253,3 +253,17 @@ def test_body_drag_sets_the_line_angle_of_a_weightless_line(shape: str) -> None:
     angles = np.degrees(np.arctan2(-d[:, 2], -d[:, 0]))
     assert np.allclose(angles, math.degrees(math.atan2(wet, drag)), atol=1e-9)
     assert model.top_tension == pytest.approx(math.hypot(wet, drag), rel=1e-9)
+
+
+def test_blow_up_restores_the_state_before_the_step() -> None:
+    p = _preliminary()
+    model = TowModel.from_params(p)
+    off = np.array(p["sheave.offset"])
+    model.step(0.01, off, [0, 0, 0], 0.0, 0.0)
+    before = model.node_positions
+    with pytest.raises(SimulationBlowUp):
+        model.step(0.011, off + np.array([5000.0, 0.0, 0.0]), [0, 0, 0], 0.0, 0.0)
+    assert model.t == pytest.approx(0.01)
+    assert np.array_equal(model.node_positions, before)
+    model.step(0.02, off, [0, 0, 0], 0.0, 0.0)  # and it carries on
+    assert np.all(np.isfinite(model.node_positions))

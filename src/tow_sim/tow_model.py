@@ -196,15 +196,16 @@ class TowModel:
         """Line tension at the tow point, N: the magnitude of the force the cable puts on the
         sheave, ``|T_0 t_0 + F_0|`` (first-link tension plus the loads lumped on node 0, i.e.
         half the first link's weight, buoyancy and drag)."""
-        d = self._x[1] - self._x[0]
-        f = self._tension[0] * d / np.linalg.norm(d) + self._F[0]
-        return float(np.linalg.norm(f))
+        x0, x1, f0 = self._x[0].tolist(), self._x[1].tolist(), self._F[0].tolist()
+        d = [b - a for a, b in zip(x0, x1, strict=True)]
+        k = float(self._tension[0]) / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        return math.sqrt(sum((k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)))
 
     @property
     def top_angle(self) -> float:
         """Tow-line angle at the sheave below horizontal, going aft, rad (x-z plane)."""
-        d = self._x[1] - self._x[0]
-        return math.atan2(-d[2], -d[0])
+        x0, x1 = self._x[0].tolist(), self._x[1].tolist()
+        return math.atan2(x0[2] - x1[2], x0[0] - x1[0])
 
     @property
     def cable_out(self) -> float:
@@ -389,22 +390,21 @@ class TowModel:
         Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
         :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
         """
-        p_end = np.array(sheave_position, dtype=float).reshape(3)
-        v_in = np.array(sheave_velocity, dtype=float).reshape(3)
+        px, py, pz = sheave_position
+        vx, vy, vz = sheave_velocity
+        px, py, pz, vx, vy, vz = float(px), float(py), float(pz), float(vx), float(vy), float(vz)
         t_end = float(t_end)
         payout = float(payout)
         payout_rate = float(payout_rate)
-        if not (
-            math.isfinite(t_end + payout + payout_rate)
-            and np.isfinite(p_end).all()
-            and np.isfinite(v_in).all()
-        ):
-            raise ValueError(f"non-finite step input: t_end={t_end}, sheave={p_end}, "
-                             f"velocity={v_in}, payout={payout}, rate={payout_rate}")
+        if not math.isfinite(t_end + payout + payout_rate + px + py + pz + vx + vy + vz):
+            raise ValueError(
+                f"non-finite step input: t_end={t_end}, sheave={[px, py, pz]}, "
+                f"velocity={[vx, vy, vz]}, payout={payout}, rate={payout_rate}"
+            )
         lo, hi = self.payout_limits
         if not lo <= payout <= hi:
             raise ValueError(f"payout {payout} m outside the cable's limits [{lo:.3f}, {hi:.3f}] m")
-        span = float(t_end) - self._t
+        span = t_end - self._t
         if span < -1e-12:
             raise ValueError(f"t_end {t_end} s is before the model time {self._t} s")
         if span <= 1e-12:
@@ -412,13 +412,39 @@ class TowModel:
         dt_max = min(self.cfg.dt, self.cfg.stability_safety * self.stability_step())
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         dt = span / nsteps
-        sheave_vel = (p_end - self._sheave) / span
+        s0 = self._sheave
+        sheave_vel = np.array(((px - s0[0]) / span, (py - s0[1]) / span, (pz - s0[2]) / span))
         restore = min(self._pending, RESTORE_RATE * span)
-        l0_target = self._l0_base + float(payout) - (self._pending - restore)
-        done_total = 0
-        stalled = False
+        l0_target = self._l0_base + payout - (self._pending - restore)
         noise = self._turb.deviates(nsteps)
         ou_a, ou_b = self._turb.coefficients(dt)
+        saved = self._snapshot()
+        try:
+            self._advance(nsteps, dt, sheave_vel, l0_target, noise, ou_a, ou_b)
+        except SimulationBlowUp:
+            self._restore(saved)
+            raise
+        self._t = t_end
+        self._sheave = np.array((px, py, pz))
+        self._sheave_vel = np.array((vx, vy, vz))
+        self._pending -= restore
+        self._l0_base = float(self._L[0]) - payout + self._pending
+        self._payout = payout
+        self._payout_rate = payout_rate
+
+    def _advance(
+        self,
+        nsteps: int,
+        dt: float,
+        sheave_vel: np.ndarray,
+        l0_target: float,
+        noise: np.ndarray,
+        ou_a: float,
+        ou_b: float,
+    ) -> None:
+        """Run ``nsteps`` integrator steps, re-meshing whenever the first link needs it."""
+        done_total = 0
+        stalled = False
         while done_total < nsteps:
             t0 = self._t
             remaining = nsteps - done_total
@@ -426,13 +452,15 @@ class TowModel:
             l0_rate = (l0_target - l0_now) / (remaining * dt)
             low = MERGE_AT * self._l_nom if self._L.size > 1 else 1e-3 * self._l_nom
             status, done = integrate(
-                self._x, self._v, self._L, t0, dt, remaining, self._sheave.copy(), sheave_vel,
+                self._x, self._v, self._L, t0, dt, remaining, self._sheave, sheave_vel,
                 l0_now, l0_rate, low, SPLIT_AT * self._l_nom, self._par, self._prof_d,
-                self._prof_f, self._turb.velocity, noise[done_total:], ou_a, ou_b, self._F,
-                self._Minv, self._lam, self._tension,
+                self._prof_f, self._turb.velocity, noise[done_total:] if done_total else noise,
+                ou_a, ou_b, self._F, self._Minv, self._lam, self._tension,
             )
             done_total += done
             self._t = t0 + done * dt
+            if status == OK:
+                return  # step() sets the end-of-step sheave position
             self._sheave = self._sheave + sheave_vel * (done * dt)
             if status == REMESH:
                 if done == 0 and stalled:
@@ -442,13 +470,22 @@ class TowModel:
                 continue
             if status != OK:
                 raise SimulationBlowUp(self._t + dt, self._blowup_detail(status))
-        self._t = float(t_end)
-        self._sheave = p_end.copy()
-        self._sheave_vel = v_in.copy()
-        self._pending -= restore
-        self._l0_base = float(self._L[0]) - float(payout) + self._pending
-        self._payout = float(payout)
-        self._payout_rate = float(payout_rate)
+
+    def _snapshot(self) -> tuple[Any, ...]:
+        """Everything a step changes, to restore it when the step blows up."""
+        # F and Minv are recomputed from x, v on restore; re-meshing replaces (never mutates)
+        # steady_tension, so keeping the reference is enough
+        return (
+            self._x.copy(), self._v.copy(), self._L.copy(), self._lam.copy(),
+            self._tension.copy(), self._steady_tension, self._turb.velocity.copy(), self._t,
+            self._sheave, self._pending, self._l0_base,
+        )
+
+    def _restore(self, saved: tuple[Any, ...]) -> None:
+        (self._x, self._v, self._L, self._lam, self._tension, self._steady_tension, turb,
+         self._t, self._sheave, self._pending, self._l0_base) = saved
+        self._turb.velocity[:] = turb
+        self._refresh_forces()
 
     # ---- internals ---------------------------------------------------------------------------
     def _refresh_forces(self) -> None:
