@@ -22,6 +22,7 @@ from geometry_msgs.msg import PoseStamped  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
+from visualization_msgs.msg import Marker  # noqa: E402
 
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
 
@@ -45,11 +46,16 @@ class Probe:
         self.clock: list[float] = []
         self.poses: list[tuple[float, tuple[float, float, float]]] = []
         self.diags: list[Any] = []
+        self.angles: list[tuple[str, float]] = []
+        self.cables: list[Any] = []
         self.node.create_subscription(Clock, "/clock", lambda m: self.clock.append(
             stamp_to_seconds(m.clock)), STREAM_QOS)
         self.node.create_subscription(PoseStamped, "/towfish/pose", self._on_pose, STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics",
                                       lambda m: self.diags.extend(m.status), STREAM_QOS)
+        self.node.create_subscription(JointState, "/tow/angle", lambda m: self.angles.append(
+            (m.name[0], m.position[0])), STREAM_QOS)
+        self.node.create_subscription(Marker, "/tow/cable", self.cables.append, STREAM_QOS)
         self.pub_pose = self.node.create_publisher(PoseStamped, "/ship/pose", STREAM_QOS)
         self.pub_winch = self.node.create_publisher(JointState, "/winch/state", STREAM_QOS)
         self.executor = SingleThreadedExecutor(context=self.context)
@@ -124,6 +130,16 @@ def test_free_run_publishes_clock_and_finite_poses_then_exits_at_duration(probe:
     assert x < -10.0 and z < -1.0
     steady = [s for s in probe.diags if s.name.endswith("steady tow")]
     assert steady and any(kv.key == "trail_m" for kv in steady[0].values)
+    # measured tow-line angle: 20-40 deg below horizontal for this tow, on the encoder's grid
+    assert probe.angles and {name for name, _ in probe.angles} == {"tow_line"}
+    count = math.radians(360.0 / 4096)
+    for _, angle in probe.angles:
+        assert 20.0 < math.degrees(angle) < 40.0
+        assert abs(angle / count - round(angle / count)) < 1e-6
+    marker = probe.cables[-1]
+    assert marker.type == Marker.LINE_STRIP and marker.header.frame_id == "seakeeping"
+    assert len(marker.points) == 21
+    assert (marker.points[0].x, marker.points[0].z) == pytest.approx((-5.5, 2.5), abs=1.0)
 
 
 def test_lockstep_waits_for_inputs_and_refuses_nan_payout(probe: Probe) -> None:
