@@ -267,3 +267,19 @@ def test_blow_up_restores_the_state_before_the_step() -> None:
     assert np.array_equal(model.node_positions, before)
     model.step(0.02, off, [0, 0, 0], 0.0, 0.0)  # and it carries on
     assert np.all(np.isfinite(model.node_positions))
+
+
+def test_deploy_and_recover_far_beyond_two_metres() -> None:
+    """+10 m at 1 m/s, then recover to -20 m: the mesh grows to 25 and shrinks to 10 links."""
+    p = _preliminary()
+    model = TowModel.from_params(p)
+    off = np.array(p["sheave.offset"])
+    t, payout = 0.0, 0.0
+    for rate, seconds in ((1.0, 10.0), (-1.0, 30.0)):
+        for _ in range(round(seconds / 0.02)):
+            t += 0.02
+            payout += rate * 0.02
+            model.step(t, off, [0, 0, 0], payout, rate)
+        assert model.cable_out == pytest.approx(40.0 + payout, abs=1e-3)
+        assert model.link_lengths.size == round((40.0 + payout) / 2.0)
+    assert model.health().ok
