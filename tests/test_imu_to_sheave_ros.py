@@ -107,24 +107,35 @@ def test_ship_motion_and_imu_to_sheave_in_lockstep_sim_time(probe: Probe) -> Non
             30.0,
         )
         assert up, f"graph did not come up: ship_motion rc={sm.poll()}, imu_to_sheave rc={its.poll()}"
-        probe.spin_until(lambda: False, 0.5)  # let the matched endpoints settle
+        # handshake: tick until the first output arrives (an early message can be lost while
+        # discovery completes), then run 60 lockstep ticks on from there
+        k0 = 0
+        while not probe.disp and k0 < 200:
+            probe.pub_clock.publish(Clock(clock=seconds_to_stamp(0.01 * k0)))
+            probe.spin_until(lambda: len(probe.disp) >= 1, 0.1)
+            k0 += 1
+        assert probe.disp, "no /sheave/displacement during the handshake"
+        probe.spin_until(lambda: False, 0.3)
+        probe.poses.clear()
+        probe.disp.clear()
+        probe.vel.clear()
         ticks = 60
         for k in range(1, ticks + 1):  # lockstep like tow_sim: next tick after the output for this one
-            probe.pub_clock.publish(Clock(clock=seconds_to_stamp(0.01 * k)))
+            probe.pub_clock.publish(Clock(clock=seconds_to_stamp(0.01 * (k0 + k))))
             got = probe.spin_until(lambda k=k: len(probe.disp) >= k and len(probe.vel) >= k, 5.0)
-            assert got, f"no /sheave/displacement for tick {k}"
+            assert got, f"no /sheave/displacement for tick {k0 + k}"
         probe.spin_until(lambda: False, 0.3)  # nothing extra may arrive
         # exactly one pose per 10 ms tick, stamped with the tick, and the sheave output with the same stamp
         assert [stamp_to_seconds(p.header.stamp) for p in probe.poses] == pytest.approx(
-            [0.01 * k for k in range(1, ticks + 1)], abs=1e-9
+            [0.01 * (k0 + k) for k in range(1, ticks + 1)], abs=1e-9
         )
         assert len(probe.disp) == ticks
         for pose, disp in zip(probe.poses, probe.disp, strict=True):
             assert disp.header.stamp == pose.header.stamp and disp.header.frame_id == "seakeeping"
             got = np.array([disp.vector.x, disp.vector.y, disp.vector.z])
             np.testing.assert_allclose(got, _expected(pose), atol=1e-9)
-        # heave 0.5 m at 0.7 Hz: by t = 0.6 s the sheave has clearly moved up
-        assert max(d.vector.z for d in probe.disp) > 0.3
+        # Table 2 motion: any 0.6 s window of the sheave height spans at least 0.26 m
+        assert np.ptp([d.vector.z for d in probe.disp]) > 0.2
         # the velocity is the derivative of the displacement (3-point backward difference)
         z = np.array([d.vector.z for d in probe.disp])
         vz = np.array([v.vector.z for v in probe.vel])
@@ -145,6 +156,12 @@ def test_imu_to_sheave_reports_bad_and_stale_input(probe: Probe) -> None:
             probe.pub_pose.publish(msg)
 
         now = time.time()
+        for i in range(100):  # the first message can be lost while discovery completes
+            pose(now - 0.1 + 0.001 * i, 0.25)
+            if probe.spin_until(lambda: len(probe.disp) >= 1, 0.1):
+                break
+        probe.spin_until(lambda: False, 0.2)
+        probe.disp.clear()
         pose(now, 0.25)
         assert probe.spin_until(lambda: len(probe.disp) == 1, 5.0)
         pose(now + 0.01, math.nan)
