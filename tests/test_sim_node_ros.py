@@ -182,3 +182,29 @@ def test_lockstep_timeout_steps_anyway_and_names_the_stale_input(probe: Probe) -
     finally:
         code, log = _stop(proc)
     assert code == 0, log
+
+
+def test_blow_up_is_reported_no_nan_pose_and_the_run_ends_with_status_1(probe: Probe) -> None:
+    # a ship pose 10 km off moves the tow point at 1e6 m/s: the model must refuse to go on
+    proc = _start("lockstep_timeout:=60.0", "sim.duration:=100.0", "sim.blowup_exit_after:=1.0")
+    try:
+        assert probe.spin_until(lambda: bool(probe.clock), 90), _stop(proc)[1]
+        assert probe.spin_until(
+            lambda: probe.node.count_subscribers("/ship/pose") > 0
+            and probe.node.count_subscribers("/winch/state") > 0, 10)
+        probe.feed(0.0, payout=0.0)
+        assert probe.spin_until(lambda: len(probe.clock) >= 2, 20)
+        probe.feed(0.01, payout=0.0, heave=1.0e4)
+        assert probe.spin_until(
+            lambda: any(s.level == b"\x02" and "blow-up" in s.message for s in probe.diags), 20)
+        poses_at_failure = len(probe.poses)
+        assert proc.poll() is None  # still alive, reporting
+        assert probe.spin_until(lambda: proc.poll() is not None, 30)
+    finally:
+        code, log = _stop(proc)
+    assert code == 1, log
+    assert len(probe.poses) == poses_at_failure
+    assert all(math.isfinite(v) for _, xyz in probe.poses for v in xyz)
+    error = next(s for s in probe.diags if s.level == b"\x02")
+    keys = {kv.key for kv in error.values}
+    assert {"t", "sheave_position", "payout_m", "detail"} <= keys

@@ -37,6 +37,7 @@ from tow_compensation.node_runtime import (
     seconds_to_stamp,
     stamp_to_seconds,
 )
+from tow_compensation.scenario import get_float
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.lockstep import SHIP_POSE, WINCH_STATE, SimLoop, SimNodeConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel
@@ -46,6 +47,11 @@ FRAME = "seakeeping"
 STARTUP_WAIT_S = 3.0
 #: Wall seconds between watchdog checks of the lockstep timeout.
 WATCHDOG_S = 0.02
+#: After a blow-up in a run with ``sim.duration`` (a ``tow launch`` graph), wall seconds the node
+#: keeps reporting on /diagnostics before it exits with status 1 so the launcher sees the failure
+#: (parameter ``sim.blowup_exit_after``). Without ``sim.duration`` it stays alive (no poses,
+#: diagnostics only) until stopped.
+BLOWUP_GRACE_S = 5.0
 
 
 class TowSimNode(Node):
@@ -58,6 +64,8 @@ class TowSimNode(Node):
         model = TowModel.from_params(params)
         self.loop = SimLoop(model, AngleSensor.from_params(params), self.config, SimulationBlowUp)
         self.cable_width = max(0.01, float(params.get("cable.diameter", 0.01)))
+        self.blowup_grace = get_float(params, "sim.blowup_exit_after", BLOWUP_GRACE_S,
+                                      non_negative=True)
         self.pub_pose = self.create_publisher(PoseStamped, "/towfish/pose", STREAM_QOS)
         self.pub_angle = self.create_publisher(JointState, "/tow/angle", STREAM_QOS)
         self.pub_cable = self.create_publisher(Marker, "/tow/cable", STREAM_QOS)
@@ -70,6 +78,8 @@ class TowSimNode(Node):
         self._subscriber_seen: float | None = None
         self._clock_wall = 0.0
         self._run_wall0 = 0.0
+        self._failed_wall: float | None = None
+        self.exit_code = 0
         self._timer = self.create_timer(WATCHDOG_S, self._on_timer)
         self.create_timer(self.config.diagnostics_period, self._on_diagnostics_timer)
         mode = "real time" if self.config.real_time else ("lockstep" if self.config.lockstep else "free run")
@@ -122,6 +132,7 @@ class TowSimNode(Node):
                     self._timer = self.create_timer(1e-4, self._on_timer)
             return
         if self.loop.failure is not None:
+            self._after_failure(now)
             return
         if self.config.real_time:
             due = int((now - self._run_wall0) / self.config.step_period + 1e-9)
@@ -150,6 +161,20 @@ class TowSimNode(Node):
             self._publish_step()
         else:
             self._flush_events()
+
+    def _after_failure(self, now: float) -> None:
+        if self._failed_wall is None:
+            self._failed_wall = now
+            message = self.loop.failure.message if self.loop.failure else ""
+            self.get_logger().error(f"tow_sim: {message}")
+            self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
+            self._timer.cancel()  # no more stepping: check back at 10 Hz
+            self._timer = self.create_timer(0.1, self._on_timer)
+        elif self.config.duration is not None and now - self._failed_wall > self.blowup_grace:
+            self.exit_code = 1
+            self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
+            self._timer.cancel()
+            rclpy.shutdown(context=self.context)
 
     def _finish(self) -> None:
         self.get_logger().info(f"tow_sim: reached sim.duration = {self.config.duration} s; stopping")
@@ -210,5 +235,14 @@ class TowSimNode(Node):
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the tow_sim node with ``--ros-args ...``; exit status."""
-    return run_node(TowSimNode, argv)
+    """Run the tow_sim node with ``--ros-args ...``; exit status (1 after a blow-up, see above)."""
+    made: list[TowSimNode] = []
+
+    def make() -> TowSimNode:
+        made.append(TowSimNode())
+        return made[-1]
+
+    code = run_node(make, argv)
+    if code == 0 and made and made[-1].exit_code:
+        return made[-1].exit_code
+    return code
