@@ -459,25 +459,28 @@ def integrate(
     Minv: np.ndarray,
     lam: np.ndarray,
     tension: np.ndarray,
-) -> tuple[int, int]:
+) -> tuple[int, int, float]:
     """Run up to ``nsteps`` RATTLE steps of ``dt`` from ``t0``.
 
     The tow point moves as ``sheave0 + sheave_vel (t - t0)``; the first link as
     ``L_0(t) = l0_start + l0_rate (t - t0)``. Turbulence is the Ornstein-Uhlenbeck update
     ``u' <- ou_a u' + ou_b xi_k`` with the given normal deviates ``noise[k]`` (3,). Stops early
     with ``REMESH`` before a step that would take ``L_0`` outside ``[l0_low, l0_high]``.
-    Returns ``(status, steps done)``.
+    Returns ``(status, steps done, sum of the first link's step-mean tension)``; the step-mean
+    tension ``(T + T')/2`` is the constraint impulse of the step divided by ``dt``, so the
+    tension averaged over the steps includes the impulses of tow-point velocity changes.
     """
     n = L.shape[0]
     W3 = np.empty((6, n + 1, 3))
     W1 = np.empty((7, n + 1))
     Wm = np.empty((n + 1, 3, 3))
     sn = np.empty(3)
+    tsum = 0.0
     for s in range(nsteps):
         tau = (s + 1) * dt
         l0 = l0_start + l0_rate * tau
         if l0 < l0_low or l0 > l0_high:
-            return REMESH, s
+            return REMESH, s, tsum
         L[0] = l0
         for q in range(3):
             turb[q] = ou_a * turb[q] + ou_b * noise[s, q]
@@ -487,8 +490,9 @@ def integrate(
             F, Minv, lam, tension, W3, W1, Wm,
         )
         if status != OK:
-            return status, s
-    return OK, nsteps
+            return status, s, tsum
+        tsum += 0.5 * (lam[0] + tension[0])
+    return OK, nsteps, tsum
 
 
 @numba.njit(cache=True, error_model="numpy")

@@ -148,6 +148,7 @@ class TowModel:
         self._tension = np.zeros(n)
         self._steady: SteadyTow | None = None
         self._steady_tension = np.zeros(n)
+        self._top_mean = 0.0  # first-link tension averaged over the last step, N
         self.settle()
 
     @classmethod
@@ -195,10 +196,12 @@ class TowModel:
     def top_tension(self) -> float:
         """Line tension at the tow point, N: the magnitude of the force the cable puts on the
         sheave, ``|T_0 t_0 + F_0|`` (first-link tension plus the loads lumped on node 0, i.e.
-        half the first link's weight, buoyancy and drag)."""
+        half the first link's weight, buoyancy and drag). ``T_0`` is the mean over the last
+        :meth:`step` (its constraint impulse / duration), so the inertia of the line and body
+        under the piecewise-linear tow-point motion is in it; it refers to mid-step."""
         x0, x1, f0 = self._x[0].tolist(), self._x[1].tolist(), self._F[0].tolist()
         d = [b - a for a, b in zip(x0, x1, strict=True)]
-        k = float(self._tension[0]) / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
+        k = self._top_mean / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
         return math.sqrt(sum((k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)))
 
     @property
@@ -262,6 +265,7 @@ class TowModel:
         self._tension = T.copy()
         self._lam = T.copy()
         self._steady_tension = T.copy()
+        self._top_mean = float(T[0])
         self._refresh_forces()
         d = x[-1] - x[0]
         self._steady = SteadyTow(
@@ -445,21 +449,24 @@ class TowModel:
         """Run ``nsteps`` integrator steps, re-meshing whenever the first link needs it."""
         done_total = 0
         stalled = False
+        tsum = 0.0
         while done_total < nsteps:
             t0 = self._t
             remaining = nsteps - done_total
             l0_now = float(self._L[0])
             l0_rate = (l0_target - l0_now) / (remaining * dt)
             low = MERGE_AT * self._l_nom if self._L.size > 1 else 1e-3 * self._l_nom
-            status, done = integrate(
+            status, done, part = integrate(
                 self._x, self._v, self._L, t0, dt, remaining, self._sheave, sheave_vel,
                 l0_now, l0_rate, low, SPLIT_AT * self._l_nom, self._par, self._prof_d,
                 self._prof_f, self._turb.velocity, noise[done_total:] if done_total else noise,
                 ou_a, ou_b, self._F, self._Minv, self._lam, self._tension,
             )
             done_total += done
+            tsum += part
             self._t = t0 + done * dt
             if status == OK:
+                self._top_mean = tsum / nsteps
                 return  # step() sets the end-of-step sheave position
             self._sheave = self._sheave + sheave_vel * (done * dt)
             if status == REMESH:
@@ -478,12 +485,12 @@ class TowModel:
         return (
             self._x.copy(), self._v.copy(), self._L.copy(), self._lam.copy(),
             self._tension.copy(), self._steady_tension, self._turb.velocity.copy(), self._t,
-            self._sheave, self._pending, self._l0_base,
+            self._sheave, self._pending, self._l0_base, self._top_mean,
         )
 
     def _restore(self, saved: tuple[Any, ...]) -> None:
         (self._x, self._v, self._L, self._lam, self._tension, self._steady_tension, turb,
-         self._t, self._sheave, self._pending, self._l0_base) = saved
+         self._t, self._sheave, self._pending, self._l0_base, self._top_mean) = saved
         self._turb.velocity[:] = turb
         self._refresh_forces()
 
