@@ -195,3 +195,25 @@ def test_imu_bad_input_holds() -> None:
     assert np.all(np.isfinite(out.displacement))
     out, bad = core.on_imu(0.02, [0, 0, 0, 1], [math.inf, 0, 0], [0, 0, 9.81])
     assert out is not None and out.held and "angular_velocity.x" in bad[0].message
+
+
+def test_imu_gaps_bridged_or_restarted() -> None:
+    motion = ShipMotion.sinusoid([0, 0, 1.0, 0, 0, 0], [0, 0, 1 / 8, 0, 0, 0])
+    imu = ImuModel.from_params({})
+    p = {"input": "imu", "heave.adaptive": False, "heave.cutoff_period": 40.0, "heave.max_gap": 5.0}
+    bridged, restarted = _core(**p), _core(**p)
+    for k in range(3000):
+        s = motion.state(0.05 * k)
+        r = imu.measure(s)
+        for core in (bridged, restarted):
+            core.on_imu(s.t, r.orientation, r.angular_velocity, r.linear_acceleration)
+    # 1 s gap (bridged) against a 7 s gap (> heave.max_gap: filter restarts from rest)
+    for core, t in ((bridged, 151.0), (restarted, 157.0)):
+        s = motion.state(t)
+        r = imu.measure(s)
+        out, bad = core.on_imu(t, r.orientation, r.angular_velocity, r.linear_acceleration)
+        assert out is not None and not bad
+        if core is bridged:
+            assert abs(out.displacement[2] - s.position[2]) < 0.2  # heave is -0.71 m here
+        else:
+            assert out.displacement[2] == 0.0 and abs(s.position[2]) > 0.3

@@ -67,12 +67,13 @@ class HeaveFilterConfig:
     min_cutoff_period: float = 25.0
     max_cutoff_period: float = 200.0
     period_time_constant: float = 120.0
+    max_gap: float = 10.0
 
     @classmethod
     def from_params(cls, p: Params) -> HeaveFilterConfig:
         """Keys ``heave.cutoff_period`` (s), ``heave.order``, ``heave.zeros``, ``heave.adaptive``,
         ``heave.cutoff_ratio``, ``heave.min_cutoff_period``, ``heave.max_cutoff_period`` (s),
-        ``heave.period_time_constant`` (s)."""
+        ``heave.period_time_constant`` (s), ``heave.max_gap`` (s)."""
         cfg = cls(
             cutoff_period=get_float(p, "heave.cutoff_period", cls.cutoff_period, low=1.0),
             order=get_int(p, "heave.order", cls.order, low=2),
@@ -84,6 +85,7 @@ class HeaveFilterConfig:
             period_time_constant=get_float(
                 p, "heave.period_time_constant", cls.period_time_constant, positive=True
             ),
+            max_gap=get_float(p, "heave.max_gap", cls.max_gap, positive=True),
         )
         if cfg.max_cutoff_period < cfg.min_cutoff_period:
             raise ScenarioError(
@@ -259,16 +261,18 @@ class HeaveEstimator:
 
     ``update(t, R, f)`` takes the attitude matrix ``R`` (IMU/base_link -> seakeeping) and the
     specific force ``f`` (m/s^2, IMU axes, +9.81 up at rest); the kinematic acceleration of the
-    IMU point in seakeeping is ``a = R f + g``. The first sample initialises the filter; a time
-    step longer than ``max_gap`` s (or a non-increasing one) restarts it.
+    IMU point in seakeeping is ``a = R f + g``. The first sample initialises the filter; a gap in
+    the samples up to ``max_gap`` s (default ``config.max_gap``) is bridged by the trapezoid of its
+    two end accelerations, which keeps the bias compensation the filter has built up; a longer gap
+    (or a non-increasing time) restarts it from rest.
     """
 
-    def __init__(self, config: HeaveFilterConfig | None = None, max_gap: float = 1.0) -> None:
+    def __init__(self, config: HeaveFilterConfig | None = None, max_gap: float | None = None) -> None:
         cfg = config or HeaveFilterConfig()
         self.filter: DriftFreeIntegrator | AdaptiveIntegrator = (
             AdaptiveIntegrator(cfg) if cfg.adaptive else DriftFreeIntegrator(cfg)
         )
-        self.max_gap = max_gap
+        self.max_gap = cfg.max_gap if max_gap is None else max_gap
         self._t: float | None = None
 
     @property

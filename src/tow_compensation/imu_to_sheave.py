@@ -36,7 +36,9 @@ dropped, WARN. A NaN/inf field or a quaternion whose norm is off by more than
 ``input.quaternion_tolerance`` (smaller errors are normalised): ERROR, and the output is the last
 valid displacement held with zero velocity (stamped with the sample's stamp), or nothing if there
 never was one. No valid sample for ``input.timeout`` s: STALE from :meth:`ImuToSheave.poll`; after
-such a gap the velocity history and the heave filter restart.
+such a gap the pose velocity history restarts. The IMU heave filter bridges gaps up to
+``heave.max_gap`` s (10 s) and restarts after longer ones (restarting throws away the settled bias
+compensation, a transient of several cut-off periods).
 """
 
 from __future__ import annotations
@@ -138,7 +140,7 @@ class ImuToSheave:
         self._r = np.asarray(config.imu_offset, dtype=float)
         self.guard = StreamGuard(config.topic, config.timeout)
         self._history: deque[tuple[float, Vector]] = deque(maxlen=3)
-        self._heave = HeaveEstimator(config.heave, max_gap=config.timeout)
+        self._heave = HeaveEstimator(config.heave)
         self._heading_ref: float | None = None
         self._last_t: float | None = None
         self._last: SheaveSample | None = None
