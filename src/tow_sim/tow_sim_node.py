@@ -7,9 +7,25 @@ this file only turns messages into numbers and back (topics and frames in DESIGN
 Subscribes ``/winch/state`` (JointState ``winch``: payout m, rate m/s) and ``/ship/pose``
 (PoseStamped, frame ``seakeeping``). Publishes ``/towfish/pose``, ``/tow/angle`` (JointState
 ``tow_line``, measured angle rad), ``/tow/cable`` (Marker LINE_STRIP), ``/diagnostics`` and
-``/clock``. Parameters: ``sim.step_period``, ``sim.duration``, ``lockstep``, ``lockstep_timeout``,
-``real_time``, ``sim.max_payout`` and every key TowModel reads (``-p scenario:=NAME`` or
-``--params-file``). It never uses ``use_sim_time`` itself: its timers run on wall time.
+``/clock``. Parameters (besides every key TowModel and AngleSensor read, from
+``-p scenario:=NAME`` or ``--params-file``):
+
+| parameter | default | meaning |
+|---|---|---|
+| ``sim.step_period`` | 0.01 | simulated s per step (the /clock tick) |
+| ``sim.duration`` | none | stop after this simulated time and exit with status 0 |
+| ``lockstep`` | true | wait for /ship/pose and /winch/state stamped >= t_k before stepping |
+| ``lockstep_timeout`` | 2.0 | wall s to wait, then step anyway and WARN naming the stale input |
+| ``real_time`` | false | pace steps on wall time on the latest inputs (live demos) |
+| ``sim.max_payout`` | none | refuse ``|payout|`` above this, m (the model's limits always apply) |
+| ``sim.min_cable_length`` | 0 | refuse payouts leaving no more than this much cable, m |
+| ``sim.cable_marker_period`` | 0.1 | simulated s between /tow/cable markers |
+| ``sim.diagnostics_period`` | 1.0 | wall s between periodic /diagnostics |
+| ``sim.blowup_exit_after`` | 5.0 | with ``sim.duration``: wall s after a blow-up before exit status 1 |
+
+It never uses ``use_sim_time`` itself: it owns the clock and its timers run on wall time. The
+lockstep step is taken in the input callbacks as soon as both inputs are in, so the executor is
+never blocked waiting. Poses are never NaN: after a blow-up no pose is published any more.
 """
 
 from __future__ import annotations
