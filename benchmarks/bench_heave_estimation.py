@@ -64,17 +64,24 @@ def significant_height(tp: float) -> float:
 
 
 def phase_lag_deg(est: np.ndarray, true: np.ndarray, dt: float, tp: float) -> float:
-    """Lag of est behind true at the cross-correlation peak (within +-Tp/4), in degrees of Tp."""
-    max_shift = int(tp / 4 / dt)
-    best, best_c = 0, -math.inf
+    """Lag of est behind true (positive = behind) in degrees of Tp: the peak of their
+    cross-correlation within +-Tp/4, refined between samples by a cosine through the top three."""
+    max_shift = max(2, int(tp / 4 / dt))
     n = true.size
-    for s in range(-max_shift, max_shift + 1):
-        a = est[max(s, 0) : n + min(s, 0)]
-        b = true[max(-s, 0) : n - max(s, 0)]
-        c = float(a @ b) / a.size
-        if c > best_c:
-            best, best_c = s, c
-    return 360.0 * best * dt / tp
+    shifts = np.arange(-max_shift, max_shift + 1)
+    corr = np.array([
+        float(est[max(s, 0) : n + min(s, 0)] @ true[max(-s, 0) : n - max(s, 0)]) / (n - abs(s))
+        for s in shifts
+    ])
+    i = int(np.argmax(corr))
+    frac = 0.0
+    if 0 < i < corr.size - 1:  # cosine through the top three (exact for one sinusoid)
+        c0, c1, c2 = corr[i - 1], corr[i], corr[i + 1]
+        ratio = (c0 + c2) / (2 * c1) if c1 > 0 else 2.0
+        if -1.0 < ratio < 1.0:
+            w = math.acos(ratio)
+            frac = math.atan2(c2 - c0, 2 * c1 * math.sin(w)) / w
+    return 360.0 * (shifts[i] + frac) * dt / tp
 
 
 def run(tp: float, profile: str, args: argparse.Namespace, seed: int) -> dict[str, float]:
