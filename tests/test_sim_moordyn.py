@@ -8,6 +8,7 @@ must agree within 2 %, the top tension within 3 %. Skipped when ``moordyn`` is n
 from __future__ import annotations
 
 import math
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -31,9 +32,15 @@ from tow_sim.tow_model import TowModel
 
 
 @pytest.fixture(scope="module")
-def reference() -> SteadyReference:
+def settled_moordyn() -> Iterator[tuple[MoorDynReference, SteadyReference]]:
     with MoorDynReference.from_params(comparison_case()) as md:
-        return md.settle()
+        steady = md.settle()
+        yield md, steady
+
+
+@pytest.fixture(scope="module")
+def reference(settled_moordyn) -> SteadyReference:
+    return settled_moordyn[1]
 
 
 @pytest.fixture(scope="module")
@@ -89,3 +96,29 @@ def test_node_order_and_frames_match_the_tow_model() -> None:
     assert nodes.shape == (5, 3)
     assert np.allclose(nodes[0], case["sheave.offset"])  # index 0 is the tow point
     assert nodes[-1][2] < nodes[0][2]
+
+
+def test_moving_sheave_body_motion_agrees(settled_moordyn) -> None:
+    """Tow point heaved 0.5 m at 0.7 Hz and surged 0.25 m at 0.5 Hz (paper Table 2) for 30 s:
+    the body's peak-to-peak motion agrees within 3 % and its path within 2 cm RMS (the numbers
+    and the top-tension difference are in docs/moordyn-comparison.md)."""
+    md, _ = settled_moordyn
+    case = comparison_case()
+    ours = TowModel.from_params(case)
+    ours.settle()
+    offset = np.asarray(case["sheave.offset"], dtype=float)
+    dt, t0, n = 0.01, md.t, 3000
+    bodies = np.empty((2, n, 3))
+    for k in range(1, n + 1):
+        t = k * dt
+        pos = offset + np.array([0.25 * math.sin(math.pi * t), 0.0, 0.5 * math.sin(1.4 * math.pi * t)])
+        ours.step(t, pos, np.zeros(3), 0.0, 0.0)
+        md.step(t0 + t, pos)
+        bodies[0, k - 1], bodies[1, k - 1] = ours.body_position, md.body_position
+    late = bodies[:, 2000:, :]  # after a 20 s transient
+    for axis in (0, 2):
+        pp_ours, pp_md = np.ptp(late[0, :, axis]), np.ptp(late[1, :, axis])
+        assert pp_md > 0.3
+        assert pp_ours == pytest.approx(pp_md, rel=0.03)
+    rms = np.sqrt(np.mean((late[0] - late[1]) ** 2, axis=0))
+    assert rms[0] < 0.02 and rms[2] < 0.02
