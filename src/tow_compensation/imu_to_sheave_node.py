@@ -47,14 +47,14 @@ class ImuToSheaveNode(Node):
         self.pub_vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         if cfg.input == "pose":
-            self.create_subscription(PoseStamped, "/ship/pose", self.on_pose, STREAM_QOS)
+            sub = self.create_subscription(PoseStamped, "/ship/pose", self.on_pose, STREAM_QOS)
         else:
-            self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS)
+            sub = self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS)
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_status, clock=steady)
         self._last_problem_wall = 0.0
         self.get_logger().info(
-            f"imu_to_sheave: input {cfg.input} ({cfg.topic}), imu.frame {cfg.imu_frame}, "
+            f"imu_to_sheave: input {cfg.input} ({sub.topic_name}), imu.frame {cfg.imu_frame}, "
             f"sheave.offset {cfg.offset}"
         )
 
