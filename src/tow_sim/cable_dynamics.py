@@ -34,14 +34,15 @@ Integrator: RATTLE (velocity Verlet with constraint projection; Andersen 1983)::
     F_{n+1} = F(x_{n+1}, v+, t_{n+1})               (velocity-dependent loads use v+)
     v_{n+1} = v+ + dt/2 M^-1 (F_{n+1} + G_{n+1}^T T')   T' from d/dt g = 0 (linear, tridiagonal)
 
-One force evaluation per step. The constraints remove the stiff axial mode (a steel cable's axial
-wave would need dt ~ 1e-5 s); what remains explicit has the stability limits (per node ``j``)::
+One force evaluation per step. The constraints remove the stiff axial mode (12 mm steel in 2 m
+elements: 2 sqrt(EA/(l m)) ~ 5e3 rad/s, i.e. explicit dt < 0.4 ms, less for finer meshes); what
+remains explicit has the stability limits (per node ``j``)::
 
     tension (transverse zig-zag)  dt < 2 / sqrt(2 (T_a/L_a + T_b/L_b) / m_j)
     joint stiffness               dt < 2 / sqrt(16 k / (m_j L_min^2))
     drag (linearised)             dt < 2 m_j / (rho Cdn d L |v_r|)
 
-For the preliminary case (steel 12 mm, 2 m links, ~1 kN) these allow ~60 ms; the model uses
+For the preliminary case (steel 12 mm, 2 m links, ~1 kN) these allow ~50 ms; the model uses
 ``min(sim.dt, sim.stability_safety * limit)``. RATTLE is symplectic and time-reversible for
 constant masses: with drag and damping off the energy error stays bounded, O(dt^2) (test 4).
 """

@@ -4,9 +4,10 @@ Formulation (defended in full in :mod:`tow_sim.cable_dynamics`): a chain of ``ca
 **rigid links** with lumped node masses, universal joints with rotational stiffness and damping,
 the tow point as a kinematic node moving with the sheave, and the paper's prismatic payout joint
 as a time-varying first-link length with re-meshing. Rigid links, as in the paper's SimMechanics
-model, remove the axial wave of a steel cable (which would force ~1e-5 s steps with explicit
-axial springs); the constraint tensions are solved implicitly each step by RATTLE (a tridiagonal
-Newton solve), leaving only the mild transverse/drag limits (~10-60 ms for the preliminary case).
+model, remove the axial mode of a steel cable (EA ~ 2e7 N on 2 m, 2 kg elements: highest axial
+frequency 2 sqrt(EA/(l m)) ~ 5e3 rad/s, explicit steps < 0.4 ms; MoorDyn runs such a line at
+0.2 ms); the constraint tensions are solved implicitly each step by RATTLE (a tridiagonal Newton
+solve), leaving only the mild transverse/drag limits (~50 ms for the preliminary case).
 
 Frames and units: seakeeping frame (x forward, y port, z up, origin at the ship's mean CG), SI.
 The water flows at ``-x`` with ``flow.speed``; the still waterline is
