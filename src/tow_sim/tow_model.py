@@ -289,7 +289,10 @@ class TowModel:
         if np.any(L <= 0.0):
             raise ValueError("coincident nodes")
         v = np.zeros_like(x) if velocities is None else np.array(velocities, dtype=float)
+        if v.shape != x.shape or not np.all(np.isfinite(v)):
+            raise ValueError(f"velocities must be finite {x.shape}, got shape {v.shape}")
         self._x, self._v, self._L = x, v, L
+        self._top_mean = 0.0
         self._l0_base = L[0] - self._payout
         self._pending = 0.0
         n = L.shape[0]
@@ -301,7 +304,8 @@ class TowModel:
     def pin_body(self, position: np.ndarray) -> None:
         """Test configuration: hold the body node fixed at ``position`` (both ends pinned).
 
-        The cable starts as a symmetric V between the pins; run :meth:`relax` to settle it.
+        The cable starts as a symmetric V between the pins; run :meth:`relax` to settle it
+        (:meth:`settle`, the towed static solution, does not apply to a pinned body).
         """
         p = np.asarray(position, dtype=float)
         span = p - self._sheave
