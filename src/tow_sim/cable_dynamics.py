@@ -41,6 +41,7 @@ remains explicit has the stability limits (per node ``j``)::
     tension (transverse zig-zag)  dt < 2 / sqrt(2 (T_a/L_a + T_b/L_b) / m_j)
     joint stiffness               dt < 2 / sqrt(16 k / (m_j L_min^2))
     drag (linearised)             dt < 2 m_j / (rho Cdn d L |v_r|)
+    joint damping                 dt < 2 m_j L_min^2 / (16 c)
 
 For the preliminary case (steel 12 mm, 2 m links, ~1 kN) these allow ~50 ms; the model uses
 ``min(sim.dt, sim.stability_safety * limit)``. RATTLE is symplectic and time-reversible for
@@ -507,7 +508,8 @@ def stability_limit(
 ) -> float:
     """Largest stable explicit step (s), the minimum over nodes of (module docstring)::
 
-        2 / sqrt(2 (T_a/L_a + T_b/L_b)/m_j + 16 k/(m_j L_min^2)),  2 m_j / (rho Cdn d l_j |v_r|)
+        2 / sqrt(2 (T_a/L_a + T_b/L_b)/m_j + 16 k/(m_j L_min^2)),  2 m_j / (rho Cdn d l_j |v_r|),
+        2 m_j L_min^2 / (16 c)      (joint damping, first-order decay of the zig-zag mode)
 
     with ``T = max(|tension|, |tension_ref|)``, dry node masses ``m_j`` and the node's share
     ``l_j`` of cable; ``|v_r|`` is bounded by ``flow_speed`` plus the fastest node's speed.
@@ -537,4 +539,5 @@ def stability_limit(
         w2 = 2.0 * stiff / m + 16.0 * par[KJ] / (m * lmin * lmin)
         w2max = max(w2max, w2)
         rate = max(rate, par[RHO] * par[CDN] * par[DIAM] * share * speed / m)
+        rate = max(rate, 16.0 * par[CJ] / (m * lmin * lmin))
     return 2.0 / max(math.sqrt(w2max), rate, 1e-9)
