@@ -98,27 +98,40 @@ def test_node_order_and_frames_match_the_tow_model() -> None:
     assert nodes[-1][2] < nodes[0][2]
 
 
-def test_moving_sheave_body_motion_agrees(settled_moordyn) -> None:
+def test_moving_sheave_body_motion_and_tension_agree(settled_moordyn) -> None:
     """Tow point heaved 0.5 m at 0.7 Hz and surged 0.25 m at 0.5 Hz (paper Table 2) for 30 s:
-    the body's peak-to-peak motion agrees within 3 % and its path within 2 cm RMS (the numbers
-    and the top-tension difference are in docs/moordyn-comparison.md)."""
+    the body's peak-to-peak motion agrees within 3 %, its path within 2 cm RMS, and the top
+    tension within 3 % RMS of its mean (numbers in docs/moordyn-comparison.md). MoorDyn is fed
+    the tow-point path every 1 ms and its tension averaged over each 10 ms step of ours: fed only
+    every 10 ms, its elastic line rings after each change of tow-point velocity."""
     md, _ = settled_moordyn
     case = comparison_case()
     ours = TowModel.from_params(case)
     ours.settle()
     offset = np.asarray(case["sheave.offset"], dtype=float)
-    dt, t0, n = 0.01, md.t, 3000
+
+    def path(t: float) -> np.ndarray:
+        return offset + np.array([0.25 * math.sin(math.pi * t), 0.0, 0.5 * math.sin(1.4 * math.pi * t)])
+
+    t0, n, sub = md.t, 3000, 10
     bodies = np.empty((2, n, 3))
+    tension = np.empty((2, n))
     for k in range(1, n + 1):
-        t = k * dt
-        pos = offset + np.array([0.25 * math.sin(math.pi * t), 0.0, 0.5 * math.sin(1.4 * math.pi * t)])
-        ours.step(t, pos, np.zeros(3), 0.0, 0.0)
-        md.step(t0 + t, pos)
+        ours.step(0.01 * k, path(0.01 * k), np.zeros(3), 0.0, 0.0)
+        acc = 0.0
+        for j in range(1, sub + 1):
+            t = 0.01 * (k - 1) + 0.001 * j
+            md.step(t0 + t, path(t))
+            acc += md.top_tension
         bodies[0, k - 1], bodies[1, k - 1] = ours.body_position, md.body_position
-    late = bodies[:, 2000:, :]  # after a 20 s transient
+        tension[0, k - 1], tension[1, k - 1] = ours.top_tension, acc / sub
+    late = slice(2000, n)  # after a 20 s transient
     for axis in (0, 2):
-        pp_ours, pp_md = np.ptp(late[0, :, axis]), np.ptp(late[1, :, axis])
+        pp_ours, pp_md = np.ptp(bodies[0, late, axis]), np.ptp(bodies[1, late, axis])
         assert pp_md > 0.3
         assert pp_ours == pytest.approx(pp_md, rel=0.03)
-    rms = np.sqrt(np.mean((late[0] - late[1]) ** 2, axis=0))
+    rms = np.sqrt(np.mean((bodies[0, late] - bodies[1, late]) ** 2, axis=0))
     assert rms[0] < 0.02 and rms[2] < 0.02
+    assert np.ptp(tension[1, late]) > 1000.0  # a strongly dynamic tension
+    rms_t = np.sqrt(np.mean((tension[0, late] - tension[1, late]) ** 2))
+    assert rms_t < 0.03 * np.mean(tension[1, late])

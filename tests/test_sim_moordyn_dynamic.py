@@ -79,13 +79,6 @@ def test_moordyn_heave_tension_matches_the_inertia_of_the_line_and_body() -> Non
     assert _amplitude(tension, coupling) == pytest.approx(_expected_amplitude(_case()), rel=0.03)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="TowModel.top_tension samples the constraint force at the end of a step; with the tow "
-    "point moved piecewise linearly the impulse of its velocity change at each step boundary is "
-    "not in the read-out (the dynamics are right: body motion matches MoorDyn). Reported to the "
-    "simulator core; remove this marker when the read-out is the step-averaged force.",
-)
 def test_tow_model_heave_tension_matches_the_inertia_of_the_line_and_body() -> None:
     coupling = 0.01
     model = TowModel.from_params(_case())
