@@ -58,8 +58,13 @@ class Run:
         return self.wall_s / self.sim_s
 
 
-def run_moving(model: object, duration: float, offset: np.ndarray, *, payout: bool) -> Run:
-    """Step ``model`` (TowModel or MoorDynReference) with the sinusoidal sheave; time it."""
+def run_moving(model: object, duration: float, offset: np.ndarray, *, payout: bool,
+               feed: int = 1) -> Run:
+    """Step ``model`` (TowModel or MoorDynReference) with the sinusoidal sheave; time it.
+
+    Samples every ``COUPLING_DT``; ``feed > 1`` feeds the tow-point path ``feed`` times per sample
+    and records the tension averaged over them (a step mean, like TowModel's read-out).
+    """
     motion = sheave_motion(offset)
     n = round(duration / COUPLING_DT)
     t = np.arange(n + 1) * COUPLING_DT
@@ -70,17 +75,28 @@ def run_moving(model: object, duration: float, offset: np.ndarray, *, payout: bo
     t0 = float(model.t)  # type: ignore[attr-defined]  # MoorDyn's clock runs on after settling
     for k in range(n + 1):
         body[k] = model.body_position  # type: ignore[attr-defined]
-        tension[k] = model.top_tension  # type: ignore[attr-defined]
+        if feed == 1 or k == 0:
+            tension[k] = model.top_tension  # type: ignore[attr-defined]
         angle[k] = model.top_angle  # type: ignore[attr-defined]
         if k == n:
             break
-        pos, vel = motion(t[k + 1])  # both codes take the tow point at the end of the step
         start = time.perf_counter()
-        if payout:
-            model.step(t0 + t[k + 1], pos, vel, 0.0, 0.0)  # type: ignore[attr-defined]
+        if feed == 1:
+            pos, vel = motion(t[k + 1])  # both codes take the tow point at the end of the step
+            if payout:
+                model.step(t0 + t[k + 1], pos, vel, 0.0, 0.0)  # type: ignore[attr-defined]
+            else:
+                model.step(t0 + t[k + 1], pos, vel)  # type: ignore[attr-defined]
         else:
-            model.step(t0 + t[k + 1], pos, vel)  # type: ignore[attr-defined]
+            acc = 0.0
+            for j in range(1, feed + 1):
+                tj = t[k] + COUPLING_DT * j / feed
+                pos, vel = motion(tj)
+                model.step(t0 + tj, pos, vel)  # type: ignore[attr-defined]
+                acc += model.top_tension  # type: ignore[attr-defined]
         wall += time.perf_counter() - start
+        if feed > 1 and k + 1 <= n:
+            tension[k + 1] = acc / feed
     return Run(t, body, tension, angle, wall, duration)
 
 
@@ -108,8 +124,8 @@ def _diff(a: Run, b: Run) -> dict[str, float]:
     }
 
 
-def _moordyn_run(case: dict, duration: float, offset: np.ndarray, ea_scale: float, dt: float
-                 ) -> tuple[object, Run, float]:
+def _moordyn_run(case: dict, duration: float, offset: np.ndarray, ea_scale: float, dt: float,
+                 feed: int = 1) -> tuple[object, Run, float]:
     """Settle and run MoorDyn with EA scaled from steel and step ``dt``; steady, run, settle wall."""
     cfg_area = math.pi * float(case["cable.diameter"]) ** 2 / 4.0
     md = MoorDynReference.from_params(case, ea=ea_scale * STEEL_E_PA * cfg_area, dt=dt)
@@ -117,7 +133,7 @@ def _moordyn_run(case: dict, duration: float, offset: np.ndarray, ea_scale: floa
         start = time.perf_counter()
         ref = md.settle()
         settle_wall = time.perf_counter() - start
-        run = run_moving(md, duration, offset, payout=False)
+        run = run_moving(md, duration, offset, payout=False, feed=feed)
     finally:
         md.close()
     return ref, run, settle_wall
@@ -159,6 +175,14 @@ def main() -> None:
         print(f"{name:<10} " + " ".join(f"{v:12.4f}" for v in st.values()))
     diff = _diff(run_ours, run_md)
     print("difference ours - MoorDyn: " + ", ".join(f"{k} {v:.4f}" for k, v in diff.items()))
+    # MoorDyn fed the path every 1 ms (its elastic line rings after each velocity change when fed
+    # only every 10 ms), tension averaged over each 10 ms step
+    _, run_fine, _ = _moordyn_run(case, args.duration, offset, 1.0, args.moordyn_dt, feed=10)
+    s_fine = _stats(run_fine)
+    print(f"{'MoorDyn 1ms':<10} " + " ".join(f"{v:12.4f}" for v in s_fine.values()))
+    diff = _diff(run_ours, run_fine)
+    print("difference ours - MoorDyn fed at 1 ms: "
+          + ", ".join(f"{k} {v:.4f}" for k, v in diff.items()))
 
     # self-convergence: each code at half its step, same motion
     half = dict(case)
