@@ -329,3 +329,20 @@ def test_hold_never_brakes_past_a_payout_limit() -> None:
     assert any(s.mode == Mode.HOLD.value for s in states)
     assert max(s.reference for s in states) <= 0.21
     assert states[-1].payout <= 0.21 + 2 * w.motor.metres_per_count
+
+
+@pytest.mark.parametrize("model", ["ideal", "dc_motor"])
+def test_catches_up_with_a_wave_accelerating_faster_than_the_hold_limit(model: str) -> None:
+    # 0.5 m at 0.7 Hz accelerates at 9.7 m/s^2, far above hold_deceleration (2 m/s^2): the
+    # catch-up after start-up must still end and hand over to tracking within a second.
+    w = Winch.from_params({"winch.model": model, "winch.payout_max": 5.0})
+    omega = 2 * math.pi * 0.7
+    tracked_at = None
+    for k in range(300):
+        t = k * 0.01
+        w.advance(t, 0.0)
+        w.command(0.05 * math.sin(omega * t) if model == "dc_motor" else 0.5 * math.sin(omega * t),
+                  (0.05 if model == "dc_motor" else 0.5) * omega * math.cos(omega * t), t)
+        if tracked_at is None and w.mode == Mode.TRACK:
+            tracked_at = t
+    assert tracked_at is not None and tracked_at < 1.0, f"still catching up after 3 s ({tracked_at})"

@@ -185,6 +185,7 @@ class Winch:
         self._ref_rate = 0.0
         self._target = 0.0
         self._target_rate = 0.0
+        self._catch_up_gap: float | None = None  # target - reference at the last catch-up tick, m
         self._accepted: tuple[float, float] | None = None  # (setpoint, stamp) last accepted
         self._last_valid_t: float | None = None
         # controller
@@ -254,6 +255,7 @@ class Winch:
             self._last_valid_t = t
             if self._mode == Mode.HOLD:
                 self._mode = Mode.CATCH_UP
+                self._catch_up_gap = None
         return True
 
     def advance(self, t_end: float, line_tension_n: float = 0.0) -> WinchState:
@@ -388,9 +390,16 @@ class Winch:
             self._ref += v * dt
         else:  # CATCH_UP: time-optimal-like approach with |v| <= rate_max, |dv/dt| <= a
             d = self._target - self._ref
-            tol = 1e-9 if self.ideal else self._q
-            if abs(d) <= tol and abs(self._ref_rate - self._target_rate) <= 2.0 * a * dt:
+            # Caught up once the reference is within the jump margin of the target, or crossed it
+            # since the last tick. A target that accelerates faster than ``a`` (waves do) could
+            # otherwise never be matched in both position and rate; the switch then costs a
+            # position step of at most the jump margin (or one tick of relative motion).
+            tol = max(1e-9 if self.ideal else self._q, cfg.jump_margin)
+            crossed = self._catch_up_gap is not None and d * self._catch_up_gap < 0.0
+            self._catch_up_gap = d
+            if abs(d) <= tol or crossed:
                 self._mode = Mode.TRACK
+                self._catch_up_gap = None
                 self._ref, self._ref_rate = self._target, self._target_rate
                 return
             v_des = self._target_rate + math.copysign(min(rmax, math.sqrt(2.0 * a * abs(d))), d)
