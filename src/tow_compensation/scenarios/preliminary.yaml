@@ -37,4 +37,4 @@
       model: ideal                      # section III: "does not account for any delays or dynamics
                                         # associated with the winch itself" (see preliminary_winch)
     compensator:
-      nominal_tow_angle_deg: 20.0       # ASSUMPTION: near the bare-cable critical angle for this line
+      nominal_tow_angle_deg: 30.7       # the settled top angle of this tow (tow batch preliminary: steady)
