@@ -152,13 +152,15 @@ def test_loop_steps_with_sheave_state_and_guarded_payout() -> None:
     assert loop.step()
     t_end, pos, vel, payout, rate = model.calls[-1]
     assert t_end == pytest.approx(0.01) and np.allclose(pos, OFFSET) and np.allclose(vel, 0.0)
-    assert (payout, rate) == (0.25, 0.05)
+    assert (payout, rate) == (pytest.approx(0.25 + 0.05 * 0.01), 0.05)  # payout at t_{k+1}
     loop.on_winch(0.01, math.nan, 0.0)
     events = loop.pending_events()
     assert any(h.level == Level.WARN and "nan" in h.message for h in events)
     loop.step([SHIP_POSE], 2.0)
-    assert model.calls[-1][3] == 0.25
+    assert model.calls[-1][3] == pytest.approx(0.2505)  # refused NaN: last valid payout and rate
     assert np.allclose(model.calls[-1][2], 0.0)  # stale pose: sheave held
+    loop.step([WINCH_STATE], 2.0)
+    assert model.calls[-1][3:] == (0.25, 0.0)  # stale winch: payout held, no rate
     assert any(h.name == "lockstep" and SHIP_POSE in h.message for h in loop.pending_events())
 
 
@@ -173,6 +175,14 @@ def test_loop_passes_the_tow_point_extrapolated_to_the_end_of_the_step() -> None
     _, target, vel, _, _ = model.calls[-1]
     assert np.allclose(vel, [0.0, 0.0, 2.0])
     assert np.allclose(target, np.array(OFFSET) + np.array([0.0, 0.0, 0.02 + 2.0 * 0.01]))
+
+
+def test_extrapolated_payout_stays_within_the_limits() -> None:
+    guard = PayoutGuard(max_payout=2.0, cable_length=40.0, min_cable_length=1.0, limits=(-39.0, 5.0))
+    assert guard.update(1.999, 1.0) is None
+    assert guard.extrapolate(0.01) == 2.0
+    assert guard.update(-1.99, -1.0) is None
+    assert guard.extrapolate(-0.05) == -2.0
 
 
 def test_payout_guard_uses_the_model_limits() -> None:

@@ -12,9 +12,13 @@ Clocking (docs/architecture.md, "Clocking of a simulated-time graph run"). With
    ``lockstep_timeout`` wall seconds (default 2 s); after that step anyway and WARN on
    ``/diagnostics`` naming the stale inputs,
 4. step the model to ``t_{k+1}`` with the sheave moving linearly: ``TowModel.step`` takes the
-   tow-point position at ``t_{k+1}`` and moves it linearly from where it was, so the node passes
-   ``x_{k+1} = x_k + v_k (t_{k+1} - t_k)`` (pose at ``t_k`` plus the estimated velocity), and
-   the winch's payout and rate.
+   tow-point position and the payout at ``t_{k+1}`` and moves both linearly from where they were,
+   so the node passes ``x_{k+1} = x_k + v_k dt`` (pose at ``t_k`` plus the estimated velocity)
+   and ``L_{k+1} = L_k + Ldot_k dt`` (the winch state's payout plus its rate), ``dt = t_{k+1} -
+   t_k``. Extrapolating both keeps sheave and payout in step with each other; extrapolating only
+   the sheave would put the payout one step behind it, which for the rigorous_sheave law on the
+   preliminary case raised the body's 95 % ellipse area by about 65 %. A stale input is held
+   (zero velocity or rate).
 
 ``real_time: true`` paces the steps on wall time instead (one step per ``sim.step_period`` wall
 seconds, latest inputs, no waiting), for live demos; ``lockstep: false`` without ``real_time``
@@ -240,6 +244,12 @@ class PayoutGuard:
             )
         return None
 
+    def extrapolate(self, delta: float) -> float:
+        """The last valid payout moved by ``delta`` m, kept within the limits (m)."""
+        lo = max(self.limits[0], -self.max_payout, self.min_cable_length - self.cable_length)
+        hi = min(self.limits[1], self.max_payout)
+        return min(max(self.payout + delta, lo), hi)
+
     def update(self, payout: float, rate: float) -> Health | None:
         """Accept the value or keep the last valid one; a Health naming the refused value."""
         reason = self.check(payout, rate)
@@ -408,9 +418,12 @@ class SimLoop:
             self._events.append(stale_health(self.t, stale, waited))
         position, velocity = self.track.state(fresh=SHIP_POSE not in stale)
         t_next = step_time(self.k + 1, self.config.step_period)
-        target = position + velocity * (t_next - self.t)  # tow point at t_{k+1}
+        span = t_next - self.t
+        target = position + velocity * span  # tow point at t_{k+1}
+        rate = 0.0 if WINCH_STATE in stale else self.guard.rate
+        payout = self.guard.extrapolate(rate * span)  # payout at t_{k+1}, within the limits
         try:
-            self.model.step(t_next, target, velocity, self.guard.payout, self.guard.rate)
+            self.model.step(t_next, target, velocity, payout, rate)
         except (self._blow_up, ValueError) as exc:
             what = "numerical blow-up" if isinstance(exc, self._blow_up) else "step refused"
             self.failure = Health(
@@ -422,8 +435,8 @@ class SimLoop:
                     "t": f"{self.t:.6f}",
                     "sheave_position": str(np.round(target, 6).tolist()),
                     "sheave_velocity": str(np.round(velocity, 6).tolist()),
-                    "payout_m": f"{self.guard.payout:.6f}",
-                    "payout_rate_m_s": f"{self.guard.rate:.6f}",
+                    "payout_m": f"{payout:.6f}",
+                    "payout_rate_m_s": f"{rate:.6f}",
                     "detail": str(exc),
                 },
             )
