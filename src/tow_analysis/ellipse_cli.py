@@ -1,0 +1,116 @@
+"""``tow ellipse FILE [--coverage 0.95] [--json]``: the minimum-area ellipse of x, z points.
+
+FILE is a CSV of x, z (m; a header row naming ``x`` and ``z`` columns is used if present,
+otherwise the first two columns; ``#`` comments allowed) or a recording (bag folder or
+``.mcap``), in which case the x, z of ``/towfish/pose`` are used. ``--settle S`` drops the first
+S seconds of a recording. Prints the DESIGN.md JSON object with ``--json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import math
+import sys
+from collections.abc import Sequence
+from pathlib import Path
+
+import numpy as np
+
+from tow_analysis.ellipse import (
+    DEFAULT_COVERAGE,
+    EllipseError,
+    covariance_ellipse,
+    min_area_ellipse,
+)
+from tow_analysis.recording import RecordingError, read_recording, xz
+
+
+class InputError(ValueError):
+    """The input file cannot be turned into x, z points."""
+
+
+def read_csv_points(path: Path) -> np.ndarray:
+    """(N, 2) x, z from a CSV file; errors name the file, row and value."""
+    try:
+        text = path.read_text(encoding="utf8")
+    except OSError as exc:
+        raise InputError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    rows = [r for r in csv.reader(line for line in text.splitlines()
+                                  if line.strip() and not line.lstrip().startswith("#"))]
+    if not rows:
+        raise InputError(f"{path}: no data rows")
+    cx, cz, start = 0, 1, 0
+    header = [c.strip().lower() for c in rows[0]]
+    try:
+        float(header[0])
+    except (ValueError, IndexError):
+        start = 1
+        if "x" in header and "z" in header:
+            cx, cz = header.index("x"), header.index("z")
+    out = []
+    for i, row in enumerate(rows[start:], start=start + 1):
+        if len(row) <= max(cx, cz):
+            raise InputError(f"{path}: row {i} has {len(row)} columns, need x and z")
+        try:
+            out.append((float(row[cx]), float(row[cz])))
+        except ValueError as exc:
+            raise InputError(f"{path}: row {i}: not a number: {exc}") from exc
+    return np.asarray(out, dtype=float)
+
+
+def load_points(path: Path, settle_s: float = 0.0) -> np.ndarray:
+    """x, z points from a CSV or a recording."""
+    if path.is_dir() or path.suffix in {".mcap", ".db3"}:
+        rec = read_recording(path, topics=["/towfish/pose"])
+        for problem in rec.problems:
+            print(f"tow ellipse: warning: {problem}", file=sys.stderr)
+        series = rec.series.get("towfish")
+        if series is None or len(series) == 0:
+            raise InputError(f"{path}: no /towfish/pose messages to analyse")
+        if settle_s > 0 and len(series):
+            series = series.after(series.t[0] + settle_s)
+        return xz(series)
+    return read_csv_points(path)
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tow ellipse``."""
+    parser = argparse.ArgumentParser(prog="tow ellipse", description=__doc__.splitlines()[0])
+    parser.add_argument("file", type=Path, help="CSV of x,z or a recording")
+    parser.add_argument("--coverage", type=float, default=DEFAULT_COVERAGE,
+                        help="fraction of points inside (default 0.95)")
+    parser.add_argument("--settle", type=float, default=0.0, help="skip the first S s (bags)")
+    parser.add_argument("--json", action="store_true", help="print the DESIGN.md JSON object")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    try:
+        points = load_points(args.file, args.settle)
+        nonfinite = ~np.isfinite(points).all(axis=1)
+        if nonfinite.any():
+            raise InputError(
+                f"{args.file}: {int(nonfinite.sum())} rows hold NaN or infinite values "
+                f"(first: row {int(np.flatnonzero(nonfinite)[0]) + 1} of the data)"
+            )
+        e = min_area_ellipse(points, args.coverage)
+    except (InputError, RecordingError, EllipseError) as exc:
+        print(f"tow ellipse: {args.file}: {exc}" if str(args.file) not in str(exc)
+              else f"tow ellipse: {exc}", file=sys.stderr)
+        return 1
+    result = e.to_json()
+    if args.coverage < 1.0:
+        cov = covariance_ellipse(points, args.coverage)
+        result["covariance_area_m2"] = cov.area_m2
+        result["covariance_n_inside"] = cov.n_inside
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"{args.coverage:.0%} minimum-area ellipse of {e.n_points} points "
+              f"({e.n_inside} inside): area {e.area_m2:.6g} m^2")
+        print(f"  centre x={e.center[0]:.6g} z={e.center[1]:.6g} m, semi-axes "
+              f"{e.semi_axes[0]:.6g} x {e.semi_axes[1]:.6g} m, angle "
+              f"{math.degrees(e.angle_rad):.3f} deg from +x")
+        if "covariance_area_m2" in result:
+            print(f"  covariance (chi-square) ellipse: {result['covariance_area_m2']:.6g} m^2 "
+                  f"holding {result['covariance_n_inside']} points")
+    return 0
