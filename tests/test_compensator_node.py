@@ -23,6 +23,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
+from tow_compensation.scenario import load_scenario
 
 STALE_TIMEOUT = 2.0
 LEAD = 1.0  # s, see test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input
@@ -253,7 +254,9 @@ def test_sim_time_node_pairs_by_stamp_and_goes_stale_on_the_simulated_clock(sim_
             msg.clock = seconds_to_stamp(t)
             pub_clock.publish(msg)
 
-        theta0 = math.radians(20.0)  # preliminary scenario's nominal angle
+        theta0 = math.radians(  # the preliminary scenario's nominal angle
+            load_scenario("preliminary").params("simplified_sheave")["compensator.nominal_tow_angle_deg"]
+        )
         stamps = [10.0 + 0.01 * k for k in range(1, 41)]
         for k, t in enumerate(stamps, start=1):
             clock(t)
