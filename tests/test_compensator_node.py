@@ -23,7 +23,7 @@ from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
-from tow_compensation.scenario import load_scenario
+from tow_compensation.scenario import load_scenario  # noqa: E402
 
 STALE_TIMEOUT = 2.0
 LEAD = 1.0  # s, see test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input
