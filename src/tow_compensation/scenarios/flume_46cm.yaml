@@ -26,8 +26,9 @@
       shape: sphere                     # section IV
       diameter: 0.04                    # ASSUMPTION: not given, m
       volume: 3.351e-5                  # pi/6 d^3, m^3
-      mass: 0.043                       # ASSUMPTION: chosen so the line stands near 47 deg, the angle at
-                                        # which the paper's 1 deg -> 1 cm sensitivity (section IV) holds
+      mass: 0.043                       # ASSUMPTION: chosen so the line stands near 45 deg (it settles at
+                                        # 43.2), close to the 47 deg where the paper's 1 deg -> 1 cm
+                                        # sensitivity (section IV) holds
       cd: 0.47                          # sphere, subcritical Re ~ 2e4 (Sakamoto & Haniu range)
       added_mass: 0.5                   # sphere, potential flow
       buffeting:
@@ -50,4 +51,4 @@
       drum_radius: 0.01                 # ASSUMPTION: not given; a 10 mm spool keeps the settled line
                                         # tension (~0.1 N) well inside what the Table 3 motor holds
     compensator:
-      nominal_tow_angle_deg: 47.0       # ASSUMPTION: the settled angle of this set-up (see tow batch steady)
+      nominal_tow_angle_deg: 43.2       # the settled top angle of this tow (tow batch flume_stationary: steady)
