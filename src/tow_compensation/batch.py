@@ -183,7 +183,8 @@ def run_batch(
     runs = []
     for method in methods:
         def report(frac: float, method: str = method) -> None:
-            print(f"\r  {method:<22} {100 * frac:5.1f}%", end="", file=sys.stderr, flush=True)
+            end = "" if sys.stderr.isatty() else "\n"
+            print(f"\r  {method:<22} {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True)
 
         start = time.perf_counter()
         steady, trace = simulate(scenario, method, duration, progress=report if progress else None)
