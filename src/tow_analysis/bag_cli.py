@@ -110,7 +110,7 @@ def record_main(argv: Sequence[str]) -> int:
     if args.method:
         params.append(f"method:={args.method}")
     if args.scenario:
-        params.append(f"scenario_label:={args.scenario}")
+        params.append(f"scenario_name:={args.scenario}")
     if args.topics:
         params.append("topics:=[" + ",".join(f"'{t}'" for t in args.topics) + "]")
     rest = list(ros_args)

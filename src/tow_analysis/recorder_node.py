@@ -1,0 +1,132 @@
+"""Node ``recorder``: record topics to a rosbag2 (MCAP) folder and publish the rolling ellipse.
+
+Parameters: ``output`` (bag folder to create, default ``recording_<UTC time>``), ``topics``
+(string list, default every DESIGN.md topic; topics outside DESIGN.md get their type from the
+graph once they appear), ``method`` and ``scenario_name`` (run labels stored in
+``metadata.yaml`` ``custom_data`` as ``tow.method``/``tow.scenario``), ``window_s`` (rolling
+ellipse window, default 60 s), ``flush_period_s`` (default 1 s).
+
+Subscriptions are ``raw=True``: the CDR bytes go straight into the bag (no deserialisation), with
+the wall-clock receive time as the bag timestamp (rosbag2's default; header stamps keep the
+simulated time). A steady-clock timer flushes every ``flush_period_s`` and publishes the rolling
+95 % ellipse area of ``/towfish/pose`` x, z on ``/diagnostics``; on Ctrl-C or SIGTERM the
+bag is closed properly. The writing logic is :class:`tow_analysis.recorder.BagWriter`.
+"""
+
+from __future__ import annotations
+
+import importlib
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from tow_analysis.recorder import (
+    DESIGN_TOPICS,
+    BagWriter,
+    RecorderError,
+    RollingEllipse,
+    normalise_type,
+    pose_xz_from_cdr,
+)
+from tow_compensation.health import Health, Level
+from tow_compensation.node_runtime import diagnostic_array, node_options, run_node
+
+#: Deep reliable queue: the recorder must not drop messages under a burst.
+RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                        history=HistoryPolicy.KEEP_LAST)
+
+
+def message_class(msgtype: str) -> Any:
+    """``geometry_msgs/msg/PoseStamped`` -> the rclpy message class."""
+    pkg, _, name = normalise_type(msgtype).split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+class RecorderNode(Node):
+    """Thin wrapper around :class:`BagWriter` and :class:`RollingEllipse`."""
+
+    def __init__(self) -> None:
+        super().__init__("recorder", **node_options())
+        p = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}
+        output = p.get("output") or time.strftime("recording_%Y%m%d_%H%M%S", time.gmtime())
+        topics = list(p.get("topics") or DESIGN_TOPICS)
+        labels = {"method": str(p.get("method") or ""),
+                  "scenario": str(p.get("scenario_name") or p.get("scenario") or "")}
+        self.writer = BagWriter(Path(str(output)), labels=labels,
+                                flush_period_s=float(p.get("flush_period_s", 1.0)))
+        self.ellipse = RollingEllipse(window_s=float(p.get("window_s", 60.0)))
+        self.pending = [t for t in topics if t not in DESIGN_TOPICS]
+        self.bad_messages = 0
+        for topic in topics:
+            if topic in DESIGN_TOPICS:
+                self.subscribe(topic, DESIGN_TOPICS[topic])
+        self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self.create_timer(self.writer.flush_period_s, self.on_timer, clock=steady)
+        self.get_logger().info(f"recording {len(topics)} topics to {self.writer.path}")
+
+    def subscribe(self, topic: str, msgtype: str) -> None:
+        self.writer.add_topic(topic, msgtype)
+        is_pose = topic == "/towfish/pose"
+        self.create_subscription(
+            message_class(msgtype), topic,
+            lambda data, t=topic, pose=is_pose: self.on_message(t, data, pose),
+            RECORD_QOS, raw=True,
+        )
+
+    def on_message(self, topic: str, data: bytes, is_pose: bool) -> None:
+        self.writer.write(topic, time.time_ns(), data)
+        if is_pose:
+            try:
+                self.ellipse.add(*pose_xz_from_cdr(data))
+            except ValueError:
+                self.bad_messages += 1
+
+    def discover(self) -> None:
+        """Subscribe to requested non-DESIGN topics once the graph shows their type."""
+        if not self.pending:
+            return
+        known = dict(self.get_topic_names_and_types())
+        for topic in list(self.pending):
+            types = known.get(topic)
+            if types:
+                try:
+                    self.subscribe(topic, types[0])
+                    self.pending.remove(topic)
+                except (RecorderError, ImportError, AttributeError) as exc:
+                    self.get_logger().warn(f"cannot record {topic}: {exc}")
+                    self.pending.remove(topic)
+
+    def on_timer(self) -> None:
+        self.writer.flush()
+        self.discover()
+        counts = self.writer.counts()
+        status = Health(
+            "recording",
+            Level.WARN if self.pending or self.bad_messages else Level.OK,
+            f"{sum(counts.values())} messages to {self.writer.path}"
+            + (f"; waiting for {', '.join(self.pending)}" if self.pending else "")
+            + (f"; {self.bad_messages} unreadable /towfish/pose" if self.bad_messages else ""),
+            {t: str(n) for t, n in counts.items()},
+        )
+        self.pub_diag.publish(diagnostic_array(self, [self.ellipse.health(), status]))
+
+    def destroy_node(self) -> None:
+        self.writer.close()  # summary, footer and final metadata.yaml
+        super().destroy_node()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the recorder node (``tow node recorder --ros-args -p output:=PATH``)."""
+    try:
+        return run_node(RecorderNode, argv)
+    except RecorderError as exc:
+        print(f"tow recorder: {exc}", file=sys.stderr)
+        return 2
