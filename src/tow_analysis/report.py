@@ -1,0 +1,434 @@
+"""Bag-to-report: results per run, figures (matplotlib, Agg backend) and a Markdown report.
+
+For each recording (:class:`tow_analysis.recording.Recording`) :func:`analyse` computes, after
+excluding the first ``settle_s`` seconds (counted from the first ``/towfish/pose`` stamp):
+
+* the ``coverage`` (95 %) minimum-area ellipse of the towed body's x-z positions
+  (:func:`tow_analysis.ellipse.min_area_ellipse`) and the chi-square covariance ellipse;
+* peak-to-peak and RMS of the body x, z, peak-to-peak of the sheave displacement x, z
+  (``/sheave/displacement``) and of the payout (``/winch/state`` position);
+* ``samples`` = body positions analysed, ``sim_s`` = simulated time spanned by the body stamps
+  (whole recording), ``wall_s`` = the recording's receive-time span (the recorder stamps wall
+  time, so this is the wall time the run took), ``steady`` = the settled-tow values tow_sim
+  publishes on ``/diagnostics`` (null when the recording holds no such status).
+
+The method of a run is, in this order: an explicit label, the recording's ``tow.method``
+custom_data, a method name in the folder or file name, else ``run<N>``. Reductions are
+``1 - area / area_none`` against the run whose method is ``none``.
+
+:func:`results_object` builds the DESIGN.md results JSON; :func:`write_report` writes
+``report.md``, ``results.json`` and the PNG figures into one folder (self-contained: relative
+links only).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from tow_analysis.ellipse import (
+    DEFAULT_COVERAGE,
+    Ellipse,
+    EllipseError,
+    aligned_view,
+    covariance_ellipse,
+    min_area_ellipse,
+    peak_to_peak,
+    reduction,
+    rms,
+)
+from tow_analysis.recording import Recording, Series, xz
+
+#: At most this many points are drawn in a cloud or a time series (all are analysed).
+PLOT_POINTS = 40_000
+
+#: Reference method for reductions.
+REFERENCE_METHOD = "none"
+
+
+@dataclass
+class RunResult:
+    """What the report says about one recording."""
+
+    method: str
+    path: Path
+    scenario: str | None
+    ellipse: Ellipse | None
+    covariance: Ellipse | None
+    towfish_pp: tuple[float, float] | None
+    towfish_rms: tuple[float, float] | None
+    sheave_pp: tuple[float, float] | None
+    payout_pp: float | None
+    samples: int
+    sim_s: float
+    wall_s: float
+    settle_s: float
+    steady: dict[str, float] | None
+    problems: list[str] = field(default_factory=list)
+    series: dict[str, Series] = field(default_factory=dict)
+
+    @property
+    def area(self) -> float | None:
+        return self.ellipse.area_m2 if self.ellipse is not None else None
+
+    def to_json(self, coverage: float, reference_area: float | None) -> dict[str, Any]:
+        """One ``runs[]`` entry of DESIGN.md (plus extras: reduction, rms, path, problems)."""
+
+        def num(v: float | None) -> float | None:
+            return None if v is None or not math.isfinite(v) else float(v)
+
+        pp = self.towfish_pp or (None, None)
+        spp = self.sheave_pp or (None, None)
+        red = (reduction(self.area, reference_area)
+               if self.area is not None and reference_area else None)
+        return {
+            "method": self.method,
+            "ellipse_area_m2": num(self.area),
+            "coverage": coverage,
+            "towfish_pp_x_m": num(pp[0]),
+            "towfish_pp_z_m": num(pp[1]),
+            "sheave_pp_x_m": num(spp[0]),
+            "sheave_pp_z_m": num(spp[1]),
+            "samples": self.samples,
+            "sim_s": self.sim_s,
+            "wall_s": self.wall_s,
+            "steady": self.steady,
+            "reduction_vs_none": num(red),
+            "covariance_area_m2": num(self.covariance.area_m2) if self.covariance else None,
+            "towfish_rms_x_m": num(self.towfish_rms[0]) if self.towfish_rms else None,
+            "towfish_rms_z_m": num(self.towfish_rms[1]) if self.towfish_rms else None,
+            "payout_pp_m": num(self.payout_pp),
+            "settle_s": self.settle_s,
+            "n_inside": self.ellipse.n_inside if self.ellipse else None,
+            "recording": str(self.path),
+            "problems": self.problems,
+        }
+
+
+def run_method(rec: Recording, label: str | None, index: int) -> str:
+    """Method name of a run: label, recording metadata, path name, else ``run<index>``."""
+    return label or rec.method or f"run{index + 1}"
+
+
+def analyse(
+    rec: Recording,
+    *,
+    settle_s: float = 0.0,
+    coverage: float = DEFAULT_COVERAGE,
+    label: str | None = None,
+    index: int = 0,
+) -> RunResult:
+    """Results of one recording (see the module docstring). Never raises for missing data:
+    what cannot be computed is None and explained in ``problems``."""
+    problems = list(rec.problems)
+    body = rec.series.get("towfish")
+    t0 = body.t[0] if body is not None and len(body) else None
+    if t0 is None:
+        starts = [s.t[0] for s in rec.series.values() if len(s)]
+        t0 = min(starts) if starts else 0.0
+    cut = t0 + settle_s
+    series = {k: s.after(cut) for k, s in rec.series.items()}
+    ellipse = cov = None
+    pp = body_rms = None
+    samples = 0
+    sim_s = float(body.t[-1] - body.t[0]) if body is not None and len(body) > 1 else 0.0
+    if body is None or len(body) == 0:
+        problems.append(f"{rec.path}: no /towfish/pose data: no ellipse")
+    else:
+        pts = xz(series["towfish"])
+        samples = len(pts)
+        dropped = len(series["towfish"]) - samples
+        if dropped:
+            problems.append(f"{rec.path}: /towfish/pose: {dropped} samples with NaN dropped")
+        if samples == 0:
+            problems.append(f"{rec.path}: no /towfish/pose data after the {settle_s} s "
+                            "settling interval")
+        else:
+            pp_arr, rms_arr = peak_to_peak(pts), rms(pts)
+            pp = (float(pp_arr[0]), float(pp_arr[1]))
+            body_rms = (float(rms_arr[0]), float(rms_arr[1]))
+            try:
+                ellipse = min_area_ellipse(pts, coverage)
+                cov = covariance_ellipse(pts, coverage) if coverage < 1 else None
+            except EllipseError as exc:
+                problems.append(f"{rec.path}: /towfish/pose ellipse: {exc}")
+    sheave_pp = None
+    sheave = series.get("sheave")
+    if sheave is not None and len(sheave):
+        s = peak_to_peak(xz(sheave))
+        sheave_pp = (float(s[0]), float(s[1]))
+    elif "/sheave/displacement" not in rec.topics:
+        problems.append(f"{rec.path}: no /sheave/displacement topic")
+    winch = series.get("winch")
+    payout_pp = (float(np.nanmax(winch["position"]) - np.nanmin(winch["position"]))
+                 if winch is not None and len(winch) else None)
+    return RunResult(
+        method=run_method(rec, label, index),
+        path=rec.path,
+        scenario=rec.scenario,
+        ellipse=ellipse,
+        covariance=cov,
+        towfish_pp=pp,
+        towfish_rms=body_rms,
+        sheave_pp=sheave_pp,
+        payout_pp=payout_pp,
+        samples=samples,
+        sim_s=sim_s,
+        wall_s=rec.duration_s,
+        settle_s=settle_s,
+        steady=rec.steady(),
+        problems=problems,
+        series=series,
+    )
+
+
+def reference_area(runs: list[RunResult]) -> float | None:
+    """Ellipse area of the ``none`` run, if there is one."""
+    for r in runs:
+        if r.method == REFERENCE_METHOD and r.area:
+            return r.area
+    return None
+
+
+def results_object(runs: list[RunResult], scenario: str | None = None,
+                   coverage: float = DEFAULT_COVERAGE) -> dict[str, Any]:
+    """The DESIGN.md results object ``{"scenario", "runs": [...]}``."""
+    name = scenario or next((r.scenario for r in runs if r.scenario), None) or "unknown"
+    ref = reference_area(runs)
+    return {"scenario": name, "runs": [r.to_json(coverage, ref) for r in runs]}
+
+
+# ------------------------------------------------------------------------------- figures
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text) or "run"
+
+
+def _thin(n: int, limit: int = PLOT_POINTS) -> slice:
+    return slice(None, None, max(1, math.ceil(n / limit)))
+
+
+def figure_cloud(run: RunResult, path: Path) -> Path | None:
+    """Body x-z cloud with its ellipse (Figs 8/9) and the aligned view (Figs 13/14)."""
+    body = run.series.get("towfish")
+    if body is None or not len(body):
+        return None
+    pts = xz(body)
+    if not len(pts):
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4.8))
+    sl = _thin(len(pts))
+    ax = axes[0]
+    ax.plot(pts[sl, 0], pts[sl, 1], ".", ms=1.5, alpha=0.4, color="tab:blue", label="towed body")
+    if run.ellipse is not None:
+        b = run.ellipse.boundary()
+        ax.plot(b[:, 0], b[:, 1], "r-", lw=1.5,
+                label=f"{run.ellipse.coverage:.0%} min-area ellipse, {run.ellipse.area_m2:.4g} m²")
+    if run.covariance is not None:
+        b = run.covariance.boundary()
+        ax.plot(b[:, 0], b[:, 1], "k--", lw=0.8,
+                label=f"covariance ellipse, {run.covariance.area_m2:.4g} m²")
+    ax.set_xlabel("x (m, forward)")
+    ax.set_ylabel("z (m, up)")
+    ax.set_title(f"{run.method}: towed body in the x-z plane")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.legend(loc="best", fontsize=8)
+    ax.grid(True, alpha=0.3)
+    ax = axes[1]
+    if run.ellipse is not None:
+        local, e_local = aligned_view(pts, run.ellipse)
+        ax.plot(local[sl, 0], local[sl, 1], ".", ms=1.5, alpha=0.4, color="tab:blue")
+        b = e_local.boundary()
+        ax.plot(b[:, 0], b[:, 1], "r-", lw=1.5)
+        ax.set_title("centred on the mean, rotated to the major axis")
+        ax.set_xlabel("along major axis (m)")
+        ax.set_ylabel("along minor axis (m)")
+        ax.set_aspect("equal", adjustable="datalim")
+        ax.grid(True, alpha=0.3)
+    else:
+        ax.axis("off")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure_sheave(runs: list[RunResult], path: Path) -> Path | None:
+    """Sheave tow-point path in the x-z plane (Fig 7), one trace per run."""
+    have = [r for r in runs if r.series.get("sheave") is not None and len(r.series["sheave"])]
+    if not have:
+        return None
+    fig, ax = plt.subplots(figsize=(6, 5))
+    for r in have:
+        p = xz(r.series["sheave"])
+        sl = _thin(len(p))
+        ax.plot(p[sl, 0], p[sl, 1], "-", lw=0.6, alpha=0.7, label=r.method)
+    ax.set_xlabel("sheave x displacement (m)")
+    ax.set_ylabel("sheave z displacement (m)")
+    ax.set_title("sheave tow point displacement")
+    ax.set_aspect("equal", adjustable="datalim")
+    ax.grid(True, alpha=0.3)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+def figure_timeseries(run: RunResult, path: Path) -> Path | None:
+    """Body x, z, payout (state and setpoint) and tow-line angle against time."""
+    panels = []
+    body = run.series.get("towfish")
+    if body is not None and len(body):
+        panels.append("body")
+    if run.series.get("winch") is not None or run.series.get("setpoint") is not None:
+        panels.append("payout")
+    if run.series.get("angle") is not None and len(run.series["angle"]):
+        panels.append("angle")
+    if not panels:
+        return None
+    fig, axes = plt.subplots(len(panels), 1, figsize=(10, 2.4 * len(panels)), sharex=True,
+                             squeeze=False)
+    for ax, kind in zip(axes[:, 0], panels, strict=True):
+        if kind == "body":
+            assert body is not None
+            sl = _thin(len(body))
+            ax.plot(body.t[sl], body["x"][sl] - np.nanmean(body["x"]), lw=0.7, label="x - mean")
+            ax.plot(body.t[sl], body["z"][sl] - np.nanmean(body["z"]), lw=0.7, label="z - mean")
+            ax.set_ylabel("body (m)")
+        elif kind == "payout":
+            for name, style in (("winch", "-"), ("setpoint", "--")):
+                s = run.series.get(name)
+                if s is not None and len(s):
+                    sl = _thin(len(s))
+                    ax.plot(s.t[sl], s["position"][sl], style, lw=0.7,
+                            label="payout" if name == "winch" else "setpoint")
+            ax.set_ylabel("payout (m)")
+        else:
+            s = run.series["angle"]
+            sl = _thin(len(s))
+            ax.plot(s.t[sl], np.degrees(s["position"][sl]), lw=0.7, label="tow-line angle")
+            ax.set_ylabel("angle (deg)")
+        ax.grid(True, alpha=0.3)
+        ax.legend(loc="upper right", fontsize=8)
+    axes[-1, 0].set_xlabel("time (s)")
+    axes[0, 0].set_title(f"{run.method}: time series")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
+
+
+def figure_areas(runs: list[RunResult], path: Path) -> Path | None:
+    """Bar chart of ellipse areas per method with reductions vs ``none`` (Figs 10/15/18/19)."""
+    have = [r for r in runs if r.area is not None]
+    if not have:
+        return None
+    ref = reference_area(runs)
+    fig, ax = plt.subplots(figsize=(max(5, 1.4 * len(have) + 2), 4.5))
+    names = [r.method for r in have]
+    areas = [r.area or 0.0 for r in have]
+    bars = ax.bar(range(len(have)), areas, color="tab:blue")
+    for bar, r in zip(bars, have, strict=True):
+        text = f"{r.area:.3g} m²"
+        if ref and r.method != REFERENCE_METHOD:
+            text += f"\n-{100 * reduction(r.area or 0.0, ref):.0f}%"
+        ax.annotate(text, (bar.get_x() + bar.get_width() / 2, bar.get_height()),
+                    ha="center", va="bottom", fontsize=8)
+    ax.set_xticks(range(len(have)), names, rotation=20, ha="right")
+    ax.set_ylabel(f"{have[0].ellipse.coverage:.0%} ellipse area (m²)" if have[0].ellipse
+                  else "ellipse area (m²)")
+    ax.set_title("towed-body ellipse area per method")
+    ax.set_ylim(0, max(areas) * 1.25 if max(areas) > 0 else 1)
+    ax.grid(True, axis="y", alpha=0.3)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
+
+
+# ------------------------------------------------------------------------------- report
+
+
+def _fmt(v: float | None, digits: int = 4) -> str:
+    return "–" if v is None or not math.isfinite(v) else f"{v:.{digits}g}"
+
+
+def write_report(
+    runs: list[RunResult],
+    outdir: Path,
+    *,
+    scenario: str | None = None,
+    coverage: float = DEFAULT_COVERAGE,
+    unreadable: list[str] | None = None,
+) -> Path:
+    """Write ``report.md``, ``results.json`` and PNG figures into ``outdir``; path of the report."""
+    outdir.mkdir(parents=True, exist_ok=True)
+    result = results_object(runs, scenario, coverage)
+    (outdir / "results.json").write_text(json.dumps(result, indent=2), encoding="utf8")
+    ref = reference_area(runs)
+    lines = [f"# Towed-body motion report: {result['scenario']}", ""]
+    lines.append(
+        f"Metric: area of the minimum-area ellipse holding {coverage:.0%} of the towed body's "
+        "x-z positions (paper section III). Reductions are against the uncompensated run "
+        f"(`{REFERENCE_METHOD}`)" + ("." if ref else "; there is no such run here.")
+    )
+    if runs:
+        settle = runs[0].settle_s
+        lines.append(f"The first {settle:g} s of each recording are excluded (settling).")
+    lines += ["", "| method | ellipse area (m²) | reduction | body p-p x / z (m) | "
+              "body RMS x / z (m) | sheave p-p x / z (m) | payout p-p (m) | samples | sim (s) | "
+              "recording |", "|---|---|---|---|---|---|---|---|---|---|"]
+    for r in runs:
+        red = (f"{100 * reduction(r.area, ref):.1f} %" if (ref and r.area is not None) else "–")
+        pp = r.towfish_pp or (None, None)
+        rr = r.towfish_rms or (None, None)
+        sp = r.sheave_pp or (None, None)
+        lines.append(
+            f"| {r.method} | {_fmt(r.area)} | {red} | {_fmt(pp[0])} / {_fmt(pp[1])} | "
+            f"{_fmt(rr[0])} / {_fmt(rr[1])} | {_fmt(sp[0])} / {_fmt(sp[1])} | "
+            f"{_fmt(r.payout_pp)} | {r.samples} | {r.sim_s:.1f} | `{r.path}` |"
+        )
+    steady = next((r.steady for r in runs if r.steady), None)
+    if steady:
+        lines += ["", "Settled tow before ship motion (from tow_sim diagnostics): "
+                  f"trail {steady['trail_m']:.2f} m, depth {steady['depth_m']:.2f} m, "
+                  f"top angle {steady['top_angle_deg']:.2f} deg, "
+                  f"top tension {steady['top_tension_n']:.1f} N."]
+    figs: list[tuple[str, Path | None]] = [
+        ("Ellipse areas per method", figure_areas(runs, outdir / "areas.png")),
+        ("Sheave tow-point path", figure_sheave(runs, outdir / "sheave.png")),
+    ]
+    used: set[str] = set()
+    for i, r in enumerate(runs):
+        slug = _slug(r.method)
+        if slug in used:
+            slug = f"{slug}_{i + 1}"
+        used.add(slug)
+        figs.append((f"{r.method}: x-z cloud and ellipse",
+                     figure_cloud(r, outdir / f"cloud_{slug}.png")))
+        figs.append((f"{r.method}: time series",
+                     figure_timeseries(r, outdir / f"timeseries_{slug}.png")))
+    lines.append("")
+    for title, fig in figs:
+        if fig is not None:
+            lines += [f"## {title}", "", f"![{title}]({fig.name})", ""]
+    problems = [p for r in runs for p in r.problems] + list(unreadable or [])
+    if problems:
+        lines += ["## Problems found in the recordings", ""]
+        lines += [f"- {p}" for p in problems]
+        lines.append("")
+    report = outdir / "report.md"
+    report.write_text("\n".join(lines), encoding="utf8")
+    return report

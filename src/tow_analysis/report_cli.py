@@ -1,0 +1,65 @@
+"""``tow report RECORDING... [-o DIR] [--json] [--settle S] [--label M ...]``: bag-to-report.
+
+Reads each recording (bag folder or ``.mcap``), computes the DESIGN.md results per run and writes
+``DIR/report.md`` with PNG figures and ``DIR/results.json`` (default DIR: ``report``).
+``--json`` prints the results object on stdout. ``--label`` names the method of each recording
+in order (otherwise the recording's ``tow.method`` metadata or its folder name is used).
+Unreadable recordings are reported on stderr and in the report; the exit status is then 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from tow_analysis.ellipse import DEFAULT_COVERAGE
+from tow_analysis.recording import RecordingError, read_recording
+from tow_analysis.report import RunResult, analyse, results_object, write_report
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point of ``tow report``."""
+    parser = argparse.ArgumentParser(prog="tow report", description=__doc__.splitlines()[0])
+    parser.add_argument("recordings", nargs="+", type=Path, metavar="RECORDING")
+    parser.add_argument("-o", "--output", type=Path, default=None,
+                        help="report folder (default: report; not written with --json alone)")
+    parser.add_argument("--json", action="store_true", help="print the DESIGN.md results object")
+    parser.add_argument("--settle", type=float, default=0.0,
+                        help="exclude the first S seconds of each recording")
+    parser.add_argument("--coverage", type=float, default=DEFAULT_COVERAGE)
+    parser.add_argument("--label", action="append", default=[],
+                        help="method name of the N-th recording (repeat in order)")
+    parser.add_argument("--scenario", default=None, help="scenario name for the report")
+    args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
+    if args.label and len(args.label) > len(args.recordings):
+        parser.error(f"{len(args.label)} labels for {len(args.recordings)} recordings")
+    if args.settle < 0:
+        parser.error("--settle must be >= 0")
+    start = time.perf_counter()
+    runs: list[RunResult] = []
+    unreadable: list[str] = []
+    for i, path in enumerate(args.recordings):
+        try:
+            rec = read_recording(path)
+        except RecordingError as exc:
+            unreadable.append(str(exc))
+            print(f"tow report: {exc}", file=sys.stderr)
+            continue
+        label = args.label[i] if i < len(args.label) else None
+        run = analyse(rec, settle_s=args.settle, coverage=args.coverage, label=label, index=i)
+        for problem in run.problems:
+            print(f"tow report: warning: {problem}", file=sys.stderr)
+        runs.append(run)
+    if args.output is not None or not args.json:
+        out = args.output or Path("report")
+        report = write_report(runs, out, scenario=args.scenario, coverage=args.coverage,
+                              unreadable=unreadable)
+        print(f"tow report: wrote {report} ({len(runs)} runs) in "
+              f"{time.perf_counter() - start:.1f} s", file=sys.stderr)
+    if args.json:
+        print(json.dumps(results_object(runs, args.scenario, args.coverage)))
+    return 1 if unreadable or not runs else 0
