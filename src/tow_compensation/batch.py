@@ -6,8 +6,10 @@ the lockstep graph does (docs/architecture.md, "Clocking"):
 1. ship state at ``t_k`` -> sheave displacement and velocity (``sheave_kinematics``);
 2. the tow-line angle sensor samples the model's top angle;
 3. the compensator turns displacement, velocity and angle into a payout setpoint;
-4. the winch advances its 1 kHz loop to ``t_k`` with the previous setpoint, then takes the new one;
-5. the tow model steps to ``t_{k+1}`` with the sheave moving linearly and the winch's payout.
+4. the winch advances its 1 kHz loop to ``t_k`` with the previous setpoint, then takes the new one
+   (its state then is what ``winch_driver`` publishes as ``/winch/state(t_k)``);
+5. the tow model steps to ``t_{k+1}`` with the sheave and the payout moving linearly from their
+   values at ``t_k`` along their rates, as ``tow_sim`` does (``tow_sim.lockstep``).
 
 The towed body's x-z positions after the settling interval feed the 95% ellipse metric.
 """
@@ -107,8 +109,9 @@ def simulate(
         if measured is not None:
             angle, angle_stamp = measured, t
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
-        state = winch.advance(t, model.top_tension)
+        winch.advance(t, model.top_tension)  # to t_k under the previous setpoint (winch_driver)
         winch.command(setpoint.payout, setpoint.rate, t)
+        state = winch.state()  # what winch_driver publishes as /winch/state(t_k)
         trace.t.append(t)
         trace.body.append(np.array(model.body_position, dtype=float))
         trace.sheave.append(disp)
@@ -118,7 +121,11 @@ def simulate(
         trace.tension.append(model.top_tension)
         if k == steps:
             break
-        model.step(t + dt, offset + disp, vel, state.payout, state.rate)
+        # TowModel.step takes the sheave and payout at the end of the step: like tow_sim, pass
+        # the state at t_k extrapolated by its rate over the step (tow_sim.lockstep).
+        lo, hi = model.payout_limits
+        payout_end = min(max(state.payout + state.rate * dt, lo), hi)
+        model.step(t + dt, offset + disp + vel * dt, vel, payout_end, state.rate)
         if progress is not None and k % 500 == 0:
             progress(t / duration)
     steady_keys = {
