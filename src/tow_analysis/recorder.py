@@ -82,6 +82,18 @@ def normalise_type(msgtype: str) -> str:
     return msgtype.strip()
 
 
+def _hash_for(msgtype: str, msgdef: str) -> str:
+    """RIHS01 type hash of a message definition outside the type store (zeros if unparsable)."""
+    from rosbags.typesys import get_types_from_msg
+
+    try:
+        store = get_typestore(Stores.ROS2_JAZZY)
+        store.register(get_types_from_msg(msgdef, msgtype))
+        return store.hash_rihs01(msgtype)
+    except Exception:  # e.g. a multi-message or IDL definition: hash unknown
+        return "RIHS01_" + "0" * 64
+
+
 class RecorderError(RuntimeError):
     """A recording could not be written (path exists, unknown type, closed writer)."""
 
@@ -126,7 +138,9 @@ class BagWriter:
         if msgtype in store.types:
             conn = self._writer.add_connection(topic, msgtype, typestore=store)
         elif msgdef is not None:
-            conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01="")
+            conn = self._writer.add_connection(
+                topic, msgtype, msgdef=msgdef, rihs01=_hash_for(msgtype, msgdef)
+            )
         else:
             raise RecorderError(
                 f"topic {topic}: message type {msgtype} is unknown to the ROS 2 Jazzy type store; "
