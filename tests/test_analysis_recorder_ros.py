@@ -153,6 +153,7 @@ def test_sigkill_loses_at_most_the_last_second(ros_domain: int, tmp_path: Path) 
 def test_existing_output_is_refused(ros_domain: int, tmp_path: Path) -> None:
     out = tmp_path / "exists"
     out.mkdir()
+    (out / "exists.mcap").write_bytes(b"")
     proc = start_recorder(out)
     log, _ = proc.communicate(timeout=30)
     assert proc.returncode == 2

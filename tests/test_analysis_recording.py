@@ -223,10 +223,15 @@ def test_crash_is_recoverable_and_repair_makes_it_complete(tmp_path: Path) -> No
     bag.close()
 
 
-def test_output_must_not_exist(tmp_path: Path) -> None:
+def test_output_must_not_hold_a_recording(tmp_path: Path) -> None:
     (tmp_path / "there").mkdir()
+    (tmp_path / "there" / "metadata.yaml").write_text("x")
     with pytest.raises(RecorderError, match="already exists"):
         BagWriter(tmp_path / "there")
+    (tmp_path / "logs_only" / "logs").mkdir(parents=True)  # a folder without a recording is fine
+    with BagWriter(tmp_path / "logs_only") as bag:
+        bag.add_topic("/clock", "rosgraph_msgs/msg/Clock")
+    assert read_recording(tmp_path / "logs_only").complete
 
 
 def test_method_from_names() -> None:

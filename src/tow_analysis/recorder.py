@@ -94,6 +94,22 @@ def _hash_for(msgtype: str, msgdef: str) -> str:
         return "RIHS01_" + "0" * 64
 
 
+class _FolderWriter(Writer):
+    """rosbags ``Writer`` (MCAP, version 9) that also accepts an existing folder holding no
+    recording (e.g. one that already has a ``logs/`` folder); the ``.mcap`` itself is still
+    created exclusively, so nothing is ever overwritten."""
+
+    def __init__(self, path: Path) -> None:
+        probe = path.with_name(path.name + ".tow-new")  # rosbags refuses existing paths
+        super().__init__(probe, version=9, storage_plugin=StoragePlugin.MCAP)
+        self.path = path
+        self.metapath = path / "metadata.yaml"
+
+    def open(self) -> None:
+        self.path.mkdir(mode=0o755, parents=True, exist_ok=True)
+        self.storage = self.STORAGE_PLUGINS[self.storage_plugin](self.path, self.compression_mode)
+
+
 class RecorderError(RuntimeError):
     """A recording could not be written (path exists, unknown type, closed writer)."""
 
@@ -114,9 +130,17 @@ class BagWriter:
     def __post_init__(self) -> None:
         self.path = Path(self.path)
         if self.path.exists():
-            raise RecorderError(f"{self.path}: output already exists; choose a new bag folder")
+            if not self.path.is_dir():
+                raise RecorderError(f"{self.path}: output exists and is not a folder")
+            old = [p.name for p in self.path.iterdir()
+                   if p.name == "metadata.yaml" or p.suffix in (".mcap", ".db3")]
+            if old:
+                raise RecorderError(
+                    f"{self.path}: output already exists and holds a recording "
+                    f"({', '.join(sorted(old))}); choose a new bag folder"
+                )
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
+        self._writer = _FolderWriter(self.path)
         if self.compress:
             self._writer.set_compression(CompressionMode.STORAGE, CompressionFormat.ZSTD)
         for key, value in self.labels.items():
