@@ -3,7 +3,8 @@
 One run steps, every ``sim.step_period`` (default 0.01 s) of simulated time ``t_k``, exactly what
 the lockstep graph does (docs/architecture.md, "Clocking"):
 
-1. ship state at ``t_k`` -> sheave displacement and velocity (``sheave_kinematics``);
+1. ship state at ``t_k`` -> ``/ship/pose`` -> sheave displacement and velocity, through the same
+   cores as the graph (``ImuToSheave`` for the compensator, ``SheaveTrack`` for the sim);
 2. the tow-line angle sensor samples the model's top angle;
 3. the compensator turns displacement, velocity and angle into a payout setpoint;
 4. the winch advances its 1 kHz loop to ``t_k`` with the previous setpoint, then takes the new one
@@ -78,9 +79,11 @@ def simulate(
 ) -> tuple[dict[str, Any], RunTrace]:
     """Run one method on ``scenario`` for ``duration`` s; the steady-tow values and the trace."""
     from tow_compensation.compensator import Compensator
-    from tow_compensation.sheave_kinematics import sheave_displacement, sheave_velocity
+    from tow_compensation.imu_to_sheave import ImuToSheave
+    from tow_compensation.sheave_kinematics import quaternion_from_attitude
     from tow_compensation.winch import Winch
     from tow_sim.angle_sensor import AngleSensor
+    from tow_sim.lockstep import SheaveTrack
     from tow_sim.tow_model import TowModel
 
     if not (duration > 0 and math.isfinite(duration)):
@@ -92,6 +95,8 @@ def simulate(
     model = TowModel.from_params(sim_params)
     sensor = AngleSensor.from_params(sim_params)
     compensator = Compensator.from_params(scenario.params(node_for(method)), method)
+    to_sheave = ImuToSheave.from_params(scenario.params("imu_to_sheave"))  # what the compensator sees
+    sheave_track = SheaveTrack.with_offset(tuple(offset))  # what tow_sim moves the sheave with
     winch = Winch.from_params(scenario.params("winch_driver"))
     steady = model.settle()
 
@@ -102,9 +107,13 @@ def simulate(
     state = None
     for k in range(steps + 1):
         t = k * dt
-        ship = motion.state(t)
-        disp = sheave_displacement(ship.position, ship.attitude, offset)
-        vel = sheave_velocity(ship.velocity, ship.attitude, ship.angular_velocity, offset)
+        ship = motion.state(t)  # /ship/pose(t_k)
+        quaternion = quaternion_from_attitude(ship.attitude)
+        sample, problems = to_sheave.on_pose(t, ship.position, quaternion)
+        if sample is None:
+            raise ScenarioError(f"ship motion at t = {t:.3f} s refused: {problems[0].message}")
+        disp, vel = sample.displacement, sample.velocity
+        sheave_track.update(t, ship.position, quaternion)
         measured = sensor.measure(t, model.top_angle)
         if measured is not None:
             angle, angle_stamp = measured, t
@@ -125,7 +134,8 @@ def simulate(
         # the state at t_k extrapolated by its rate over the step (tow_sim.lockstep).
         lo, hi = model.payout_limits
         payout_end = min(max(state.payout + state.rate * dt, lo), hi)
-        model.step(t + dt, offset + disp + vel * dt, vel, payout_end, state.rate)
+        sheave_position, sheave_velocity = sheave_track.state()
+        model.step(t + dt, sheave_position + sheave_velocity * dt, sheave_velocity, payout_end, state.rate)
         if progress is not None and k % 500 == 0:
             progress(t / duration)
     steady_keys = {

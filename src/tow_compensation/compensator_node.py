@@ -68,15 +68,20 @@ class CompensatorNode(Node):
         tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
         self.pair_timeout = get_float(params, "compensator.pair_timeout", 0.05, positive=True)
         self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
+        self.angle_stamps: list[float] = []  # the last two /tow/angle stamps, s
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
         self.pub_setpoint = self.create_publisher(JointState, SETPOINT_TOPIC, STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
-        self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
+        # The angle subscription is created first: when an angle and a displacement are both
+        # waiting, rclpy's executor serves subscriptions in creation order, so the angle of step
+        # t_k (published by tow_sim before /clock t_k) is taken before the displacement of t_k.
+        # Without this a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
         if self.core.needs_angle:
             self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
+        self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
+        self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
         self.create_timer(tick_period, self.on_tick)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(self.pair_timeout, self.on_pair_timeout, clock=steady)
@@ -113,6 +118,24 @@ class CompensatorNode(Node):
         problems = self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")
         if problems:
             self.publish_diagnostics(problems)
+        if self.angle_stamps and stamp > self.angle_stamps[-1]:
+            self.angle_stamps = [self.angle_stamps[-1], stamp]
+        elif not self.angle_stamps:
+            self.angle_stamps = [stamp]
+        self.release_ready()
+
+    def angle_settled(self, stamp: float) -> bool:
+        """True unless an angle sample due at or before ``stamp`` has not arrived yet.
+
+        The angle stream's period is learnt from its last two stamps; a displacement stamped at
+        or after the next expected angle waits for it (bounded by the pair timeout), so in a
+        lockstep run the law always pairs step t_k with the angle of t_k, however the messages
+        race on a busy machine.
+        """
+        if not self.core.needs_angle or len(self.angle_stamps) < 2:
+            return True
+        prev, last = self.angle_stamps
+        return stamp < last + (last - prev) - 1e-6
 
     def on_pair_timeout(self) -> None:
         self.release_ready()
@@ -120,7 +143,8 @@ class CompensatorNode(Node):
     def release_ready(self) -> None:
         """Compute, in stamp order, every pending displacement whose velocity is settled.
 
-        A displacement waits for the velocity of its own stamp; it goes ahead with the newest
+        A displacement waits for the velocity of its own stamp (and, for the rigorous laws, for an
+        angle sample that is due, see :meth:`angle_settled`); it goes ahead with the newest
         velocity once a newer velocity has arrived (its own will not come), once it has waited
         ``compensator.pair_timeout`` s of wall time, or when too many are queued.
         """
@@ -128,9 +152,9 @@ class CompensatorNode(Node):
         while self.pending:
             stamp, displacement, arrived = self.pending[0]
             newest = self.core.velocity_stamp
+            paired = self.core.has_velocity(stamp) or (newest is not None and newest > stamp)
             ready = (
-                self.core.has_velocity(stamp)
-                or (newest is not None and newest > stamp)
+                (paired and self.angle_settled(stamp))
                 or now - arrived >= self.pair_timeout
                 or len(self.pending) > MAX_PENDING
             )
