@@ -16,7 +16,12 @@ the rig's +-4 cm. The DSTO data are not public, so this makes a recording of the
    IMU on that platform reads (specific force = acceleration + g up, no rotation, no noise),
    both at 100 Hz for 120 s.
 
-Run: ``.venv/bin/python scripts/make_sample_bags.py [--out bags]``.
+``bags/flume_46cm_rigorous_sheave`` (with ``--run``): a recorded compensated run, the whole node
+graph on the flume_46cm scenario with the Rigorous Sheave law for 30 simulated seconds::
+
+    tow launch flume_46cm --method rigorous_sheave --duration 30 --record bags/flume_46cm_rigorous_sheave
+
+Run: ``.venv/bin/python scripts/make_sample_bags.py [--out bags] [--run]``.
 """
 
 from __future__ import annotations
@@ -24,6 +29,8 @@ from __future__ import annotations
 import argparse
 import math
 import shutil
+import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -96,12 +103,23 @@ def write_ship_motion_bag(path: Path) -> None:
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parents[1] / "bags")
+    parser.add_argument("--run", action="store_true", help="also re-record the compensated flume run")
     args = parser.parse_args()
     target = args.out / "dsto_style_ship_motion"
     write_ship_motion_bag(target)
     t, d, _ = dsto_style_path()
     print(f"wrote {target}: {t.size} poses and IMU samples over {t[-1]:.0f} s; "
           f"sheave x {np.ptp(d[:, 0]) * 100:.1f} cm p-p, z {np.ptp(d[:, 2]) * 100:.1f} cm p-p")
+    if args.run:
+        run = args.out / "flume_46cm_rigorous_sheave"
+        if run.exists():
+            shutil.rmtree(run)
+        code = subprocess.call([sys.executable, "-m", "tow_compensation.cli", "launch", "flume_46cm",
+                                "--method", "rigorous_sheave", "--duration", "30", "--record", str(run)])
+        if code != 0:
+            raise SystemExit(f"recording the compensated run failed (exit {code})")
+        shutil.rmtree(run.with_name(f"{run.name}_logs"), ignore_errors=True)
+        print(f"wrote {run}")
 
 
 if __name__ == "__main__":

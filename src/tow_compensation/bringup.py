@@ -244,6 +244,15 @@ class Progress:
             print(file=sys.stderr)
 
 
+def _log_dir(record: Path | None, scenario: str, method: str, *, several: bool) -> Path:
+    """Where the nodes' logs of one run go: beside the recording, never inside it."""
+    if record is None:
+        return Path("runs") / "logs" / f"{scenario}-{method}-{time.strftime('%Y%m%d-%H%M%S')}"
+    if several:
+        return record / "logs" / method
+    return record.with_name(f"{record.name}_logs")
+
+
 def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 
@@ -268,7 +277,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         if args.report and not args.record:
             raise ScenarioError("--report needs --record PATH")
         recordings: list[Path] = []
-        base_log = (args.record or Path("runs") / "logs")
         for method in methods:
             record = None
             if args.record is not None:
@@ -278,7 +286,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         f"recording {record} already exists; remove it or choose another --record"
                     )
                 record.parent.mkdir(parents=True, exist_ok=True)
-            log_dir = (base_log / "logs" / method) if args.record else base_log / f"{scenario.name}-{method}"
+            log_dir = _log_dir(args.record, scenario.name, method, several=len(methods) > 1)
             wall = run_graph(scenario, method, args.duration, record=record, live=args.live, log_dir=log_dir)
             print(f"[{scenario.name} / {method}] done: {args.duration:.0f} s simulated in {wall:.1f} s wall",
                   file=sys.stderr)
