@@ -171,3 +171,28 @@ def test_json_keys_match_design() -> None:
     for key in ("area_m2", "coverage", "center", "semi_axes", "angle_rad", "n_points", "n_inside"):
         assert key in j
     assert len(j["center"]) == 2 and len(j["semi_axes"]) == 2
+
+
+@pytest.mark.parametrize("seed", [0, 1, 4, 7])
+def test_close_to_the_exact_optimum_found_by_enumeration(seed: int) -> None:
+    """For 30 points and h = 28 the exact answer is the smallest MVEE over all C(30, 2) subsets.
+
+    The search is a local optimisation (the problem is combinatorial): on these clouds it finds
+    the optimum for seeds 0 and 1 and comes within 0.5 % for 4 and 7, while the covariance
+    ellipse is 40-130 % larger.
+    """
+    import itertools
+
+    rng = np.random.default_rng(seed)
+    p = rng.normal(size=(30, 2)) * [1.0, 0.4]
+    if seed % 2:
+        p[:3] += 4.0  # a small cluster of outliers
+    coverage = 28 / 30
+    best = min(
+        enclosing_ellipse(np.delete(p, list(drop), axis=0)).area_m2
+        for drop in itertools.combinations(range(30), 2)
+    )
+    e = min_area_ellipse(p, coverage)
+    assert e.n_inside >= 28
+    assert best * (1 - 1e-9) <= e.area_m2 <= best * 1.005
+    assert scaled_covariance_ellipse(p, coverage).area_m2 > 1.3 * best

@@ -306,8 +306,8 @@ def _seed_indices(p: FloatArray, n_dir: int = 16, n_pool: int = 4096) -> NDArray
 
 def _mvee(
     p: FloatArray, tol: float = MVEE_TOL, max_iter: int = 2_000
-) -> tuple[FloatArray, FloatArray, NDArray[np.intp]]:
-    """MVEE of all of ``p`` (any size): centre, shape ``A`` and support point indices.
+) -> tuple[FloatArray, FloatArray, NDArray[np.intp], float]:
+    """MVEE of all of ``p`` (any size): centre, shape ``A``, support indices, accuracy reached.
 
     Active set: solve on a small working set, add the points that fall outside, repeat until no
     point lies outside by more than the solver tolerance (the working set only grows, so this
@@ -328,7 +328,7 @@ def _mvee(
             outside = outside[np.argpartition(d[outside], -64)[-64:]]
         work = np.union1d(work, outside)
     A = A / float(d.max())
-    return c, A, work[u > 1e-6]
+    return c, A, work[u > 1e-6], reached
 
 
 def _barrier_mvee(p: FloatArray, gap: float = 1e-11) -> tuple[FloatArray, FloatArray]:
@@ -394,11 +394,14 @@ def _barrier_mvee(p: FloatArray, gap: float = 1e-11) -> tuple[FloatArray, FloatA
 
 
 def _mvee_exact(p: FloatArray) -> tuple[FloatArray, FloatArray]:
-    """MVEE to near machine precision: Khachiyan, then barrier polish on its near-active points.
+    """MVEE to near machine precision: Khachiyan to 1e-10; if it stalls (degenerate supports),
+    a barrier polish on its near-active points.
 
     Either answer is scaled to hold all of ``p`` exactly; the smaller one is returned.
     """
-    c, A, _ = _mvee(p, 1e-7, 5_000)
+    c, A, _, reached = _mvee(p, 1e-10, 20_000)
+    if reached <= 1e-10:
+        return c, A  # converged: area within a factor (1 + 1e-10)^(3/2) of the minimum
     d = _distances(p, c, A)
     near = np.flatnonzero(d >= 1.0 - 1e-3)
     if near.size > 48:  # keep the outermost point in each of 48 angular sectors
@@ -553,7 +556,7 @@ def _concentrate(
     support = subset[:0]
     for _ in range(max_steps):
         try:
-            c2, A2, sup = _mvee(p[subset])
+            c2, A2, sup, _ = _mvee(p[subset])
         except EllipseError:
             break
         A2, area2 = _rescale(p, h, c2, A2)
@@ -575,14 +578,14 @@ def _peel(
         d = _distances(p, c, A)
         order = np.argpartition(d, h - 1)[:h]
         try:
-            _, _, sup = _mvee(p[order])
+            _, _, sup, _ = _mvee(p[order])
         except EllipseError:
             return c, A, area
         improved = False
         for s in order[sup]:
             rest = order[order != s]
             try:
-                c2, A2, _ = _mvee(p[rest])
+                c2, A2, _, _ = _mvee(p[rest])
             except EllipseError:
                 continue
             c2, A2, area2, _, _ = _concentrate(p, h, c2, A2, max_steps=20)
