@@ -104,6 +104,7 @@ def simulate(
     steps = round(duration / dt)
     angle: float | None = None
     angle_stamp: float | None = None
+    tension = 0.0  # line tension the winch knows, N: none until the first /tow/angle
     state = None
     for k in range(steps + 1):
         t = k * dt
@@ -115,10 +116,10 @@ def simulate(
         disp, vel = sample.displacement, sample.velocity
         sheave_track.update(t, ship.position, quaternion)
         measured = sensor.measure(t, model.top_angle)
-        if measured is not None:
-            angle, angle_stamp = measured, t
+        if measured is not None:  # /tow/angle(t_k): the angle, and the top tension as its effort
+            angle, angle_stamp, tension = measured, t, model.top_tension
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
-        winch.advance(t, model.top_tension)  # to t_k under the previous setpoint (winch_driver)
+        winch.advance(t, tension)  # to t_k under the previous setpoint (winch_driver)
         winch.command(setpoint.payout, setpoint.rate, t)
         state = winch.state()  # what winch_driver publishes as /winch/state(t_k)
         trace.t.append(t)

@@ -310,6 +310,8 @@ class StepOutputs:
     angle: float | None
     cable: list[tuple[float, float, float]] | None
     events: list[Health]
+    #: Top tension N at ``t`` (the force of the line on the sheave), sent with each angle sample.
+    tension: float | None = None
 
 
 class SimLoop:
@@ -392,7 +394,7 @@ class SimLoop:
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:
             cable = tow_line_marker_points(self.model.node_positions)
             self._next_cable_t = t + self.config.cable_period
-        return StepOutputs(t, body, vel, angle, cable, events)
+        return StepOutputs(t, body, vel, angle, cable, events, float(self.model.top_tension))
 
     def pending_events(self) -> list[Health]:
         """Diagnostics raised since the last :meth:`outputs` (and clears them)."""

@@ -6,7 +6,8 @@ this file only turns messages into numbers and back (topics and frames in DESIGN
 
 Subscribes ``/winch/state`` (JointState ``winch``: payout m, rate m/s) and ``/ship/pose``
 (PoseStamped, frame ``seakeeping``). Publishes ``/towfish/pose``, ``/tow/angle`` (JointState
-``tow_line``, measured angle rad), ``/tow/cable`` (Marker LINE_STRIP), ``/diagnostics`` and
+``tow_line``, measured angle rad, effort = top tension N), ``/tow/cable`` (Marker LINE_STRIP),
+``/diagnostics`` and
 ``/clock``. Parameters (besides every key TowModel and AngleSensor read, from
 ``-p scenario:=NAME`` or ``--params-file``):
 
@@ -215,6 +216,8 @@ class TowSimNode(Node):
             angle.header.stamp = stamp
             angle.name = ["tow_line"]
             angle.position = [float(out.angle)]
+            if out.tension is not None and math.isfinite(out.tension):
+                angle.effort = [out.tension]  # DESIGN extension: top tension N (winch_driver's load)
             self.pub_angle.publish(angle)
         if out.cable is not None:
             self.pub_cable.publish(self._marker(stamp, out.cable))
