@@ -43,6 +43,16 @@ RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST)
 
 
+def warm_up() -> None:
+    """Compile or load the numba kernels of the ellipse metric once."""
+    import numpy as np
+
+    from tow_analysis.ellipse import min_area_ellipse
+
+    t = np.linspace(0.0, 6.0, 50)
+    min_area_ellipse(np.stack([np.sin(t), np.cos(t) * 0.5 + 0.01 * t], axis=1), n_random=1)
+
+
 def message_class(msgtype: str) -> Any:
     """``geometry_msgs/msg/PoseStamped`` -> the rclpy message class."""
     pkg, _, name = normalise_type(msgtype).split("/")
@@ -64,6 +74,8 @@ class RecorderNode(Node):
         self.ellipse = RollingEllipse(window_s=float(p.get("window_s", 60.0)))
         self.pending = [t for t in topics if t not in DESIGN_TOPICS]
         self.bad_messages = 0
+        self.subs: list[tuple[Any, str, bool]] = []
+        warm_up()  # load the compiled ellipse kernels now, not in the first timer callback
         for topic in topics:
             if topic in DESIGN_TOPICS:
                 self.subscribe(topic, DESIGN_TOPICS[topic])
@@ -75,11 +87,12 @@ class RecorderNode(Node):
     def subscribe(self, topic: str, msgtype: str) -> None:
         self.writer.add_topic(topic, msgtype)
         is_pose = topic == "/towfish/pose"
-        self.create_subscription(
+        sub = self.create_subscription(
             message_class(msgtype), topic,
             lambda data, t=topic, pose=is_pose: self.on_message(t, data, pose),
             RECORD_QOS, raw=True,
         )
+        self.subs.append((sub, topic, is_pose))
 
     def on_message(self, topic: str, data: bytes, is_pose: bool) -> None:
         self.writer.write(topic, time.time_ns(), data)
@@ -116,10 +129,37 @@ class RecorderNode(Node):
             + (f"; {self.bad_messages} unreadable /towfish/pose" if self.bad_messages else ""),
             {t: str(n) for t, n in counts.items()},
         )
-        self.pub_diag.publish(diagnostic_array(self, [self.ellipse.health(), status]))
+        msg = diagnostic_array(self, [self.ellipse.health(), status])
+        try:
+            self.pub_diag.publish(msg)
+        except Exception:
+            if self.context.ok():
+                raise
+            # SIGTERM/Ctrl-C shut the context down while this callback ran: nothing to publish to
+
+    def drain(self, budget_s: float = 2.0) -> int:
+        """Write what DDS has delivered but the executor has not handed over yet (after a
+        SIGTERM/Ctrl-C stopped spinning); returns the number of messages taken."""
+        end = time.monotonic() + budget_s
+        taken = 0
+        for sub, topic, is_pose in self.subs:
+            while time.monotonic() < end:
+                try:
+                    with sub.handle:
+                        got = sub.handle.take_message(sub.msg_type, sub.raw)
+                except Exception:
+                    break
+                if got is None:
+                    break
+                self.on_message(topic, got[0], is_pose)
+                taken += 1
+        return taken
 
     def destroy_node(self) -> None:
-        self.writer.close()  # summary, footer and final metadata.yaml
+        try:
+            self.drain()
+        finally:
+            self.writer.close()  # summary, footer and final metadata.yaml
         super().destroy_node()
 
 
