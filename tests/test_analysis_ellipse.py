@@ -134,6 +134,14 @@ def test_degenerate_input_gives_clear_errors(points: np.ndarray, message: str) -
             func(points)
 
 
+def test_most_points_coincident_is_an_error() -> None:
+    p = np.zeros((1000, 2))
+    p[:40] = np.random.default_rng(0).normal(size=(40, 2))  # 96 % of the points at one spot
+    with pytest.raises(EllipseError, match="area is zero"):
+        min_area_ellipse(p, 0.95)
+    assert enclosing_ellipse(p).n_inside == 1000  # all of them do span an ellipse
+
+
 def test_bad_coverage_rejected() -> None:
     p = ellipse_points(1.0, 0.5, 0.0, (0.0, 0.0), 100)
     for bad in (0.0, 1.5, float("nan")):

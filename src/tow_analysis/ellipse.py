@@ -555,10 +555,7 @@ def _concentrate(
     subset = np.argpartition(_distances(p, c, A), h - 1)[:h]
     support = subset[:0]
     for _ in range(max_steps):
-        try:
-            c2, A2, sup, _ = _mvee(p[subset])
-        except EllipseError:
-            break
+        c2, A2, sup, _ = _mvee(p[subset])  # EllipseError: h points on a line, area zero
         A2, area2 = _rescale(p, h, c2, A2)
         if not area2 < area * (1.0 - 1e-12):
             if support.size == 0:
@@ -577,17 +574,14 @@ def _peel(
     for _ in range(rounds):
         d = _distances(p, c, A)
         order = np.argpartition(d, h - 1)[:h]
-        try:
-            _, _, sup, _ = _mvee(p[order])
-        except EllipseError:
-            return c, A, area
+        _, _, sup, _ = _mvee(p[order])
         improved = False
         for s in order[sup]:
             rest = order[order != s]
             try:
                 c2, A2, _, _ = _mvee(p[rest])
             except EllipseError:
-                continue
+                continue  # h - 1 points on a line; adding one back is not degenerate
             c2, A2, area2, _, _ = _concentrate(p, h, c2, A2, max_steps=20)
             if area2 < area * (1.0 - 1e-9):
                 c, A, area = c2, A2, area2
@@ -672,6 +666,30 @@ def min_area_ellipse(
     else:
         q = p
     hq = required_inside(len(q), cov_frac)
+    try:
+        return _min_area_search(p, p_orig, q, n, h, hq, cov_frac, rng, n_random, m, L)
+    except EllipseError as exc:
+        if str(exc).startswith(f"{h} of the"):
+            raise
+        raise EllipseError(
+            f"{h} of the {n} points ({cov_frac:.0%}) lie on a line or a point: the area is zero"
+        ) from exc
+
+
+def _min_area_search(
+    p: FloatArray,
+    p_orig: FloatArray,
+    q: FloatArray,
+    n: int,
+    h: int,
+    hq: int,
+    cov_frac: float,
+    rng: np.random.Generator,
+    n_random: int,
+    m: FloatArray,
+    L: FloatArray,
+) -> Ellipse:
+    """Steps 1-4 of :func:`min_area_ellipse` on whitened points ``p`` (``q`` the search set)."""
     found: list[tuple[FloatArray, FloatArray]] = []
     best_area = math.inf
     best: tuple[FloatArray, FloatArray] | None = None
@@ -699,20 +717,21 @@ def min_area_ellipse(
             area, c, A, method = area2, c2, A2, "min_area"
     if area > 0.0 and math.isfinite(area):  # exact MVEE of the final subset
         subset = np.argpartition(_distances(p, c, A), h - 1)[:h]
-        try:
-            c2, A2 = _mvee_exact(p[subset])
-        except EllipseError:
-            pass
-        else:
-            A2, area2 = _rescale(p, h, c2, A2)
-            if area2 < area:
-                area, c, A, method = area2, c2, A2, "min_area"
+        c2, A2 = _mvee_exact(p[subset])
+        A2, area2 = _rescale(p, h, c2, A2)
+        if area2 < area:
+            area, c, A, method = area2, c2, A2, "min_area"
     if not area > 0.0 or not math.isfinite(area):
         raise EllipseError(
             f"{h} of the {n} points ({cov_frac:.0%}) lie on a line or a point: the area is zero"
         )
     c, A = _unwhiten(c, A, m, L)
     e = _from_matrix(c, A, cov_frac, n, h, method)
+    if e.semi_axes[1] < 1e-7 * e.semi_axes[0]:
+        raise EllipseError(
+            f"{h} of the {n} points ({cov_frac:.0%}) lie on a line or a point: the area is zero "
+            f"(best ellipse {e.semi_axes[0]:.3g} m by {e.semi_axes[1]:.3g} m)"
+        )
     return _verified(e, p_orig, h)
 
 
