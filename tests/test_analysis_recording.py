@@ -256,3 +256,23 @@ def test_pose_decoder_and_rolling_ellipse() -> None:
     assert h.level == 0
     full = math.pi * 2.0 * 0.5
     assert 0.8 * full < float(h.values["area_m2"]) <= full * (1 + 1e-6)
+
+
+def test_foxglove_mcap_stack_decodes_our_bag(run_bag: Path) -> None:
+    """The `mcap` reader with the `mcap-ros2-support` decoder (what Foxglove-style tools use)
+    reads the summary and decodes every message from the ros2msg schemas we write."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    with (run_bag / f"{run_bag.name}.mcap").open("rb") as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics is not None
+        assert reader.get_header().profile == "ros2"
+        n, last = 0, {}
+        for _schema, channel, _message, decoded in reader.iter_decoded_messages():
+            n += 1
+            last[channel.topic] = decoded
+    assert n == summary.statistics.message_count == read_recording(run_bag).message_count
+    assert last["/towfish/pose"].header.frame_id == "seakeeping"
+    assert last["/winch/state"].name == ["winch"]
