@@ -330,9 +330,18 @@ def figure_timeseries(run: RunResult, path: Path) -> Path | None:
     return path
 
 
+#: Bar order of the paper's figures; other names follow in the order given.
+PAPER_ORDER = ("stationary", "none", "simplified_waterline", "rigorous_waterline",
+               "simplified_sheave", "rigorous_sheave")
+
+
+def _paper_order(run: RunResult) -> int:
+    return PAPER_ORDER.index(run.method) if run.method in PAPER_ORDER else len(PAPER_ORDER)
+
+
 def figure_areas(runs: list[RunResult], path: Path) -> Path | None:
     """Bar chart of ellipse areas per method with reductions vs ``none`` (Figs 10/15/18/19)."""
-    have = [r for r in runs if r.area is not None]
+    have = sorted((r for r in runs if r.area is not None), key=_paper_order)
     if not have:
         return None
     ref = reference_area(runs)
