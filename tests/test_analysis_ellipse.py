@@ -181,12 +181,12 @@ def test_json_keys_match_design() -> None:
     assert len(j["center"]) == 2 and len(j["semi_axes"]) == 2
 
 
-@pytest.mark.parametrize("seed", [0, 1, 4, 7])
-def test_close_to_the_exact_optimum_found_by_enumeration(seed: int) -> None:
+@pytest.mark.parametrize(("seed", "gap"), [(0, 1e-9), (1, 1e-9), (4, 5e-3), (7, 1e-9)])
+def test_close_to_the_exact_optimum_found_by_enumeration(seed: int, gap: float) -> None:
     """For 30 points and h = 28 the exact answer is the smallest MVEE over all C(30, 2) subsets.
 
     The search is a local optimisation (the problem is combinatorial): on these clouds it finds
-    the optimum for seeds 0 and 1 and comes within 0.5 % for 4 and 7, while the covariance
+    the optimum for seeds 0, 1 and 7 and comes within 0.5 % for 4, while the covariance
     ellipse is 40-130 % larger.
     """
     import itertools
@@ -202,5 +202,5 @@ def test_close_to_the_exact_optimum_found_by_enumeration(seed: int) -> None:
     )
     e = min_area_ellipse(p, coverage)
     assert e.n_inside >= 28
-    assert best * (1 - 1e-9) <= e.area_m2 <= best * 1.005
+    assert best * (1 - 1e-9) <= e.area_m2 <= best * (1 + gap)
     assert scaled_covariance_ellipse(p, coverage).area_m2 > 1.3 * best

@@ -51,6 +51,8 @@ FloatArray = NDArray[np.float64]
 DEFAULT_COVERAGE = 0.95
 #: At most this many points take part in the search; the result is verified on all points.
 SEARCH_SUBSAMPLE = 20_000
+#: Search sets up to this size also try dropping pairs of support points (cost grows fast).
+PAIR_MOVES_UP_TO = 5_000
 #: Relative tolerance of the Khachiyan iteration inside the search (the final answer is polished).
 MVEE_TOL = 1e-5
 
@@ -570,18 +572,23 @@ def _concentrate(
 def _peel(
     p: FloatArray, h: int, c: FloatArray, A: FloatArray, area: float, rounds: int
 ) -> tuple[FloatArray, FloatArray, float]:
-    """Swap moves: drop one support point of the subset's MVEE, re-concentrate, keep if smaller."""
+    """Swap moves: drop one support point (or two, for small sets) of the subset's MVEE,
+    re-concentrate, keep the first move that gives a smaller ellipse; repeat until none does."""
     for _ in range(rounds):
         d = _distances(p, c, A)
         order = np.argpartition(d, h - 1)[:h]
         _, _, sup, _ = _mvee(p[order])
         improved = False
-        for s in order[sup]:
-            rest = order[order != s]
+        support = order[sup]
+        moves = [[s] for s in support]
+        if len(p) <= PAIR_MOVES_UP_TO:  # dropping two at once escapes more local optima
+            moves += [[a, b] for i, a in enumerate(support) for b in support[i + 1 :]]
+        for drop in moves:
+            rest = order[~np.isin(order, drop)]
             try:
                 c2, A2, _, _ = _mvee(p[rest])
             except EllipseError:
-                continue  # h - 1 points on a line; adding one back is not degenerate
+                continue  # fewer than h points on a line; adding some back is not degenerate
             c2, A2, area2, _, _ = _concentrate(p, h, c2, A2, max_steps=20)
             if area2 < area * (1.0 - 1e-9):
                 c, A, area = c2, A2, area2
