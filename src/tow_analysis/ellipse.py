@@ -23,7 +23,8 @@ Three ellipses are provided:
   2. concentration steps: keep the ``h`` points of smallest distance in the current ellipse,
      replace it by the exact MVEE of those points (monotone: the new subset lies in the old
      ellipse, so its MVEE is no larger);
-  3. peeling swaps: drop one support point of the subset's MVEE, re-concentrate, keep if smaller;
+  3. peeling swaps: drop one (or, for search sets up to 5000 points, two) support points of the
+     subset's MVEE, re-concentrate, keep if smaller;
   4. for large N the search runs on a random subsample; every candidate's centre and shape are
      then rescaled on ALL points so exactly ``h`` of them are inside, one more concentration step
      runs on all points, and the smallest candidate is returned.
