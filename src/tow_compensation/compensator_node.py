@@ -48,6 +48,7 @@ from tow_compensation.node_runtime import (
     stamp_to_seconds,
 )
 from tow_compensation.scenario import get_float
+from tow_compensation.stream_sync import SampleClock
 
 SETPOINT_TOPIC = "/winch/setpoint"
 DIAGNOSTICS_PERIOD = 1.0  # s, repeat of the last status when nothing changes
@@ -68,7 +69,7 @@ class CompensatorNode(Node):
         tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
         self.pair_timeout = get_float(params, "compensator.pair_timeout", 0.05, positive=True)
         self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
-        self.angle_stamps: list[float] = []  # the last two /tow/angle stamps, s
+        self.angle_clock = SampleClock()  # the /tow/angle stream's stamps
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
@@ -118,24 +119,14 @@ class CompensatorNode(Node):
         problems = self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")
         if problems:
             self.publish_diagnostics(problems)
-        if self.angle_stamps and stamp > self.angle_stamps[-1]:
-            self.angle_stamps = [self.angle_stamps[-1], stamp]
-        elif not self.angle_stamps:
-            self.angle_stamps = [stamp]
+        self.angle_clock.observe(stamp)
         self.release_ready()
 
     def angle_settled(self, stamp: float) -> bool:
-        """True unless an angle sample due at or before ``stamp`` has not arrived yet.
-
-        The angle stream's period is learnt from its last two stamps; a displacement stamped at
-        or after the next expected angle waits for it (bounded by the pair timeout), so in a
-        lockstep run the law always pairs step t_k with the angle of t_k, however the messages
-        race on a busy machine.
-        """
-        if not self.core.needs_angle or len(self.angle_stamps) < 2:
-            return True
-        prev, last = self.angle_stamps
-        return stamp < last + (last - prev) - 1e-6
+        """True unless an angle sample due at or before ``stamp`` has not arrived yet, so a
+        lockstep run pairs step t_k with the angle of t_k however messages race
+        (:mod:`tow_compensation.stream_sync`)."""
+        return not self.core.needs_angle or self.angle_clock.settled(stamp, wait_for_first=True)
 
     def on_pair_timeout(self) -> None:
         self.release_ready()

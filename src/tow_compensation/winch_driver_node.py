@@ -16,9 +16,12 @@ moving. Either way the control loop runs whole 1 kHz ticks inside ``Winch.advanc
 from __future__ import annotations
 
 import math
+import time
+from collections import deque
 from collections.abc import Sequence
 
 from diagnostic_msgs.msg import DiagnosticArray
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
@@ -33,9 +36,14 @@ from tow_compensation.node_runtime import (
     stamp_to_seconds,
 )
 from tow_compensation.scenario import get_float
+from tow_compensation.stream_sync import SampleClock
 from tow_compensation.winch import Winch, WinchState
 
 DIAGNOSTICS_PERIOD = 1.0  # s
+
+
+#: Longest wall time a sim-time setpoint waits for its tension sample, s.
+PAIR_TIMEOUT_S = 0.05
 
 
 def joint_field(msg: JointState, joint: str, field: str) -> float | None:
@@ -61,16 +69,24 @@ class WinchDriverNode(Node):
         self.sim_time = bool(self.get_parameter("use_sim_time").value)
         state_rate = get_float(params, "winch.state_rate", 100.0, positive=True)
         self.tension = 0.0
+        self.tension_clock = SampleClock()  # sim time: stamps of /tow/angle (tension) samples
+        self.tensions: deque[tuple[float, float]] = deque()  # (stamp s, tension N), sim time
+        self.pending: deque[tuple[float, float, float, float]] = deque()  # setpoints (t, m, m/s, wall)
         self.input_health = Health("input", Level.OK, "setpoint messages well formed")
         self.last_levels: tuple[int, ...] = ()
         self.last_health: list[Health] = []
         self.pub_state = self.create_publisher(JointState, "/winch/state", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, STREAM_QOS)
+        # /tow/angle first: rclpy's executor serves ready subscriptions in creation order, so the
+        # tension of step t_k (sent by tow_sim before /clock t_k) is taken before the setpoint of
+        # t_k that arrives several hops later, also on a busy machine.
         self.create_subscription(JointState, "/tow/angle", self.on_tow_angle, STREAM_QOS)
+        self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, STREAM_QOS)
         period = self.winch.config.setpoint_timeout if self.sim_time else 1.0 / state_rate
         self.create_timer(period, self.on_timer)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)
+        if self.sim_time:
+            self.create_timer(0.01, self.release_setpoints, clock=Clock(clock_type=ClockType.STEADY_TIME))
         mode = "simulated time, data-driven" if self.sim_time else f"wall time, state at {state_rate} Hz"
         self.get_logger().info(f"winch_driver: model {self.winch.config.model}, {mode}")
 
@@ -79,8 +95,39 @@ class WinchDriverNode(Node):
 
     def on_tow_angle(self, msg: JointState) -> None:
         tension = joint_field(msg, "tow_line", "effort")
-        if tension is not None:
+        if tension is None:
+            return
+        if not self.sim_time:
             self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
+            return
+        stamp = stamp_to_seconds(msg.header.stamp)
+        self.tension_clock.observe(stamp)
+        self.tensions.append((stamp, tension))
+        self.release_setpoints()
+
+    def tension_at(self, t: float) -> float:
+        """The newest tension (N) stamped at or before ``t`` (simulated time)."""
+        while len(self.tensions) > 1 and self.tensions[1][0] <= t + 1e-9:
+            self.tensions.popleft()
+        if self.tensions and self.tensions[0][0] <= t + 1e-9:
+            self.tension = self.tensions[0][1]
+        return self.tension
+
+    def release_setpoints(self) -> None:
+        """Apply queued sim-time setpoints in order, each once the tension sample due at its stamp
+        has arrived (or after PAIR_TIMEOUT_S of wall time): deterministic lockstep runs
+        (:mod:`tow_compensation.stream_sync`)."""
+        expected = self.count_publishers("/tow/angle") > 0
+        now = time.monotonic()
+        while self.pending:
+            t, position, rate, arrived = self.pending[0]
+            due = self.tension_clock.settled(t, wait_for_first=expected)
+            if not (due or now - arrived >= PAIR_TIMEOUT_S):
+                return
+            self.pending.popleft()
+            self.winch.advance(t, self.tension_at(t))
+            self.winch.command(position, rate, t)
+            self.publish_state(self.winch.state())
 
     def on_setpoint(self, msg: JointState) -> None:
         position = joint_field(msg, "winch", "position")
@@ -96,16 +143,16 @@ class WinchDriverNode(Node):
             self.input_health = Health("input", Level.OK, "setpoint messages well formed")
         rate = 0.0 if velocity is None else velocity
         if self.sim_time:
-            t = stamp_to_seconds(msg.header.stamp)
-            self.winch.advance(t, self.tension)
-            self.winch.command(position, rate, t)
-            self.publish_state(self.winch.state())
+            self.pending.append((stamp_to_seconds(msg.header.stamp), position, rate, time.monotonic()))
+            self.release_setpoints()
         else:
             t = self.now()
             self.winch.advance(t, self.tension)
             self.winch.command(position, rate, t)
 
     def on_timer(self) -> None:
+        if self.pending:
+            return  # setpoints waiting for their tension sample: they drive the plant
         t = self.now()
         if self.sim_time and t - self.winch.t < self.winch.config.setpoint_timeout:
             return  # setpoints are driving the plant

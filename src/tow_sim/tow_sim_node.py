@@ -39,6 +39,8 @@ from typing import Any
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Point, PoseStamped
+from rclpy.clock import Clock as RosClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
@@ -62,6 +64,10 @@ from tow_sim.tow_model import SimulationBlowUp, TowModel
 FRAME = "seakeeping"
 #: Wall seconds the node waits at start for a /clock subscriber before it publishes t_0.
 STARTUP_WAIT_S = 3.0
+#: Wall seconds tow_sim stays up after its last step so the last messages are delivered.
+FINISH_LINGER_S = 0.5
+#: Seconds the graph's endpoint counts must stay unchanged before the first step, s.
+GRAPH_SETTLE_S = 0.5
 #: Wall seconds between watchdog checks of the lockstep timeout.
 WATCHDOG_S = 0.02
 #: After a blow-up in a run with ``sim.duration`` (a ``tow launch`` graph), wall seconds the node
@@ -92,7 +98,9 @@ class TowSimNode(Node):
         self.create_subscription(JointState, WINCH_STATE, self._on_winch, STREAM_QOS)
         self._started = False
         self._start_wall = time.monotonic()
-        self._subscriber_seen: float | None = None
+        self._subscriber_seen: float | None = None  # wall time the endpoint counts last changed
+        self._graph_counts: tuple[int, ...] = ()
+        self._finishing = False
         self._clock_wall = 0.0
         self._run_wall0 = 0.0
         self._failed_wall: float | None = None
@@ -134,9 +142,7 @@ class TowSimNode(Node):
     def _on_timer(self) -> None:
         now = time.monotonic()
         if not self._started:
-            if self.count_subscribers("/clock") > 0 and self._subscriber_seen is None:
-                self._subscriber_seen = now
-            matched = self._subscriber_seen is not None and now - self._subscriber_seen > 0.3
+            matched = self._graph_settled(now)
             if matched or now - self._start_wall > STARTUP_WAIT_S:
                 self._started = True
                 self._run_wall0 = now
@@ -159,6 +165,25 @@ class TowSimNode(Node):
             self._advance([], 0.0)
         else:
             self._maybe_step()
+
+    def _graph_settled(self, now: float) -> bool:
+        """True once /clock has a subscriber, the lockstep inputs have publishers, and none of
+        these endpoint counts changed for GRAPH_SETTLE_S: the first /clock, /tow/angle and
+        /towfish/pose then reach every node of the graph (a message sent before discovery of
+        a subscriber completes is lost, which made step 0 differ from run to run)."""
+        counts = (
+            self.count_subscribers("/clock"),
+            self.count_subscribers("/tow/angle"),
+            self.count_subscribers("/towfish/pose"),
+            self.count_publishers(SHIP_POSE),
+            self.count_publishers(WINCH_STATE),
+        )
+        inputs_ok = counts[0] > 0 and (not self.config.lockstep or (counts[3] > 0 and counts[4] > 0))
+        if counts != self._graph_counts or not inputs_ok:
+            self._graph_counts = counts
+            self._subscriber_seen = now if inputs_ok else None
+            return False
+        return self._subscriber_seen is not None and now - self._subscriber_seen > GRAPH_SETTLE_S
 
     def _maybe_step(self) -> None:
         if not self._started or not self.config.lockstep or self.config.real_time:
@@ -194,10 +219,16 @@ class TowSimNode(Node):
             rclpy.shutdown(context=self.context)
 
     def _finish(self) -> None:
+        if self._finishing:
+            return
+        self._finishing = True
         self.get_logger().info(f"tow_sim: reached sim.duration = {self.config.duration} s; stopping")
         self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
         self._timer.cancel()
-        rclpy.shutdown(context=self.context)
+        # Linger so the last step's messages reach every subscriber (the recorder) before this
+        # participant goes away; a reliable writer destroyed at once may drop what is in flight.
+        self._timer = self.create_timer(FINISH_LINGER_S, lambda: rclpy.shutdown(context=self.context),
+                                        clock=RosClock(clock_type=ClockType.STEADY_TIME))
 
     # --- outputs -------------------------------------------------------------------------------
     def _publish_step(self) -> None:
