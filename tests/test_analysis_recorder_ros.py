@@ -158,3 +158,27 @@ def test_existing_output_is_refused(ros_domain: int, tmp_path: Path) -> None:
     log, _ = proc.communicate(timeout=30)
     assert proc.returncode == 2
     assert b"already exists" in log
+
+
+def test_tow_bag_record_cli_with_ctrl_c(ros_domain: int, tmp_path: Path) -> None:
+    out = tmp_path / "cli_run"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "tow_compensation.cli", "bag", "record", "-o", str(out),
+         "/towfish/pose", "/winch/state", "--method", "simplified_waterline",
+         "--scenario", "flume_46cm"],
+        env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
+    pub = Publisher()
+    try:
+        wait_connected(pub)
+        for i in range(50):
+            pub.send(i)
+            pub.executor.spin_once(timeout_sec=0.002)
+        pub.spin_until(lambda: False, 0.5)
+    finally:
+        pub.close()
+    log = stop(proc, signal.SIGINT)
+    assert proc.returncode == 0, log
+    rec = read_recording(out)
+    assert rec.complete
+    assert rec.labels == {"method": "simplified_waterline", "scenario": "flume_46cm"}
+    assert {t: s.count for t, s in rec.topics.items()} == {"/towfish/pose": 50, "/winch/state": 50}

@@ -66,7 +66,10 @@ class RecorderNode(Node):
         super().__init__("recorder", **node_options())
         p = {name: prm.value for name, prm in self.get_parameters_by_prefix("").items()}
         output = p.get("output") or time.strftime("recording_%Y%m%d_%H%M%S", time.gmtime())
-        topics = list(p.get("topics") or DESIGN_TOPICS)
+        requested = p.get("topics") or list(DESIGN_TOPICS)
+        if isinstance(requested, str):  # "-p topics:=/a,/b" arrives as one string
+            requested = [t.strip() for t in requested.split(",") if t.strip()]
+        topics = list(dict.fromkeys(requested))
         labels = {"method": str(p.get("method") or ""),
                   "scenario": str(p.get("scenario_name") or p.get("scenario") or "")}
         self.writer = BagWriter(Path(str(output)), labels=labels,
