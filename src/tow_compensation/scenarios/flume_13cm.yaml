@@ -51,4 +51,4 @@
       drum_radius: 0.01                 # ASSUMPTION: not given; a 10 mm spool keeps the settled line
                                         # tension (~0.1 N) well inside what the Table 3 motor holds
     compensator:
-      nominal_tow_angle_deg: 43.2       # the settled top angle of this tow (tow batch flume_stationary: steady)
+      nominal_tow_angle_deg: 37.0       # the settled top angle of this tow (tow batch flume_13cm: steady)
