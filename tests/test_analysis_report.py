@@ -68,6 +68,8 @@ def test_report_cli_json_and_files(runs: dict[str, Path], tmp_path: Path,
         assert DESIGN_RUN_KEYS <= set(r)
         assert r["samples"] == 2500
         assert r["coverage"] == 0.95
+        assert r["wall_s"] == pytest.approx(29.99)  # synthetic bags: receive time = sim time
+        assert r["sim_s"] == pytest.approx(29.99)
     areas = {r["method"]: r["ellipse_area_m2"] for r in result["runs"]}
     reductions = {r["method"]: r["reduction_vs_none"] for r in result["runs"]}
     assert reductions["rigorous_sheave"] == pytest.approx(1 - areas["rigorous_sheave"] / areas["none"])

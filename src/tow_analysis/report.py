@@ -8,8 +8,8 @@ excluding the first ``settle_s`` seconds (counted from the first ``/towfish/pose
 * peak-to-peak and RMS of the body x, z, peak-to-peak of the sheave displacement x, z
   (``/sheave/displacement``) and of the payout (``/winch/state`` position);
 * ``samples`` = body positions analysed, ``sim_s`` = simulated time spanned by the body stamps
-  (whole recording), ``wall_s`` = the recording's receive-time span (the recorder stamps wall
-  time, so this is the wall time the run took), ``steady`` = the settled-tow values tow_sim
+  (whole recording), ``wall_s`` = the receive-time span of ``/towfish/pose`` (the recorder
+  stamps wall time, so this is the wall time the simulation took), ``steady`` = the settled-tow values tow_sim
   publishes on ``/diagnostics`` (null when the recording holds no such status).
 
 The method of a run is, in this order: an explicit label, the recording's ``tow.method``
@@ -184,12 +184,21 @@ def analyse(
         payout_pp=payout_pp,
         samples=samples,
         sim_s=sim_s,
-        wall_s=rec.duration_s,
+        wall_s=wall_span(rec),
         settle_s=settle_s,
         steady=rec.steady(),
         problems=problems,
         series=series,
     )
+
+
+def wall_span(rec: Recording) -> float:
+    """Wall time of the run as recorded: receive-time span of ``/towfish/pose`` (the recorder
+    stamps wall time), else of the whole recording."""
+    st = rec.topics.get("/towfish/pose")
+    if st is not None and st.count > 1:
+        return st.duration_s
+    return rec.duration_s
 
 
 def reference_area(runs: list[RunResult]) -> float | None:
