@@ -361,14 +361,20 @@ def figure_areas(runs: list[RunResult], path: Path) -> Path | None:
     for bar, r in zip(bars, have, strict=True):
         text = f"{r.area:.3g} m²"
         if ref and r.method != REFERENCE_METHOD:
-            text += f"\n-{100 * reduction(r.area or 0.0, ref):.0f}%"
+            change = 100.0 * ((r.area or 0.0) / ref - 1.0)  # -97 % = 97 % reduction
+            text += f"\n{change:+.1f}%" if abs(change) >= 99.5 else f"\n{change:+.0f}%"
         ax.annotate(text, (bar.get_x() + bar.get_width() / 2, bar.get_height()),
                     ha="center", va="bottom", fontsize=8)
     ax.set_xticks(range(len(have)), names, rotation=20, ha="right")
     ax.set_ylabel(f"{have[0].ellipse.coverage:.0%} ellipse area (m²)" if have[0].ellipse
                   else "ellipse area (m²)")
     ax.set_title("towed-body ellipse area per method")
-    ax.set_ylim(0, max(areas) * 1.25 if max(areas) > 0 else 1)
+    positive = [a for a in areas if a > 0]
+    if positive and max(positive) > 50 * min(positive):  # areas span decades: log scale
+        ax.set_yscale("log")
+        ax.set_ylim(min(positive) / 3, max(positive) * 5)
+    else:
+        ax.set_ylim(0, max(areas) * 1.25 if max(areas) > 0 else 1)
     ax.grid(True, axis="y", alpha=0.3)
     fig.tight_layout()
     fig.savefig(path, dpi=110)
