@@ -35,6 +35,7 @@ import matplotlib
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt
 import numpy as np
+from matplotlib.ticker import MaxNLocator
 
 from tow_analysis.ellipse import (
     DEFAULT_COVERAGE,
@@ -250,6 +251,7 @@ def figure_cloud(run: RunResult, path: Path) -> Path | None:
                 label=f"covariance ellipse, {run.covariance.area_m2:.4g} m²")
     ax.set_xlabel("x (m, forward)")
     ax.set_ylabel("z (m, up)")
+    ax.xaxis.set_major_locator(MaxNLocator(5))
     ax.set_title(f"{run.method}: towed body in the x-z plane")
     ax.set_aspect("equal", adjustable="datalim")
     ax.legend(loc="best", fontsize=8)
