@@ -75,6 +75,10 @@ def test_graph_runs_and_records_every_topic(idle_run: tuple[subprocess.Completed
     for topic in ("/ship/pose", "/sheave/displacement", "/winch/setpoint", "/winch/state",
                   "/towfish/pose", "/tow/angle", "/clock"):
         assert topics.get(topic, 0) > 100, f"{topic} missing or sparse in the recording: {topics}"
+    # lockstep at 100 Hz from t = 0 to DURATION inclusive, and nothing lost on the way to the bag
+    steps = round(float(DURATION) * 100) + 1
+    assert topics["/towfish/pose"] == steps
+    assert topics["/winch/setpoint"] >= steps
 
 
 def test_graph_matches_batch_and_ignores_load(

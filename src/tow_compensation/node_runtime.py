@@ -25,8 +25,10 @@ from rclpy.node import Node  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.time import Time  # noqa: E402
 
-#: QoS for sensor-like streams between our nodes: reliable, keep last 10.
-STREAM_QOS = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: QoS for the streams between our nodes: reliable, keep last 1000. A reliable writer only
+#: re-sends what is still in its history, so a depth of 10 let a recorder that fell 100 ms behind
+#: on a busy machine lose samples for good (seen: 4911 of 5001 towfish poses recorded).
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
 
 
 def node_options() -> dict[str, Any]:
