@@ -54,7 +54,8 @@ def measure_latency(samples: int, log_dir: str) -> np.ndarray:
 
     def on_setpoint(msg: JointState) -> None:
         now = time.perf_counter()
-        key = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        # The nodes carry stamps as float seconds, exact to ~0.2 us at epoch times: match in us.
+        key = round((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1000)
         if key in sent:
             lat.append(now - sent.pop(key))
 
@@ -83,7 +84,7 @@ def measure_latency(samples: int, log_dir: str) -> np.ndarray:
             msg.header.stamp = stamp.to_msg()
             msg.linear_acceleration.z = 9.81 + 0.5 * np.sin(2 * np.pi * 0.1 * i * period)
             if i >= warmup:
-                sent[stamp.nanoseconds] = time.perf_counter()
+                sent[round(stamp.nanoseconds / 1000)] = time.perf_counter()
             pub.publish(msg)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
