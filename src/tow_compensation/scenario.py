@@ -222,15 +222,18 @@ def get_str(p: Params, key: str, default: str | None = None, *, choices: Iterabl
 
 
 def get_vector(
-    p: Params, key: str, default: Iterable[float] | None = None, *, size: int = 3
+    p: Params, key: str, default: Iterable[float] | None = None, *, size: int | None = 3
 ) -> tuple[float, ...]:
-    """A fixed-size list of finite floats."""
+    """A list of finite floats: exactly ``size`` of them, or any non-empty list if ``size`` is None."""
     if key not in p:
         if default is None:
             raise ScenarioError("required parameter is missing", key=key)
         return tuple(float(v) for v in default)
     raw = p[key]
-    if not isinstance(raw, (list, tuple)) or len(raw) != size:
+    if size is None:
+        if not isinstance(raw, (list, tuple)) or not raw:
+            raise ScenarioError(f"expected a non-empty list of numbers, got {raw!r}", key=key)
+    elif not isinstance(raw, (list, tuple)) or len(raw) != size:
         raise ScenarioError(f"expected a list of {size} numbers, got {raw!r}", key=key)
     try:
         values = tuple(float(v) for v in raw)

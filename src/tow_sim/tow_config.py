@@ -26,22 +26,6 @@ DRAG_MODELS = ("normal_tangential", "per_axis")
 BODY_SHAPES = ("cylinder", "sphere")
 
 
-def _get_list(p: Mapping[str, Any], key: str) -> tuple[float, ...]:
-    """An optional list of finite floats of any length (empty when absent)."""
-    if key not in p:
-        return ()
-    raw = p[key]
-    if not isinstance(raw, (list, tuple)) or not raw:
-        raise ScenarioError(f"expected a non-empty list of numbers, got {raw!r}", key=key)
-    try:
-        values = tuple(float(v) for v in raw)
-    except (TypeError, ValueError) as exc:
-        raise ScenarioError(f"expected numbers, got {raw!r}", key=key) from exc
-    if not all(math.isfinite(v) for v in values):
-        raise ScenarioError(f"must be finite, got {raw!r}", key=key)
-    return values
-
-
 @dataclass(frozen=True)
 class TowConfig:
     """All parameters of the cable, body, flow and integrator (SI units).
@@ -200,8 +184,8 @@ class TowConfig:
             water_density=get_float(p, "water.density", 1025.0, positive=True),
             gravity=get_float(p, "sim.gravity", 9.81, positive=True),
             flow_speed=get_float(p, "flow.speed", 0.0, non_negative=True),
-            profile_depth=_get_list(p, "flow.profile.depth"),
-            profile_factor=_get_list(p, "flow.profile.factor"),
+            profile_depth=get_vector(p, "flow.profile.depth", (), size=None),
+            profile_factor=get_vector(p, "flow.profile.factor", (), size=None),
             turbulence_intensity=get_float(
                 p, "flow.turbulence.intensity", 0.0, non_negative=True
             ),
