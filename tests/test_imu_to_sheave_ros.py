@@ -3,13 +3,8 @@
 from __future__ import annotations
 
 import math
-import os
-import signal
-import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
 
 import numpy as np
 import pytest
@@ -21,30 +16,13 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
+from ros_harness import tow_node
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds
 from tow_compensation.sheave_kinematics import displacement_from_rotation, rotation_from_quaternion
 
 pytestmark = pytest.mark.ros
 
 OFFSET = (-5.5, 0.0, 2.5)
-
-
-@contextmanager
-def tow_node(name: str, *params: str) -> Iterator[subprocess.Popen]:
-    cmd = [sys.executable, "-m", "tow_compensation.cli", "node", name, "--ros-args"]
-    for p in params:
-        cmd += ["-p", p]
-    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
 
 
 class Probe:

@@ -3,13 +3,10 @@
 from __future__ import annotations
 
 import math
-import os
-import signal
 import subprocess
-import sys
 import time
 from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 
 import pytest
 import rclpy
@@ -20,28 +17,15 @@ from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
+from ros_harness import tow_node
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds
 
 pytestmark = pytest.mark.ros
 
 
-@contextmanager
-def driver(*params: str) -> Iterator[subprocess.Popen]:
+def driver(*params: str) -> AbstractContextManager[subprocess.Popen]:
     """Start ``tow node winch_driver`` with ``-p`` parameters; stop it with SIGINT at the end."""
-    cmd = [sys.executable, "-m", "tow_compensation.cli", "node", "winch_driver", "--ros-args"]
-    for p in params:
-        cmd += ["-p", p]
-    proc = subprocess.Popen(cmd, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    try:
-        yield proc
-    finally:
-        if proc.poll() is None:
-            proc.send_signal(signal.SIGINT)
-            try:
-                proc.wait(10)
-            except subprocess.TimeoutExpired:
-                proc.kill()
-                proc.wait()
+    return tow_node("winch_driver", *params)
 
 
 class Probe:
