@@ -7,7 +7,9 @@ simulated-time graph (``tow launch`` with a ``motion.type: bag`` scenario): the 
 publish ``/clock``; it releases each message when ``/clock`` (from tow_sim, starting at 0) reaches
 its time since the bag start, stamped with that time. Problems found in the bag (missing topics,
 other rates, gaps, NaN samples) are printed as warnings before playing; they are replayed as they
-are, and the graph's input guards deal with them.
+are, and the graph's input guards deal with them. ``--restamp-now`` stamps each message with
+the wall time it is sent, so nodes on wall time (``tow launch --live``) take the recording for
+a live ship.
 """
 
 from __future__ import annotations
@@ -108,7 +110,10 @@ class _Player:
                 sec, nanosec = divmod(round(stamp * 1e9), 1_000_000_000)
                 clock.clock.sec, clock.clock.nanosec = int(sec), int(nanosec)
                 self.clock_pub.publish(clock)
-            self._publish(m, stamp, retime=self.loop > 0)
+            if self.args.restamp_now:  # as if the ship were sending it now (live rehearsal)
+                self._publish(m, time.time(), retime=True)
+            else:
+                self._publish(m, stamp, retime=self.loop > 0)
             self.index += 1
 
 
@@ -121,6 +126,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--follow-clock", action="store_true",
                         help="release messages as /clock advances (lockstep simulated-time graph)")
     parser.add_argument("--topics", nargs="+", help="only these topics")
+    parser.add_argument("--restamp-now", action="store_true",
+                        help="stamp headers with the wall time of publication, as a live ship would "
+                             "(for nodes on wall time: tow launch --live)")
     args = parser.parse_args(argv)
     if not args.rate > 0:
         print(f"tow bag play: --rate must be positive, got {args.rate}", file=sys.stderr)

@@ -10,7 +10,8 @@ dies stops everything, and the failing node's log tail is shown. Children die wi
 (``PR_SET_PDEATHSIG``), so no process is ever orphaned.
 
 ``--live`` runs imu_to_sheave, the compensator, winch_driver and the recorder on wall time beside
-existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim.
+existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim, on the
+environment's ROS_DOMAIN_ID (default 0) so that it sees them.
 """
 
 from __future__ import annotations
@@ -26,7 +27,7 @@ from pathlib import Path
 from types import FrameType
 
 from tow_compensation.methods import METHODS, expand_methods, node_for
-from tow_compensation.middleware import DomainLease, apply_host_only
+from tow_compensation.middleware import DomainLease, apply_host_only, domain_id
 from tow_compensation.process_group import Child, ProcessGroup
 from tow_compensation.scenario import Scenario, ScenarioError, load_scenario
 
@@ -175,17 +176,20 @@ def run_graph(
     log_dir: Path,
 ) -> float:
     """Bring up one graph, run it to completion, stop it; the wall time it ran, s."""
-    lease = DomainLease()
+    # A simulated graph is private: it leases a domain of its own. A live graph joins the ship's
+    # topics, so it runs on the environment's ROS_DOMAIN_ID.
+    lease = None if live else DomainLease()
+    domain = domain_id() if lease is None else lease.domain
     env = dict(os.environ)
     apply_host_only(env)
-    env["ROS_DOMAIN_ID"] = str(lease.domain)
+    env["ROS_DOMAIN_ID"] = str(domain)
     env["ROS_LOG_DIR"] = str(log_dir / "ros_log")
     group = ProcessGroup(log_dir, env)
-    watcher = GraphWatcher(lease.domain)
+    watcher = GraphWatcher(domain)
     specs, sim = graph_specs(scenario, method, duration, record, live)
     label = f"[{scenario.name} / {method}]"
     try:
-        print(f"{label} starting {', '.join(s.name for s in specs)} on ROS_DOMAIN_ID {lease.domain}",
+        print(f"{label} starting {', '.join(s.name for s in specs)} on ROS_DOMAIN_ID {domain}",
               file=sys.stderr)
         for spec in specs:
             group.start(spec.name, _child_argv(spec, scenario))
@@ -212,7 +216,8 @@ def run_graph(
     finally:
         group.stop_all()
         watcher.close()
-        lease.close()
+        if lease is not None:
+            lease.close()
 
 
 class Progress:
@@ -288,8 +293,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 record.parent.mkdir(parents=True, exist_ok=True)
             log_dir = _log_dir(args.record, scenario.name, method, several=len(methods) > 1)
             wall = run_graph(scenario, method, args.duration, record=record, live=args.live, log_dir=log_dir)
-            print(f"[{scenario.name} / {method}] done: {args.duration:.0f} s simulated in {wall:.1f} s wall",
-                  file=sys.stderr)
+            what = "live" if args.live else f"{args.duration:.0f} s simulated in"
+            print(f"[{scenario.name} / {method}] done: {what} {wall:.1f} s wall", file=sys.stderr)
             if record is not None:
                 recordings.append(record)
         if args.report:
