@@ -106,3 +106,30 @@ def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert proc.returncode != 0
     assert "tow_sim" in proc.stderr and "cable.links" in proc.stderr
+
+
+def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: Path) -> None:
+    """README's rehearsal: the bag stands in for the ship; the live graph (wall time, the
+    environment's domain) turns it into setpoints at the ship's rate."""
+    bag = Path(__file__).resolve().parents[1] / "bags" / "dsto_style_ship_motion"
+    player = subprocess.Popen(
+        [sys.executable, "-m", "tow_compensation.cli", "bag", "play", str(bag), "--restamp-now"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, env=dict(os.environ),
+    )
+    try:
+        record = tmp_path / "live"
+        cmd = [sys.executable, "-m", "tow_compensation.cli", "launch", "flume_46cm", "--method",
+               "simplified_sheave", "--live", "--duration", "6", "--record", str(record)]
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=dict(os.environ))
+        assert proc.returncode == 0, proc.stderr[-3000:]
+        assert f"on ROS_DOMAIN_ID {ros_domain}" in proc.stderr
+    finally:
+        player.terminate()
+        player.wait(timeout=10)
+    from rosbags.highlevel import AnyReader
+
+    with AnyReader([record]) as reader:
+        counts = {c.topic: c.msgcount for c in reader.connections}
+    # about 6 s at the bag's 100 Hz once the graph is up; stale holds would come at 10 Hz
+    assert counts.get("/sheave/displacement", 0) > 300, counts
+    assert counts.get("/winch/setpoint", 0) > 300, counts
