@@ -306,6 +306,9 @@ class RollingEllipse:
     window_s: float = 60.0
     coverage: float = DEFAULT_COVERAGE
     max_points: int = 20_000
+    #: The diagnostic's ellipse uses at most this many points, evenly spaced in the window: the
+    #: full search took 0.1-0.2 s a call and starved the recorder's own callbacks on a busy machine.
+    metric_points: int = 1500
     _t: deque[float] = field(default_factory=deque)
     _xz: deque[tuple[float, float]] = field(default_factory=deque)
 
@@ -331,7 +334,10 @@ class RollingEllipse:
         if n < 5:
             return Health("towfish_ellipse", Level.WARN, f"waiting for /towfish/pose ({n} points)")
         try:
-            e = min_area_ellipse(np.asarray(self._xz), self.coverage, n_random=2)
+            xz = np.asarray(self._xz)
+            if len(xz) > self.metric_points:
+                xz = xz[np.linspace(0, len(xz) - 1, self.metric_points).astype(int)]
+            e = min_area_ellipse(xz, self.coverage, n_random=2)
         except EllipseError as exc:
             return Health("towfish_ellipse", Level.WARN, str(exc), {"n_points": str(n)})
         span = self._t[-1] - self._t[0]
