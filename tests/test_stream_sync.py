@@ -34,3 +34,15 @@ def test_old_and_repeated_stamps_are_ignored() -> None:
     for t in (0.0, 0.01, 0.01, 0.005):
         clock.observe(t)
     assert clock.stamps == [0.0, 0.01]
+
+
+def test_a_lapsed_wait_stops_waiting_until_the_next_sample() -> None:
+    clock = SampleClock()
+    clock.observe(0.0)
+    assert not clock.settled(1.0, wait_for_first=True)
+    clock.lapse()  # the sensor stopped: later messages must not each wait for it
+    assert clock.settled(1.0, wait_for_first=True)
+    assert clock.settled(2.0, wait_for_first=True)
+    clock.observe(2.0)  # it is back: wait for it again
+    assert clock.settled(2.5, wait_for_first=True)  # period 2 s: the next one is due at 4 s
+    assert not clock.settled(4.0, wait_for_first=True)

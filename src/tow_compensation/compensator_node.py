@@ -67,7 +67,11 @@ class CompensatorNode(Node):
         params = node_params(self)
         self.core = Compensator.from_params(params, method)
         tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
-        self.pair_timeout = get_float(params, "compensator.pair_timeout", 0.05, positive=True)
+        # In simulated time nothing is lost by waiting (tow_sim waits for our setpoint), and a
+        # start-up on a loaded machine was seen to deliver the first angle over 50 ms late.
+        sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.pair_timeout = get_float(params, "compensator.pair_timeout", 1.0 if sim_time else 0.05,
+                                      positive=True)
         self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
         self.angle_clock = SampleClock()  # the /tow/angle stream's stamps
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
@@ -144,13 +148,13 @@ class CompensatorNode(Node):
             stamp, displacement, arrived = self.pending[0]
             newest = self.core.velocity_stamp
             paired = self.core.has_velocity(stamp) or (newest is not None and newest > stamp)
-            ready = (
-                (paired and self.angle_settled(stamp))
-                or now - arrived >= self.pair_timeout
-                or len(self.pending) > MAX_PENDING
-            )
+            settled = self.angle_settled(stamp)
+            timed_out = now - arrived >= self.pair_timeout or len(self.pending) > MAX_PENDING
+            ready = (paired and settled) or timed_out
             if not ready:
                 return
+            if not settled:
+                self.angle_clock.lapse()
             self.pending.popleft()
             self.publish(self.core.update(stamp, displacement, None))
 

@@ -22,6 +22,9 @@ class SampleClock:
     """The last two stamps (s) of a stream; ``settled(t)`` if no sample due by ``t`` is missing."""
 
     stamps: list[float] = field(default_factory=list)
+    #: A wait for a due sample timed out: nothing is awaited until the next sample arrives (a
+    #: sensor that stopped must not delay every later message by the timeout).
+    lapsed: bool = False
 
     def observe(self, stamp: float) -> None:
         """A sample stamped ``stamp`` arrived (older or repeated stamps are ignored)."""
@@ -29,6 +32,13 @@ class SampleClock:
             self.stamps = [stamp]
         elif stamp > self.stamps[-1]:
             self.stamps = [self.stamps[-1], stamp]
+        else:
+            return
+        self.lapsed = False
+
+    def lapse(self) -> None:
+        """The awaited sample did not come in time: stop waiting until a new one arrives."""
+        self.lapsed = True
 
     def settled(self, stamp: float, *, wait_for_first: bool) -> bool:
         """False while a sample due at or before ``stamp`` has not arrived.
@@ -37,6 +47,8 @@ class SampleClock:
         period is unknown and a sample of ``stamp`` itself is awaited; with two, the next one is
         due one period after the last.
         """
+        if self.lapsed:
+            return True
         if not self.stamps:
             return not wait_for_first
         if len(self.stamps) == 1:

@@ -42,8 +42,9 @@ from tow_compensation.winch import Winch, WinchState
 DIAGNOSTICS_PERIOD = 1.0  # s
 
 
-#: Longest wall time a sim-time setpoint waits for its tension sample, s.
-PAIR_TIMEOUT_S = 0.05
+#: Longest wall time a sim-time setpoint waits for its tension sample, s (tow_sim waits for the
+#: state anyway; a loaded machine was seen to deliver samples over 50 ms late).
+PAIR_TIMEOUT_S = 1.0
 
 
 def joint_field(msg: JointState, joint: str, field: str) -> float | None:
@@ -117,13 +118,15 @@ class WinchDriverNode(Node):
         """Apply queued sim-time setpoints in order, each once the tension sample due at its stamp
         has arrived (or after PAIR_TIMEOUT_S of wall time): deterministic lockstep runs
         (:mod:`tow_compensation.stream_sync`)."""
-        expected = self.count_publishers("/tow/angle") > 0
+        expected = self.count_publishers("/tow/angle") > 0  # a first tension sample can come
         now = time.monotonic()
         while self.pending:
             t, position, rate, arrived = self.pending[0]
             due = self.tension_clock.settled(t, wait_for_first=expected)
             if not (due or now - arrived >= PAIR_TIMEOUT_S):
                 return
+            if not due:
+                self.tension_clock.lapse()
             self.pending.popleft()
             self.winch.advance(t, self.tension_at(t))
             self.winch.command(position, rate, t)
