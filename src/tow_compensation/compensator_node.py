@@ -18,6 +18,7 @@ even when no message arrives. Bad messages never raise: they are reported on ``/
 
 from __future__ import annotations
 
+import re
 import time
 from collections import deque
 from collections.abc import Sequence
@@ -59,6 +60,11 @@ def _vector(msg: Vector3Stamped) -> np.ndarray:
     return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
 
 
+#: A problem that repeats on every message is reported again at most this often, s.
+REPEAT_REPORT_S = 1.0
+_NUMBER = re.compile(r"[-+]?\d[\d.e+-]*")
+
+
 class CompensatorNode(Node):
     """Thin wrapper: parse, call the core, publish the setpoint and diagnostics."""
 
@@ -77,6 +83,8 @@ class CompensatorNode(Node):
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
+        self.last_report_wall = -1e9  # wall time (monotonic s) of the last input-problem report
+        self.last_report_kind: tuple[str, ...] = ()
         self.pub_setpoint = self.create_publisher(JointState, SETPOINT_TOPIC, STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # The angle subscription is created first: when an angle and a displacement are both
@@ -189,9 +197,15 @@ class CompensatorNode(Node):
         """Publish the current statuses, ``reports`` (fresh input problems) replacing their stream's."""
         names = {h.name for h in reports}
         items = [h for h in self.health() if h.name not in names] + list(reports)
-        if items:
-            self.last_key = tuple((h.name, int(h.level)) for h in items)
-            self.pub_diag.publish(diagnostic_array(self, items))
+        if not items:
+            return
+        key = tuple((h.name, int(h.level)) for h in items)
+        kind = tuple(_NUMBER.sub("#", h.message) for h in reports)  # the problem, not its value
+        now = time.monotonic()
+        if kind and kind == self.last_report_kind and now - self.last_report_wall < REPEAT_REPORT_S:
+            return  # the same problem again, e.g. every sample of a bad stream: once a second
+        self.last_key, self.last_report_kind, self.last_report_wall = key, kind, now
+        self.pub_diag.publish(diagnostic_array(self, items))
 
 
 def _main(node_name: str, method: str, argv: Sequence[str] | None) -> int:
