@@ -132,7 +132,13 @@ class RecorderNode(Node):
             + (f"; {self.bad_messages} unreadable /towfish/pose" if self.bad_messages else ""),
             {t: str(n) for t, n in counts.items()},
         )
-        msg = diagnostic_array(self, [self.ellipse.health(), status])
+        try:
+            ellipse = self.ellipse.health()
+        except (KeyboardInterrupt, SystemError):
+            # Ctrl-C/SIGTERM landed inside the numba metric (numba re-raises it as SystemError):
+            # skip this report; the shutdown that follows drains and closes the recording.
+            return
+        msg = diagnostic_array(self, [ellipse, status])
         try:
             self.pub_diag.publish(msg)
         except Exception:

@@ -92,6 +92,9 @@ def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except SystemError as exc:  # a Ctrl-C inside numba code arrives wrapped in SystemError
+        if not isinstance(exc.__cause__, KeyboardInterrupt):
+            raise
     except ScenarioError as exc:  # configuration errors name the key and value
         print(f"tow: {exc}", file=sys.stderr)
         return 2
