@@ -8,20 +8,15 @@ import os
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable
 from pathlib import Path
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import JointState
 
+from ros_harness import ProbeNode
 from tow_analysis.recording import read_recording
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp
 
@@ -38,25 +33,14 @@ def start_recorder(out: Path, *topics: str, method: str = "rigorous_sheave") -> 
                             stderr=subprocess.STDOUT)
 
 
-class Publisher:
+class Publisher(ProbeNode):
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node("recorder_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("recorder_probe")
         self.pose = self.node.create_publisher(PoseStamped, "/towfish/pose", STREAM_QOS)
         self.winch = self.node.create_publisher(JointState, "/winch/state", STREAM_QOS)
         self.diags: list[DiagnosticArray] = []
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
 
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-            if cond():
-                return True
-        return cond()
 
     def send(self, i: int) -> None:
         t = 0.01 * i
@@ -71,11 +55,6 @@ class Publisher:
         js.name = ["winch"]
         js.position = [0.1 * t]
         self.winch.publish(js)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 def wait_connected(pub: Publisher) -> None:

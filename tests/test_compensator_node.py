@@ -8,18 +8,16 @@ import signal
 import subprocess
 import sys
 import time
-from collections.abc import Callable
 
 import pytest
 
+from ros_harness import ProbeNode
 from tow_compensation.middleware import apply_host_only
 
 apply_host_only()
 
-import rclpy  # noqa: E402
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
@@ -29,15 +27,11 @@ STALE_TIMEOUT = 2.0
 LEAD = 1.0  # s, see test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input
 
 
-class Harness:
+class Harness(ProbeNode):
     """Test-side node: publishes the compensator's inputs, collects setpoints and diagnostics."""
 
     def __init__(self) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context)
-        self.node = rclpy.create_node("compensator_test_harness", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("compensator_test_harness", spin_period=0.05)
         self.pub_disp = self.node.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
         self.pub_vel = self.node.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
         self.pub_angle = self.node.create_publisher(JointState, "/tow/angle", STREAM_QOS)
@@ -51,13 +45,6 @@ class Harness:
             values = " ".join(f"{kv.key}={kv.value}" for kv in status.values)
             self.diagnostics.append(f"[{status.level[0]}] {status.name}: {status.message} {values}")
 
-    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.05)
-            if done():
-                return True
-        return done()
 
     def vector(self, pub, stamp: float, xyz: tuple[float, float, float]) -> None:
         msg = Vector3Stamped()
@@ -84,11 +71,6 @@ class Harness:
 
     def diag_has(self, *words: str, since: int = 0) -> bool:
         return any(all(w in line for w in words) for line in self.diagnostics[since:])
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture

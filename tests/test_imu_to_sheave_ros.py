@@ -4,19 +4,15 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 
-from ros_harness import tow_node
+from ros_harness import ProbeNode, tow_node
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds
 from tow_compensation.sheave_kinematics import displacement_from_rotation, rotation_from_quaternion
 
@@ -25,13 +21,9 @@ pytestmark = pytest.mark.ros
 OFFSET = (-5.5, 0.0, 2.5)
 
 
-class Probe:
+class Probe(ProbeNode):
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node("sheave_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("sheave_probe")
         self.poses: list[PoseStamped] = []
         self.disp: list[Vector3Stamped] = []
         self.vel: list[Vector3Stamped] = []
@@ -43,18 +35,6 @@ class Probe:
         self.pub_clock = self.node.create_publisher(Clock, "/clock", STREAM_QOS)
         self.pub_pose = self.node.create_publisher(PoseStamped, "/ship/pose", STREAM_QOS)
 
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-            if cond():
-                return True
-        return cond()
 
     def statuses(self, name_part: str) -> list:
         return [s for d in self.diags for s in d.status if name_part in s.name]

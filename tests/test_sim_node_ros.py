@@ -7,8 +7,7 @@ import os
 import signal
 import subprocess
 import sys
-import time
-from collections.abc import Callable, Iterator
+from collections.abc import Iterator
 from typing import Any
 
 import pytest
@@ -19,11 +18,11 @@ rclpy = pytest.importorskip("rclpy")
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import PoseStamped  # noqa: E402
-from rclpy.executors import SingleThreadedExecutor  # noqa: E402
 from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 from visualization_msgs.msg import Marker  # noqa: E402
 
+from ros_harness import ProbeNode  # noqa: E402
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
 
 
@@ -36,13 +35,11 @@ def _start(*params: str) -> subprocess.Popen[bytes]:
                             stderr=subprocess.STDOUT)
 
 
-class Probe:
+class Probe(ProbeNode):
     """The test's own rclpy node: records what tow_sim publishes and feeds it inputs."""
 
     def __init__(self, domain: int) -> None:
-        self.context = rclpy.Context()
-        rclpy.init(context=self.context, domain_id=domain)
-        self.node = rclpy.create_node("sim_probe", context=self.context)
+        super().__init__("sim_probe", domain_id=domain, spin_period=0.02)
         self.clock: list[float] = []
         self.poses: list[tuple[float, tuple[float, float, float]]] = []
         self.diags: list[Any] = []
@@ -58,20 +55,11 @@ class Probe:
         self.node.create_subscription(Marker, "/tow/cable", self.cables.append, STREAM_QOS)
         self.pub_pose = self.node.create_publisher(PoseStamped, "/ship/pose", STREAM_QOS)
         self.pub_winch = self.node.create_publisher(JointState, "/winch/state", STREAM_QOS)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
 
     def _on_pose(self, msg: PoseStamped) -> None:
         p = msg.pose.position
         self.poses.append((stamp_to_seconds(msg.header.stamp), (p.x, p.y, p.z)))
 
-    def spin_until(self, done: Callable[[], bool], timeout: float) -> bool:
-        deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            if done():
-                return True
-            self.executor.spin_once(timeout_sec=0.02)
-        return done()
 
     def feed(self, t: float, payout: float, heave: float = 0.0) -> None:
         pose = PoseStamped()
@@ -86,11 +74,6 @@ class Probe:
         state.position = [payout]
         state.velocity = [0.0]
         self.pub_winch.publish(state)
-
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
 
 
 @pytest.fixture

@@ -9,15 +9,11 @@ from collections.abc import Callable, Iterator
 from contextlib import AbstractContextManager
 
 import pytest
-import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
-from rclpy.context import Context
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.node import Node
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 
-from ros_harness import tow_node
+from ros_harness import ProbeNode, tow_node
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds
 
 pytestmark = pytest.mark.ros
@@ -28,15 +24,11 @@ def driver(*params: str) -> AbstractContextManager[subprocess.Popen]:
     return tow_node("winch_driver", *params)
 
 
-class Probe:
+class Probe(ProbeNode):
     """A test node in its own context: publishes setpoints/clock, records state and diagnostics."""
 
     def __init__(self) -> None:
-        self.context = Context()
-        rclpy.init(context=self.context)
-        self.node = Node("winch_probe", context=self.context)
-        self.executor = SingleThreadedExecutor(context=self.context)
-        self.executor.add_node(self.node)
+        super().__init__("winch_probe")
         self.states: list[JointState] = []
         self.diags: list[DiagnosticArray] = []
         self.pub_sp = self.node.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
@@ -45,18 +37,6 @@ class Probe:
         self.node.create_subscription(JointState, "/winch/state", self.states.append, STREAM_QOS)
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self.diags.append, 10)
 
-    def close(self) -> None:
-        self.executor.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.context)
-
-    def spin_until(self, cond: Callable[[], bool], timeout: float) -> bool:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            self.executor.spin_once(timeout_sec=0.01)
-            if cond():
-                return True
-        return cond()
 
     def setpoint(
         self, position: float, velocity: float = 0.0, stamp: float = 0.0, name: str = "winch"
