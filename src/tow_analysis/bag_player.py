@@ -53,6 +53,9 @@ class _Player:
         self.clock_type = Clock
         self.index = 0
         self.loop = 0
+        msgs = plan.messages
+        mean_gap = (msgs[-1].t - msgs[0].t) / (len(msgs) - 1) if len(msgs) > 1 else 0.0
+        self.loop_period = plan.duration + mean_gap  # time one pass of the bag takes, s
         if args.follow_clock:
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
@@ -75,10 +78,9 @@ class _Player:
 
     def _on_clock(self, msg: Any) -> None:
         now = msg.clock.sec + 1e-9 * msg.clock.nanosec
-        period = self.plan.duration + self._period()
         while self._advance_loop():
             m = self.plan.messages[self.index]
-            t = m.t + self.loop * period
+            t = m.t + self.loop * self.loop_period
             if t > now + 1e-6:
                 return
             self._publish(m, now if abs(t - now) < 1e-4 else t, retime=True)
@@ -86,20 +88,15 @@ class _Player:
         print("tow bag play: end of recording", file=sys.stderr)
         raise SystemExit(0)
 
-    def _period(self) -> float:
-        msgs = self.plan.messages
-        return (msgs[-1].t - msgs[0].t) / max(1, len(msgs) - 1) if len(msgs) > 1 else 0.0
-
     def play_timed(self) -> None:
         import rclpy
 
         rate = self.args.rate
         start_wall = time.monotonic()
-        period = self.plan.duration + self._period()
         has_clock = "/clock" in self.plan.types
         while rclpy.ok() and self._advance_loop():
             m = self.plan.messages[self.index]
-            t = m.t + self.loop * period
+            t = m.t + self.loop * self.loop_period
             delay = start_wall + t / rate - time.monotonic()
             if delay > 0:
                 rclpy.spin_once(self.node, timeout_sec=delay)

@@ -127,7 +127,7 @@ class GraphWatcher:
         self._rclpy.shutdown(context=self.context)
 
 
-#: Topic each non-clock node must subscribe before the sim may start: (topic, minimum count).
+#: The input each node must have subscribed before the sim may start (one subscriber per node).
 _READY_TOPICS = {
     "winch_driver": "/winch/setpoint",
     "imu_to_sheave": "/ship/pose",
@@ -137,7 +137,7 @@ _READY_TOPICS = {
 }
 
 
-def _check_alive(group: ProcessGroup, allowed_done: set[str] = frozenset()) -> None:  # type: ignore[assignment]
+def _check_alive(group: ProcessGroup, allowed_done: frozenset[str] = frozenset()) -> None:
     for child in group.failed():
         if child.name in allowed_done:
             continue
@@ -205,7 +205,7 @@ def run_graph(
         print(f"{label} graph up; tow_sim started (settling the tow)", file=sys.stderr)
         progress = Progress(label, duration)
         while sim_child.popen.poll() is None:
-            _check_alive(group, {"tow_sim"})
+            _check_alive(group, frozenset({"tow_sim"}))
             watcher.spin(0.25)
             progress.show(watcher.sim_time)
         progress.close()
