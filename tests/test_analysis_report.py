@@ -12,7 +12,7 @@ import pytest
 from tow_analysis import bag_cli, ellipse_cli, report_cli
 from tow_analysis.ellipse import min_area_ellipse
 from tow_analysis.recorder import synthetic_run
-from tow_analysis.recording import read_recording
+from tow_analysis.recording import Diagnostic, read_recording
 from tow_analysis.report import analyse, results_object
 
 DESIGN_RUN_KEYS = {"method", "ellipse_area_m2", "coverage", "towfish_pp_x_m", "towfish_pp_z_m",
@@ -48,6 +48,16 @@ def test_results_match_the_known_motion(runs: dict[str, Path]) -> None:
     # the same numbers as the metric on the raw points
     pts = np.stack([rec.series["towfish"]["x"], rec.series["towfish"]["z"]], axis=1)
     assert run.area == pytest.approx(min_area_ellipse(pts).area_m2, rel=1e-9)
+
+
+def test_a_run_that_stepped_past_late_inputs_is_flagged(runs: dict[str, Path]) -> None:
+    rec = read_recording(runs["none"])
+    assert not any("stepped past" in p for p in analyse(rec).problems)
+    rec.diagnostics.append(Diagnostic(12.0, 1, "tow_sim: lockstep", "stepped past t = 10.000 s ...",
+                                      {"t": "10.000000", "stale_inputs": "/winch/state"}))
+    problems = analyse(rec).problems
+    assert any("stepped past late inputs 1 time(s), first at t = 10.000 s (/winch/state)" in p
+               for p in problems), problems
 
 
 def test_settle_excludes_the_start(runs: dict[str, Path]) -> None:

@@ -30,6 +30,7 @@ def _launch(record: Path, *extra: str) -> subprocess.CompletedProcess[str]:
 
 
 def _area(record: Path) -> float:
+    """The run's 95 % area; fails if tow_sim had to step past late inputs (a stalled machine)."""
     out = subprocess.run(
         [sys.executable, "-m", "tow_compensation.cli", "report", str(record), "--json", "--settle", SETTLE],
         capture_output=True, text=True, timeout=120,
@@ -37,7 +38,17 @@ def _area(record: Path) -> float:
     assert out.returncode == 0, out.stderr
     runs = json.loads(out.stdout)["runs"]
     assert len(runs) == 1
+    broken = [p for p in runs[0]["problems"] if "stepped past" in p]
+    assert not broken, f"{broken}\n{_warnings(record)}"
     return float(runs[0]["ellipse_area_m2"])
+
+
+def _warnings(record: Path) -> str:
+    """The WARN and ERROR lines of a run's node logs, to explain a result that differs."""
+    logs = record.parent / f"{record.name}_logs"
+    lines = [f"{log.name}: {line}" for log in sorted(logs.glob("*.log"))
+             for line in log.read_text(errors="replace").splitlines() if "WARN" in line or "ERROR" in line]
+    return "node log warnings:\n" + ("\n".join(lines[:40]) or "(none)")
 
 
 def _burn() -> None:
@@ -92,8 +103,10 @@ def test_graph_matches_batch_and_ignores_load(
     loaded = _area(tmp_path / "loaded")
     batch = run_batch("preliminary", [METHOD], duration=float(DURATION), settle_s=float(SETTLE))
     reference = batch["runs"][0]["ellipse_area_m2"]
-    assert loaded == pytest.approx(idle, rel=0.02), f"idle {idle:.5g} m^2, loaded {loaded:.5g} m^2"
-    assert idle == pytest.approx(reference, rel=0.05), f"graph {idle:.5g} m^2, batch {reference:.5g} m^2"
+    why = f"idle run {_warnings(record)}\nloaded run {_warnings(tmp_path / 'loaded')}"
+    assert loaded == pytest.approx(idle, rel=0.02), f"idle {idle:.5g} m^2, loaded {loaded:.5g} m^2\n{why}"
+    assert idle == pytest.approx(reference, rel=0.05), (
+        f"graph {idle:.5g} m^2, batch {reference:.5g} m^2\n{why}")
 
 
 def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:

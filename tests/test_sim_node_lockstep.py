@@ -73,7 +73,7 @@ def _loop(model: FakeModel | None = None, **extra) -> SimLoop:
 def test_config_defaults_and_errors() -> None:
     cfg = _config()
     assert cfg.step_period == 0.01 and cfg.lockstep and not cfg.real_time
-    assert cfg.lockstep_timeout == 2.0 and cfg.duration is None
+    assert cfg.lockstep_timeout == 30.0 and cfg.lockstep_warn_after == 2.0 and cfg.duration is None
     assert _config(**{"sim.duration": 5}).duration == 5.0
     with pytest.raises(ScenarioError, match=r"sim\.step_period"):
         _config(**{"sim.step_period": -0.01})
@@ -97,6 +97,22 @@ def test_gate_waits_for_both_inputs_then_times_out_naming_the_stale_one() -> Non
     assert gate.decide(0.5, 102.0) == (True, [WINCH_STATE])
     gate.record(WINCH_STATE, 0.5 - 1e-9)  # ns rounding of the stamp counts as equal
     assert gate.decide(0.5, 102.0) == (True, [])
+
+
+def test_gate_reports_a_held_up_step_once_before_its_timeout() -> None:
+    gate = LockstepGate(timeout=30.0, warn_after=2.0)
+    gate.start_wait(100.0)
+    gate.record(SHIP_POSE, 0.5)
+    assert gate.held_up(0.5, 101.9) is None  # not late yet
+    assert gate.held_up(0.5, 102.0) == ([WINCH_STATE], 2.0)
+    assert gate.held_up(0.5, 103.0) is None  # once per wait
+    assert gate.decide(0.5, 129.9) == (False, [WINCH_STATE])  # still waiting, not stepping
+    gate.start_wait(200.0)  # next step: a new wait may be reported again
+    assert gate.held_up(0.6, 202.5) == ([SHIP_POSE, WINCH_STATE], 2.5)
+    gate.record(SHIP_POSE, 0.6)
+    gate.record(WINCH_STATE, 0.6)
+    gate.start_wait(300.0)
+    assert gate.held_up(0.6, 310.0) is None  # nothing missing
 
 
 def test_sheave_track_rigid_body_transform_and_backward_difference_velocity() -> None:

@@ -180,6 +180,12 @@ class Recording:
         return None
 
 
+    def lockstep_breaks(self) -> list[Diagnostic]:
+        """tow_sim's WARNs that it stepped past inputs that had not arrived (``stale_inputs``):
+        the run then depends on machine timing and no longer equals a lockstep run."""
+        return [d for d in self.diagnostics if "stale_inputs" in d.values]
+
+
 def method_from_name(path: Path) -> str | None:
     """A DESIGN.md method named by the file or folder (longest match wins), else None."""
     names = [path.stem.lower(), path.name.lower()]

@@ -132,6 +132,13 @@ def analyse(
     """Results of one recording (see the module docstring). Never raises for missing data:
     what cannot be computed is None and explained in ``problems``."""
     problems = list(rec.problems)
+    breaks = rec.lockstep_breaks()
+    if breaks:
+        first = breaks[0]
+        problems.append(
+            f"{rec.path}: tow_sim stepped past late inputs {len(breaks)} time(s), first at "
+            f"t = {float(first.values.get('t', 'nan')):.3f} s ({first.values['stale_inputs']}): the "
+            "machine stalled; this run is not the deterministic lockstep result")
     body = rec.series.get("towfish")
     t0 = body.t[0] if body is not None and len(body) else None
     if t0 is None:

@@ -60,6 +60,8 @@ def _vector(msg: Vector3Stamped) -> np.ndarray:
     return np.array([msg.vector.x, msg.vector.y, msg.vector.z], dtype=float)
 
 
+#: Wall seconds a simulated-time displacement waits for its angle sample (``compensator.pair_timeout``).
+SIM_PAIR_TIMEOUT_S = 10.0
 #: A problem that repeats on every message is reported again at most this often, s.
 REPEAT_REPORT_S = 1.0
 _NUMBER = re.compile(r"[-+]?\d[\d.e+-]*")
@@ -73,11 +75,13 @@ class CompensatorNode(Node):
         params = node_params(self)
         self.core = Compensator.from_params(params, method)
         tick_period = get_float(params, "compensator.tick_period", 0.1, positive=True)
-        # In simulated time nothing is lost by waiting (tow_sim waits for our setpoint), and a
-        # start-up on a loaded machine was seen to deliver the first angle over 50 ms late.
-        sim_time = bool(self.get_parameter("use_sim_time").value)
-        self.pair_timeout = get_float(params, "compensator.pair_timeout", 1.0 if sim_time else 0.05,
-                                      positive=True)
+        # In simulated time nothing is lost by waiting (tow_sim waits for our setpoint) while
+        # going ahead without the due angle changes the result, so the wait is long: a start-up
+        # on a loaded machine was seen to deliver the first angle over 50 ms late, and a stalled
+        # CI machine can hold a process for seconds.
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
+        self.pair_timeout = get_float(params, "compensator.pair_timeout",
+                                      SIM_PAIR_TIMEOUT_S if self.sim_time else 0.05, positive=True)
         self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
         self.angle_clock = SampleClock()  # the /tow/angle stream's stamps
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
@@ -97,7 +101,7 @@ class CompensatorNode(Node):
         self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
         self.create_timer(tick_period, self.on_tick)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self.create_timer(self.pair_timeout, self.on_pair_timeout, clock=steady)
+        self.create_timer(min(self.pair_timeout, 0.1), self.on_pair_timeout, clock=steady)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics, clock=steady)
         self.get_logger().info(f"{node_name}: method {method}, setpoints on {SETPOINT_TOPIC}")
 
@@ -163,6 +167,10 @@ class CompensatorNode(Node):
                 return
             if not settled:
                 self.angle_clock.lapse()
+                if self.sim_time:
+                    self.get_logger().warn(
+                        f"no {ANGLE_TOPIC} sample due by t = {stamp:.3f} s after {now - arrived:.1f} s "
+                        "wall: going ahead with the previous angle")
             self.pending.popleft()
             self.publish(self.core.update(stamp, displacement, None))
 

@@ -42,9 +42,10 @@ from tow_compensation.winch import Winch, WinchState
 DIAGNOSTICS_PERIOD = 1.0  # s
 
 
-#: Longest wall time a sim-time setpoint waits for its tension sample, s (tow_sim waits for the
-#: state anyway; a loaded machine was seen to deliver samples over 50 ms late).
-PAIR_TIMEOUT_S = 1.0
+#: Longest wall time a sim-time setpoint waits for its tension sample, s. tow_sim waits for the
+#: state anyway, and going ahead without the due sample changes the result, so the wait is long
+#: (a loaded machine was seen to deliver samples over 50 ms late, a stalled one for seconds).
+PAIR_TIMEOUT_S = 10.0
 
 
 def joint_field(msg: JointState, joint: str, field: str) -> float | None:
@@ -127,6 +128,9 @@ class WinchDriverNode(Node):
                 return
             if not due:
                 self.tension_clock.lapse()
+                self.get_logger().warn(
+                    f"no /tow/angle tension sample due by t = {t:.3f} s after {now - arrived:.1f} s "
+                    "wall: going ahead with the previous tension")
             self.pending.popleft()
             self.winch.advance(t, self.tension_at(t))
             self.winch.command(position, rate, t)

@@ -8,9 +8,13 @@ Clocking (docs/architecture.md, "Clocking of a simulated-time graph run"). With
 
 1. publish the outputs for ``t_k`` (``/towfish/pose``, ``/tow/angle``, ``/tow/cable``),
 2. publish ``/clock = t_k``,
-3. wait until ``/ship/pose`` and ``/winch/state`` stamped ``>= t_k`` have arrived, at most
-   ``lockstep_timeout`` wall seconds (default 2 s); after that step anyway and WARN on
-   ``/diagnostics`` naming the stale inputs,
+3. wait until ``/ship/pose`` and ``/winch/state`` stamped ``>= t_k`` have arrived. A wait longer
+   than ``lockstep_warn_after`` wall seconds (default 2 s) is reported once on ``/diagnostics``
+   (WARN, naming the inputs); after ``lockstep_timeout`` wall seconds (default 30 s) the node
+   steps anyway on the last values and WARNs again. Stepping past a stale input changes the
+   result (one held step of a 2.5 cm/step payout kicks the body's slow mode: the preliminary
+   rigorous_sheave area grew sixfold), so the timeout is long: a stalled machine only slows a
+   run down, and only a node that hangs for good makes the simulation go on without it,
 4. step the model to ``t_{k+1}`` with the sheave moving linearly: ``TowModel.step`` takes the
    tow-point position and the payout at ``t_{k+1}`` and moves both linearly from where they were,
    so the node passes ``x_{k+1} = x_k + v_k dt`` (pose at ``t_k`` plus the estimated velocity)
@@ -69,7 +73,9 @@ class SimNodeConfig:
 
     ``step_period`` sim.step_period, ``duration`` sim.duration (None = run until stopped),
     ``lockstep`` / ``real_time`` the clocking mode, ``lockstep_timeout`` wall seconds to wait for
-    inputs, ``max_payout`` / ``min_cable_length`` the payout guard, ``offset`` sheave.offset,
+    inputs before stepping on stale values, ``lockstep_warn_after`` wall seconds of waiting before
+    a WARN that the graph is held up, ``max_payout`` / ``min_cable_length`` the payout guard,
+    ``offset`` sheave.offset,
     ``cable_length`` cable.length, ``cable_period`` sim seconds between ``/tow/cable`` markers,
     ``diagnostics_period`` wall seconds between periodic ``/diagnostics``.
     """
@@ -78,7 +84,8 @@ class SimNodeConfig:
     duration: float | None = None
     lockstep: bool = True
     real_time: bool = False
-    lockstep_timeout: float = 2.0
+    lockstep_timeout: float = 30.0
+    lockstep_warn_after: float = 2.0
     max_payout: float = math.inf
     min_cable_length: float = 0.0
     offset: tuple[float, float, float] = (0.0, 0.0, 0.0)
@@ -98,7 +105,8 @@ class SimNodeConfig:
             else get_float(p, "sim.duration", positive=True),
             lockstep=get_bool(p, "lockstep", True),
             real_time=get_bool(p, "real_time", False),
-            lockstep_timeout=get_float(p, "lockstep_timeout", 2.0, positive=True),
+            lockstep_timeout=get_float(p, "lockstep_timeout", 30.0, positive=True),
+            lockstep_warn_after=get_float(p, "lockstep_warn_after", 2.0, positive=True),
             max_payout=get_float(p, "sim.max_payout", positive=True)
             if "sim.max_payout" in p
             else math.inf,
@@ -120,8 +128,10 @@ class LockstepGate:
     """Which inputs have arrived for ``t_k`` and how long (wall time) the node has waited."""
 
     timeout: float
+    warn_after: float = math.inf
     latest: dict[str, float] = field(default_factory=dict)
     _wait_start: float | None = None
+    _warned: bool = False
 
     def record(self, topic: str, stamp: float) -> None:
         """An input on ``topic`` stamped ``stamp`` s arrived (keeps the newest stamp)."""
@@ -138,6 +148,19 @@ class LockstepGate:
     def start_wait(self, wall_now: float) -> None:
         """The clock for ``t_k`` was published at wall time ``wall_now``."""
         self._wait_start = wall_now
+        self._warned = False
+
+    def held_up(self, t_k: float, wall_now: float) -> tuple[list[str], float] | None:
+        """``(missing_inputs, waited_s)`` once per wait, when the wait for ``t_k`` has lasted
+        ``warn_after`` wall seconds with inputs still missing; otherwise None."""
+        if self._warned or self._wait_start is None:
+            return None
+        waited = wall_now - self._wait_start
+        missing = self.missing(t_k)
+        if not missing or waited < self.warn_after:
+            return None
+        self._warned = True
+        return missing, waited
 
     def decide(self, t_k: float, wall_now: float) -> tuple[bool, list[str]]:
         """``(step_now, stale_inputs)``: step when all inputs are in, or stale after the timeout."""
@@ -293,7 +316,8 @@ def stale_health(t_k: float, stale: list[str], waited: float) -> Health:
         "lockstep",
         Level.WARN,
         f"stepped past t = {t_k:.3f} s without {', '.join(stale)} stamped >= t "
-        f"after waiting {waited:.2f} s wall; using the last values",
+        f"after waiting {waited:.2f} s wall; using the last values (this run no longer matches "
+        "a lockstep run on an idle machine)",
         {"t": f"{t_k:.6f}", "stale_inputs": ",".join(stale)},
     )
 
@@ -333,7 +357,7 @@ class SimLoop:
         self.sensor = sensor
         self.config = config
         self._blow_up = blow_up
-        self.gate = LockstepGate(config.lockstep_timeout)
+        self.gate = LockstepGate(config.lockstep_timeout, config.lockstep_warn_after)
         self.track = SheaveTrack.with_offset(config.offset)
         limits = getattr(model, "payout_limits", (-math.inf, math.inf))
         self.guard = PayoutGuard.from_config(config, limits)
@@ -409,6 +433,23 @@ class SimLoop:
     def ready(self, wall_now: float) -> tuple[bool, list[str]]:
         """Lockstep decision for t_k: ``(step_now, stale_inputs)``."""
         return self.gate.decide(self.t, wall_now)
+
+    def held_up(self, wall_now: float) -> Health | None:
+        """A WARN (once per step) when the inputs of t_k are ``lockstep_warn_after`` s late."""
+        late = self.gate.held_up(self.t, wall_now)
+        if late is None:
+            return None
+        missing, waited = late
+        health = Health(
+            "lockstep",
+            Level.WARN,
+            f"waiting {waited:.1f} s wall for {', '.join(missing)} stamped >= t = {self.t:.3f} s; "
+            f"the simulation is held (it steps on the last values after lockstep_timeout = "
+            f"{self.config.lockstep_timeout:g} s)",
+            {"t": f"{self.t:.6f}", "waiting_for": ",".join(missing)},
+        )
+        self._events.append(health)
+        return health
 
     def step(self, stale: list[str] | None = None, waited: float = 0.0) -> bool:
         """Advance the model from t_k to t_{k+1}; False (and a diagnostic) if it blew up."""

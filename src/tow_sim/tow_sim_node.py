@@ -16,7 +16,8 @@ Subscribes ``/winch/state`` (JointState ``winch``: payout m, rate m/s) and ``/sh
 | ``sim.step_period`` | 0.01 | simulated s per step (the /clock tick) |
 | ``sim.duration`` | none | stop after this simulated time and exit with status 0 |
 | ``lockstep`` | true | wait for /ship/pose and /winch/state stamped >= t_k before stepping |
-| ``lockstep_timeout`` | 2.0 | wall s to wait, then step anyway and WARN naming the stale input |
+| ``lockstep_warn_after`` | 2.0 | wall s of waiting for the inputs of a step before a WARN |
+| ``lockstep_timeout`` | 30.0 | wall s to wait, then step anyway and WARN naming the stale input |
 | ``real_time`` | false | pace steps on wall time on the latest inputs (live demos) |
 | ``sim.max_payout`` | none | refuse ``|payout|`` above this, m (the model's limits always apply) |
 | ``sim.min_cable_length`` | 0 | refuse payouts leaving no more than this much cable, m |
@@ -62,8 +63,10 @@ from tow_sim.lockstep import SHIP_POSE, WINCH_STATE, SimLoop, SimNodeConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
 FRAME = "seakeeping"
-#: Wall seconds the node waits at start for a /clock subscriber before it publishes t_0.
+#: Wall seconds the node waits at start for a settled graph before it publishes t_0 anyway (and
+#: WARNs): free run / real time, and lockstep (where a lost first message changes the result).
 STARTUP_WAIT_S = 3.0
+LOCKSTEP_STARTUP_WAIT_S = 20.0
 #: Wall seconds tow_sim stays up after its last step so the last messages are delivered.
 FINISH_LINGER_S = 0.5
 #: Seconds the graph's endpoint counts must stay unchanged before the first step, s.
@@ -143,8 +146,11 @@ class TowSimNode(Node):
         now = time.monotonic()
         if not self._started:
             matched = self._graph_settled(now)
-            if matched or now - self._start_wall > STARTUP_WAIT_S:
+            lockstep = self.config.lockstep and not self.config.real_time
+            patience = LOCKSTEP_STARTUP_WAIT_S if lockstep else STARTUP_WAIT_S
+            if matched or now - self._start_wall > patience:
                 self._started = True
+                self._log_start(matched, now)
                 self._run_wall0 = now
                 self._publish_step()
                 if self.config.real_time:
@@ -165,6 +171,17 @@ class TowSimNode(Node):
             self._advance([], 0.0)
         else:
             self._maybe_step()
+
+    def _log_start(self, matched: bool, now: float) -> None:
+        sub, angle, pose, ship, winch = self._graph_counts or (0, 0, 0, 0, 0)
+        counts = (f"/clock {sub}, /tow/angle {angle}, /towfish/pose {pose} subscribers; "
+                  f"{SHIP_POSE} {ship}, {WINCH_STATE} {winch} publishers")
+        waited = now - self._start_wall
+        if matched:
+            self.get_logger().info(f"graph settled after {waited:.2f} s ({counts}); first step")
+        else:
+            self.get_logger().warn(f"graph not settled after {waited:.2f} s ({counts}); "
+                                   "stepping anyway: early messages may be lost")
 
     def _graph_settled(self, now: float) -> bool:
         """True once /clock has a subscriber, the lockstep inputs have publishers, and none of
@@ -194,11 +211,17 @@ class TowSimNode(Node):
         go, stale = self.loop.ready(now)
         if go:
             self._advance(stale, now - self._clock_wall)
+        elif (late := self.loop.held_up(now)) is not None:
+            self.get_logger().warn(late.message)
+            self._flush_events()
 
     def _advance(self, stale: list[str], waited: float) -> None:
         if self.loop.finished:
             self._finish()
             return
+        if stale:
+            self.get_logger().warn(f"lockstep: stepped past t = {self.loop.t:.3f} s without "
+                                   f"{', '.join(stale)} after {waited:.1f} s wall")
         if self.loop.step(stale, waited):
             self._publish_step()
         else:
