@@ -140,12 +140,13 @@ def test_sim_time_lockstep_one_state_per_setpoint(probe: Probe) -> None:
         stamps = [round(stamp_to_seconds(s.header.stamp), 6) for s in probe.states]
         assert stamps == [round(0.01 * k, 6) for k in range(1, n + 1)]  # exactly one per setpoint
         assert probe.states[-1].position[0] == pytest.approx(0.005, abs=0.0005)
-        # line tension in /tow/angle effort (DESIGN extension) loads the drum: static deflection
+        # line tension in /tow/angle effort (DESIGN extension) loads the drum: static deflection.
+        # As from tow_sim, one sample per step, stamped t_k and sent before /clock t_k.
         angle = JointState(name=["tow_line"], position=[0.3], effort=[0.05])
-        probe.pub_angle.publish(angle)
-        probe.spin_until(lambda: False, 0.3)
         for k in range(n + 1, n + 151):
             t = 0.01 * k
+            angle.header.stamp = seconds_to_stamp(t)
+            probe.pub_angle.publish(angle)
             clock.clock = seconds_to_stamp(t)
             probe.pub_clock.publish(clock)
             probe.setpoint(0.005, stamp=t)
