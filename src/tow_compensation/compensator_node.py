@@ -91,10 +91,9 @@ class CompensatorNode(Node):
         self.last_report_kind: tuple[str, ...] = ()
         self.pub_setpoint = self.create_publisher(JointState, SETPOINT_TOPIC, STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # The angle subscription is created first: when an angle and a displacement are both
-        # waiting, rclpy's executor serves subscriptions in creation order, so the angle of step
-        # t_k (published by tow_sim before /clock t_k) is taken before the displacement of t_k.
-        # Without this a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
+        # Whichever of the angle and the displacement of step t_k is served first, the
+        # displacement waits for the angle sample due at its stamp (angle_settled): without that
+        # wait a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
         if self.core.needs_angle:
             self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
         self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)

@@ -8,6 +8,7 @@ traceback for a normal stop. Parameters come from ``--ros-args --params-file SCE
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
 from typing import Any
@@ -20,10 +21,14 @@ apply_host_only()
 
 import rclpy  # noqa: E402  (must follow apply_host_only)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.time import Time  # noqa: E402
+
+#: Environment variable choosing the nodes' executor: ``events`` (default) or ``single``.
+EXECUTOR_ENV = "TOW_EXECUTOR"
 
 #: QoS for the streams between our nodes: reliable, keep last 1000. A reliable writer only
 #: re-sends what is still in its history, so a depth of 10 let a recorder that fell 100 ms behind
@@ -80,16 +85,43 @@ def diagnostic_array(node: Node, items: Iterable[Health]) -> DiagnosticArray:
     return msg
 
 
+def make_executor() -> Executor:
+    """The executor every node runs on: rclpy's EventsExecutor, unless ``TOW_EXECUTOR=single``.
+
+    Measured with ``benchmarks/bench_graph_latency.py`` on a 2-core machine, against the
+    SingleThreadedExecutor: the ``/ship/imu -> /winch/setpoint`` latency fell from a median of
+    3.5 ms to 2.6 ms, and the 20 s lockstep graph run from 16 s to 9 s of wall time, with the same
+    ellipse areas to the last digit. Lockstep determinism does not rest on the order in which an
+    executor serves ready callbacks: the compensator and the winch_driver pair their inputs by
+    stamp (:mod:`tow_compensation.stream_sync`). ``TOW_EXECUTOR=single`` falls back to the
+    SingleThreadedExecutor (the EventsExecutor is marked experimental in rclpy 7.1).
+    """
+    choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower()
+    if choice == "single":
+        return SingleThreadedExecutor()
+    if choice != "events":
+        raise ScenarioError(f"{EXECUTOR_ENV}={choice!r}: expected 'events' or 'single'")
+    return EventsExecutor()
+
+
+def spin(executor: Executor, node: Node) -> None:
+    """Spin until the context shuts down (``EventsExecutor.spin`` of rclpy 7.1.6 never serves
+    events from other processes, its ``spin_once`` does, so both executors run this loop)."""
+    while rclpy.ok(context=node.context):
+        executor.spin_once(timeout_sec=0.1)
+
+
 def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -> int:
     """Init rclpy with ``argv`` (``--ros-args ...``), spin the node, stop cleanly; exit status."""
     args = ["tow", *(sys.argv[1:] if argv is None else argv)]
     rclpy.init(args=args)
     node: Node | None = None
+    executor: Executor | None = None
     try:
         node = make_node()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
-        executor.spin()
+        spin(executor, node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemError as exc:  # a Ctrl-C inside numba code arrives wrapped in SystemError
@@ -99,6 +131,8 @@ def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -
         print(f"tow: {exc}", file=sys.stderr)
         return 2
     finally:
+        if executor is not None:
+            executor.shutdown()  # before destroying the node: the EventsExecutor segfaults otherwise
         if node is not None:
             node.destroy_node()
         if rclpy.ok():

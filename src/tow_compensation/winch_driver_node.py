@@ -79,9 +79,8 @@ class WinchDriverNode(Node):
         self.last_health: list[Health] = []
         self.pub_state = self.create_publisher(JointState, "/winch/state", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
-        # /tow/angle first: rclpy's executor serves ready subscriptions in creation order, so the
-        # tension of step t_k (sent by tow_sim before /clock t_k) is taken before the setpoint of
-        # t_k that arrives several hops later, also on a busy machine.
+        # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
+        # whichever of the two the executor serves first.
         self.create_subscription(JointState, "/tow/angle", self.on_tow_angle, STREAM_QOS)
         self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, STREAM_QOS)
         period = self.winch.config.setpoint_timeout if self.sim_time else 1.0 / state_rate
