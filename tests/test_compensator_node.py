@@ -18,6 +18,7 @@ apply_host_only()
 
 from diagnostic_msgs.msg import DiagnosticArray  # noqa: E402
 from geometry_msgs.msg import Vector3Stamped  # noqa: E402
+from rclpy.time import Time  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 from tow_compensation.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
@@ -46,9 +47,10 @@ class Harness(ProbeNode):
             self.diagnostics.append(f"[{status.level[0]}] {status.name}: {status.message} {values}")
 
 
-    def vector(self, pub, stamp: float, xyz: tuple[float, float, float]) -> None:
+    def vector(self, pub, stamp: float, xyz: tuple[float, float, float], stamp_ns: int | None = None) -> None:
         msg = Vector3Stamped()
-        msg.header.stamp = seconds_to_stamp(stamp)
+        exact = stamp_ns is not None
+        msg.header.stamp = Time(nanoseconds=stamp_ns).to_msg() if exact else seconds_to_stamp(stamp)
         msg.header.frame_id = "seakeeping"
         msg.vector.x, msg.vector.y, msg.vector.z = xyz
         pub.publish(msg)
@@ -60,11 +62,12 @@ class Harness(ProbeNode):
         msg.position = [value]
         self.pub_angle.publish(msg)
 
-    def sample(self, stamp: float, d: tuple[float, float, float], v=(0.0, 0.0, 0.0), angle=None) -> None:
+    def sample(self, stamp: float, d: tuple[float, float, float], v=(0.0, 0.0, 0.0), angle=None,
+               stamp_ns: int | None = None) -> None:
         if angle is not None:
             self.angle(stamp, angle)
-        self.vector(self.pub_vel, stamp, v)
-        self.vector(self.pub_disp, stamp, d)
+        self.vector(self.pub_vel, stamp, v, stamp_ns)
+        self.vector(self.pub_disp, stamp, d, stamp_ns)
 
     def has_setpoint(self, stamp: float) -> bool:
         return any(abs(stamp_to_seconds(m.header.stamp) - stamp) < 1e-6 for m in self.setpoints)
@@ -114,16 +117,22 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
         h.angle(t0 - 0.05, theta)  # the angle comes first, as in the lockstep graph
         h.spin_until(lambda: False, 0.3)
         good = []
+        sent_ns: dict[float, int] = {}
         for k in range(10):
-            stamp = t0 + 0.01 * k
+            # a clock's integer-ns stamp: +123 ns is below the float resolution of epoch seconds
+            stamp_ns = round(t0 * 1e6) * 1000 + 10_000_000 * k + 123
+            stamp = stamp_ns * 1e-9
             d = (0.1 * k / 10, 0.0, 0.3 - 0.02 * k)
-            h.sample(stamp, d, v=(0.2, 0.0, -1.0), angle=theta)
+            h.sample(stamp, d, v=(0.2, 0.0, -1.0), angle=theta, stamp_ns=stamp_ns)
+            sent_ns[stamp] = stamp_ns
             good.append((stamp, d))
             h.spin_until(lambda: False, 0.01)
         assert h.spin_until(lambda: all(h.has_setpoint(s) for s, _ in good), 10.0), "missing setpoints"
         for stamp, d in good:
             msg = next(m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - stamp) < 1e-6)
             assert list(msg.name) == ["winch"], h.diagnostics
+            got_ns = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+            assert got_ns == sent_ns[stamp]  # the input's stamp, to the nanosecond
             expected = d[0] * math.cos(theta) + d[2] * math.sin(theta)
             assert msg.position[0] == pytest.approx(expected, abs=1e-9), h.diagnostics
             assert msg.velocity[0] == pytest.approx(0.2 * math.cos(theta) - math.sin(theta), abs=1e-9)

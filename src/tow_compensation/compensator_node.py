@@ -22,6 +22,7 @@ import re
 import time
 from collections import deque
 from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
@@ -83,6 +84,9 @@ class CompensatorNode(Node):
         self.pair_timeout = get_float(params, "compensator.pair_timeout",
                                       SIM_PAIR_TIMEOUT_S if self.sim_time else 0.05, positive=True)
         self.pending: deque[tuple[float, np.ndarray, float]] = deque()  # (stamp, displacement, wall time)
+        # header stamps of recent displacements by their float time, so a setpoint carries its
+        # input's stamp to the nanosecond (float seconds of an epoch time round off ~0.1 us)
+        self.input_stamps: dict[float, Any] = {}
         self.angle_clock = SampleClock()  # the /tow/angle stream's stamps
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         self.core_health: list[Health] = []
@@ -107,7 +111,11 @@ class CompensatorNode(Node):
     # --- inputs ---------------------------------------------------------------------------------
 
     def on_displacement(self, msg: Vector3Stamped) -> None:
-        self.pending.append((stamp_to_seconds(msg.header.stamp), _vector(msg), time.monotonic()))
+        stamp = stamp_to_seconds(msg.header.stamp)
+        if len(self.input_stamps) > 4 * MAX_PENDING:
+            self.input_stamps.clear()
+        self.input_stamps[stamp] = msg.header.stamp
+        self.pending.append((stamp, _vector(msg), time.monotonic()))
         self.release_ready()
 
     def on_velocity(self, msg: Vector3Stamped) -> None:
@@ -186,7 +194,8 @@ class CompensatorNode(Node):
     def publish(self, setpoint: Setpoint) -> None:
         if setpoint.publish:
             msg = JointState()
-            msg.header.stamp = seconds_to_stamp(setpoint.t)
+            exact = self.input_stamps.pop(setpoint.t, None)
+            msg.header.stamp = exact if exact is not None else seconds_to_stamp(setpoint.t)
             msg.name = ["winch"]
             msg.position = [float(setpoint.payout)]
             msg.velocity = [float(setpoint.rate)]
