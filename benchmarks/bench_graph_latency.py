@@ -1,15 +1,23 @@
 """Benchmark: latency /ship/imu -> /winch/setpoint across processes, and the graph's speed.
 
-Part 1 (latency, issue 6 target: p99 under 2 ms): this process publishes ``/ship/imu`` at 100 Hz
-on wall time; ``imu_to_sheave`` (``input:=imu``) and ``simplified_sheave`` run as separate
-processes, exactly as ``tow launch --live`` starts them. Every setpoint carries the stamp of the
-IMU sample that caused it, so the latency is the wall time from publishing that sample to
-receiving its setpoint here: three DDS hops and two nodes' processing.
+Part 1 (latency, issue 6 target: p99 under 2 ms). This process publishes ``/ship/imu`` at 100 Hz
+on wall time and times each ``/winch/setpoint`` that comes back with the IMU sample's stamp
+(the nodes copy the stamp to the nanosecond): three DDS hops and two nodes' processing. Two
+graphs of the same shape run in turn, each in two processes started as ``tow launch --live``
+starts them:
+
+* ``reference``: two no-op rclpy relays (``--relay imu`` and ``--relay sheave`` of this script):
+  ``/ship/imu`` -> ``/sheave/displacement`` + ``/sheave/velocity`` -> ``/winch/setpoint`` once
+  both of a stamp are in. Same message types, QoS, executor and process layout, no computation:
+  the floor rclpy and Fast DDS set on this machine.
+* ``towcomp``: ``imu_to_sheave`` (``input:=imu``, heave filter bank) and ``simplified_sheave``.
+
+The difference between the two is what our processing costs.
 
 Part 2 (real-time factor, target: a 60 s scenario through the graph in under 60 s of wall time):
 ``tow launch preliminary --method rigorous_sheave --duration 60`` end to end, start-up included.
 
-Run: ``.venv/bin/python benchmarks/bench_graph_latency.py [--samples 3000] [--skip-graph]``.
+Run: ``.venv/bin/python benchmarks/bench_graph_latency.py [--samples 3000] [--rounds 2] [--skip-graph]``.
 """
 
 from __future__ import annotations
@@ -18,99 +26,171 @@ import argparse
 import os
 import subprocess
 import sys
+import tempfile
 import time
+from pathlib import Path
 
 import numpy as np
 
 from tow_compensation.middleware import DomainLease, apply_host_only
 from tow_compensation.process_group import ProcessGroup
 
+RATE_HZ = 100.0
+WARMUP = 200  #: samples sent before timing starts
 
-def measure_latency(samples: int, log_dir: str) -> np.ndarray:
-    """Latencies (s) of ``samples`` IMU messages to their setpoints."""
-    from pathlib import Path
 
+def _ns(stamp: object) -> int:
+    return stamp.sec * 1_000_000_000 + stamp.nanosec  # type: ignore[attr-defined]
+
+
+def run_relay(stage: str) -> int:
+    """A no-op stand-in node: ``imu`` (for imu_to_sheave) or ``sheave`` (for the compensator)."""
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.node import Node
+    from sensor_msgs.msg import Imu, JointState
+
+    from tow_compensation.node_runtime import STREAM_QOS, run_node
+
+    class ImuRelay(Node):
+        def __init__(self) -> None:
+            super().__init__("imu_to_sheave")
+            self.disp = self.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
+            self.vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
+            self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS)
+
+        def on_imu(self, msg: Imu) -> None:
+            for pub in (self.disp, self.vel):
+                out = Vector3Stamped()
+                out.header.stamp = msg.header.stamp
+                out.header.frame_id = "seakeeping"
+                pub.publish(out)
+
+    class SheaveRelay(Node):
+        def __init__(self) -> None:
+            super().__init__("simplified_sheave")
+            self.pub = self.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
+            self.seen: dict[int, int] = {}  # stamp ns -> messages of that stamp received
+            self.create_subscription(Vector3Stamped, "/sheave/displacement", self.on_vector, STREAM_QOS)
+            self.create_subscription(Vector3Stamped, "/sheave/velocity", self.on_vector, STREAM_QOS)
+
+        def on_vector(self, msg: Vector3Stamped) -> None:
+            key = _ns(msg.header.stamp)
+            self.seen[key] = self.seen.get(key, 0) + 1
+            if self.seen[key] == 2:
+                del self.seen[key]
+                out = JointState()
+                out.header.stamp = msg.header.stamp
+                out.name, out.position, out.velocity = ["winch"], [0.0], [0.0]
+                self.pub.publish(out)
+
+    return run_node(ImuRelay if stage == "imu" else SheaveRelay, [])
+
+
+def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
+    """Latencies (s) of ``samples`` IMU messages to their setpoints through ``graph``."""
     lease = DomainLease()
     env = dict(os.environ)
     apply_host_only(env)
     env["ROS_DOMAIN_ID"] = str(lease.domain)
     os.environ["ROS_DOMAIN_ID"] = str(lease.domain)
-    group = ProcessGroup(Path(log_dir), env)
-    base = [sys.executable, "-m", "tow_compensation.cli", "node"]
-    group.start("imu_to_sheave", [*base, "imu_to_sheave", "--ros-args", "-p", "scenario:=preliminary",
-                                  "-p", "input:=imu"])
-    group.start("simplified_sheave",
-                [*base, "simplified_sheave", "--ros-args", "-p", "scenario:=preliminary"])
+    group = ProcessGroup(log_dir / graph, env)
+    if graph == "reference":
+        me = [sys.executable, str(Path(__file__).resolve()), "--relay"]
+        group.start("imu_relay", [*me, "imu"])
+        group.start("sheave_relay", [*me, "sheave"])
+    else:
+        node = [sys.executable, "-m", "tow_compensation.cli", "node"]
+        group.start("imu_to_sheave", [*node, "imu_to_sheave", "--ros-args", "-p", "scenario:=preliminary",
+                                      "-p", "input:=imu"])
+        group.start("simplified_sheave", [*node, "simplified_sheave", "--ros-args", "-p",
+                                          "scenario:=preliminary"])
     import rclpy
-    from rclpy.executors import SingleThreadedExecutor
     from sensor_msgs.msg import Imu, JointState
 
-    from tow_compensation.node_runtime import STREAM_QOS
+    from tow_compensation.node_runtime import STREAM_QOS, make_executor
 
-    rclpy.init(domain_id=lease.domain)
-    node = rclpy.create_node("latency_probe")
+    context = rclpy.Context()
+    rclpy.init(context=context, domain_id=lease.domain)
+    probe = rclpy.create_node("latency_probe", context=context)
     sent: dict[int, float] = {}
     lat: list[float] = []
 
     def on_setpoint(msg: JointState) -> None:
         now = time.perf_counter()
-        # The nodes carry stamps as float seconds, exact to ~0.2 us at epoch times: match in us.
-        key = round((msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec) / 1000)
-        if key in sent:
-            lat.append(now - sent.pop(key))
+        start = sent.pop(_ns(msg.header.stamp), None)
+        if start is not None:
+            lat.append(now - start)
 
-    pub = node.create_publisher(Imu, "/ship/imu", STREAM_QOS)
-    node.create_subscription(JointState, "/winch/setpoint", on_setpoint, STREAM_QOS)
-    ex = SingleThreadedExecutor()
-    ex.add_node(node)
+    pub = probe.create_publisher(Imu, "/ship/imu", STREAM_QOS)
+    probe.create_subscription(JointState, "/winch/setpoint", on_setpoint, STREAM_QOS)
+    executor = make_executor(context)
+    executor.add_node(probe)
     try:
         deadline = time.monotonic() + 30
-        while node.count_subscribers("/ship/imu") < 1 or node.count_publishers("/winch/setpoint") < 1:
-            ex.spin_once(timeout_sec=0.1)
+        while probe.count_subscribers("/ship/imu") < 1 or probe.count_publishers("/winch/setpoint") < 1:
+            executor.spin_once(timeout_sec=0.1)
             if time.monotonic() > deadline or group.failed():
-                raise RuntimeError("nodes did not come up; see " + log_dir)
+                raise RuntimeError(f"{graph} nodes did not come up; see {log_dir / graph}")
         msg = Imu()
         msg.header.frame_id = "base_link"
         msg.orientation.w = 1.0
-        msg.linear_acceleration.z = 9.81
-        period = 0.01
+        period = 1.0 / RATE_HZ
         next_t = time.perf_counter()
-        warmup = 200
-        for i in range(samples + warmup):
+        for i in range(samples + WARMUP):
             next_t += period
             while (wait := next_t - time.perf_counter()) > 0:
-                ex.spin_once(timeout_sec=wait)
-            stamp = node.get_clock().now()
+                executor.spin_once(timeout_sec=wait)
+            stamp = probe.get_clock().now()
             msg.header.stamp = stamp.to_msg()
             msg.linear_acceleration.z = 9.81 + 0.5 * np.sin(2 * np.pi * 0.1 * i * period)
-            if i >= warmup:
-                sent[round(stamp.nanoseconds / 1000)] = time.perf_counter()
+            if i >= WARMUP:
+                sent[stamp.nanoseconds] = time.perf_counter()
             pub.publish(msg)
         end = time.monotonic() + 1.0
         while time.monotonic() < end:
-            ex.spin_once(timeout_sec=0.05)
+            executor.spin_once(timeout_sec=0.05)
     finally:
-        node.destroy_node()
-        rclpy.shutdown()
+        executor.shutdown()
+        probe.destroy_node()
+        rclpy.shutdown(context=context)
         group.stop_all()
         lease.close()
-    if len(lat) < 0.9 * samples:
-        print(f"warning: only {len(lat)} of {samples} setpoints matched their IMU sample", file=sys.stderr)
+    if len(lat) < samples:
+        print(f"warning: {graph}: {samples - len(lat)} of {samples} IMU samples got no setpoint",
+              file=sys.stderr)
     return np.asarray(lat)
+
+
+def _row(name: str, lat_ms: np.ndarray) -> str:
+    return (f"  {name:<56s} {lat_ms.size:6d} {np.median(lat_ms):8.3f} {np.percentile(lat_ms, 90):8.3f} "
+            f"{np.percentile(lat_ms, 99):8.3f} {lat_ms.max():8.3f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--samples", type=int, default=3000)
-    parser.add_argument("--skip-graph", action="store_true")
+    parser.add_argument("--samples", type=int, default=3000, help="timed IMU samples per graph and round")
+    parser.add_argument("--rounds", type=int, default=2, help="reference/towcomp alternations")
+    parser.add_argument("--skip-graph", action="store_true", help="latency only, no 60 s graph run")
+    parser.add_argument("--relay", choices=("imu", "sheave"), help=argparse.SUPPRESS)
     args = parser.parse_args()
-    import tempfile
-
+    if args.relay:
+        raise SystemExit(run_relay(args.relay))
+    executor = os.environ.get("TOW_EXECUTOR", "events")
+    print(f"latency /ship/imu -> /winch/setpoint: 2 node processes, {RATE_HZ:g} Hz, executor {executor}, "
+          f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
+    print(f"  {'graph':<56s} {'n':>6s} {'median':>8s} {'p90':>8s} {'p99':>8s} {'max':>8s}  (ms)")
+    results: dict[str, list[np.ndarray]] = {"reference": [], "towcomp": []}
+    labels = {"reference": "reference: 2 no-op rclpy relays",
+              "towcomp": "towcomp: imu_to_sheave + simplified_sheave"}
     with tempfile.TemporaryDirectory() as tmp:
-        lat = measure_latency(args.samples, tmp) * 1e3
-    print("latency /ship/imu -> /winch/setpoint (imu_to_sheave + simplified_sheave, 2 processes, 100 Hz)")
-    print(f"  samples {lat.size}   median {np.median(lat):.3f} ms   p99 {np.percentile(lat, 99):.3f} ms"
-          f"   max {lat.max():.3f} ms   target p99 < 2 ms")
+        for r in range(args.rounds):
+            for graph in results:
+                lat = measure_latency(graph, args.samples, Path(tmp) / f"round{r}") * 1e3
+                results[graph].append(lat)
+                print(_row(f"{labels[graph]} (round {r + 1})", lat), flush=True)
+    for graph, runs in results.items():
+        print(_row(f"{labels[graph]} (all)", np.concatenate(runs)))
+    print("  target: p99 < 2 ms")
     if args.skip_graph:
         return
     with tempfile.TemporaryDirectory() as tmp:
@@ -125,7 +205,8 @@ def main() -> None:
         print(proc.stderr[-2000:], file=sys.stderr)
         raise SystemExit("graph run failed")
     print("graph run: tow launch preliminary --method rigorous_sheave --duration 60 (start-up included)")
-    print(f"  60 s simulated in {wall:.1f} s wall: real-time factor {60.0 / wall:.2f}   target > 1.0")
+    print(f"  60 s simulated in {wall:.1f} s wall: real-time factor {60.0 / wall:.2f}   "
+          "target > 1.0 (60 s simulated in under 60 s wall)")
 
 
 if __name__ == "__main__":

@@ -21,6 +21,7 @@ apply_host_only()
 
 import rclpy  # noqa: E402  (must follow apply_host_only)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rclpy.context import Context  # noqa: E402
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
@@ -85,7 +86,7 @@ def diagnostic_array(node: Node, items: Iterable[Health]) -> DiagnosticArray:
     return msg
 
 
-def make_executor() -> Executor:
+def make_executor(context: Context | None = None) -> Executor:
     """The executor every node runs on: rclpy's EventsExecutor, unless ``TOW_EXECUTOR=single``.
 
     Measured with ``benchmarks/bench_graph_latency.py`` on a 2-core machine, against the
@@ -98,10 +99,10 @@ def make_executor() -> Executor:
     """
     choice = os.environ.get(EXECUTOR_ENV, "events").strip().lower()
     if choice == "single":
-        return SingleThreadedExecutor()
+        return SingleThreadedExecutor(context=context)
     if choice != "events":
         raise ScenarioError(f"{EXECUTOR_ENV}={choice!r}: expected 'events' or 'single'")
-    return EventsExecutor()
+    return EventsExecutor(context=context)
 
 
 def spin(executor: Executor, node: Node) -> None:
