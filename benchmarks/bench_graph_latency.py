@@ -11,8 +11,11 @@ starts them:
   both of a stamp are in. Same message types, QoS, executor and process layout, no computation:
   the floor rclpy and Fast DDS set on this machine.
 * ``towcomp``: ``imu_to_sheave`` (``input:=imu``, heave filter bank) and ``simplified_sheave``.
+* ``composed``: the same two nodes in one process (``tow node imu_to_sheave+simplified_sheave``,
+  ``tow launch --compose``): the sheave sample goes to the compensator by a function call, so
+  the path has two DDS hops instead of three.
 
-The difference between the two is what our processing costs.
+The difference between reference and towcomp is what our processing costs.
 
 Part 2 (real-time factor, target: a 60 s scenario through the graph in under 60 s of wall time):
 ``tow launch preliminary --method rigorous_sheave --duration 60`` end to end, start-up included.
@@ -98,6 +101,10 @@ def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
         me = [sys.executable, str(Path(__file__).resolve()), "--relay"]
         group.start("imu_relay", [*me, "imu"])
         group.start("sheave_relay", [*me, "sheave"])
+    elif graph == "composed":
+        group.start("composed", [sys.executable, "-m", "tow_compensation.cli", "node",
+                                 "imu_to_sheave+simplified_sheave", "--ros-args", "-p",
+                                 "scenario:=preliminary", "-p", "input:=imu"])
     else:
         node = [sys.executable, "-m", "tow_compensation.cli", "node"]
         group.start("imu_to_sheave", [*node, "imu_to_sheave", "--ros-args", "-p", "scenario:=preliminary",
@@ -162,26 +169,27 @@ def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
 
 
 def _row(name: str, lat_ms: np.ndarray) -> str:
-    return (f"  {name:<56s} {lat_ms.size:6d} {np.median(lat_ms):8.3f} {np.percentile(lat_ms, 90):8.3f} "
+    return (f"  {name:<58s} {lat_ms.size:6d} {np.median(lat_ms):8.3f} {np.percentile(lat_ms, 90):8.3f} "
             f"{np.percentile(lat_ms, 99):8.3f} {lat_ms.max():8.3f}")
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--samples", type=int, default=3000, help="timed IMU samples per graph and round")
-    parser.add_argument("--rounds", type=int, default=2, help="reference/towcomp alternations")
+    parser.add_argument("--rounds", type=int, default=2, help="alternations of the three graphs")
     parser.add_argument("--skip-graph", action="store_true", help="latency only, no 60 s graph run")
     parser.add_argument("--relay", choices=("imu", "sheave"), help=argparse.SUPPRESS)
     args = parser.parse_args()
     if args.relay:
         raise SystemExit(run_relay(args.relay))
     executor = os.environ.get("TOW_EXECUTOR", "events")
-    print(f"latency /ship/imu -> /winch/setpoint: 2 node processes, {RATE_HZ:g} Hz, executor {executor}, "
+    print(f"latency /ship/imu -> /winch/setpoint: {RATE_HZ:g} Hz, executor {executor}, "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
-    print(f"  {'graph':<56s} {'n':>6s} {'median':>8s} {'p90':>8s} {'p99':>8s} {'max':>8s}  (ms)")
-    results: dict[str, list[np.ndarray]] = {"reference": [], "towcomp": []}
-    labels = {"reference": "reference: 2 no-op rclpy relays",
-              "towcomp": "towcomp: imu_to_sheave + simplified_sheave"}
+    print(f"  {'graph':<58s} {'n':>6s} {'median':>8s} {'p90':>8s} {'p99':>8s} {'max':>8s}  (ms)")
+    results: dict[str, list[np.ndarray]] = {"reference": [], "towcomp": [], "composed": []}
+    labels = {"reference": "reference: 2 no-op rclpy relays, 2 processes",
+              "towcomp": "towcomp: imu_to_sheave + simplified_sheave, 2 processes",
+              "composed": "towcomp composed: the same 2 nodes in 1 process"}
     with tempfile.TemporaryDirectory() as tmp:
         for r in range(args.rounds):
             for graph in results:

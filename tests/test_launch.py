@@ -109,6 +109,18 @@ def test_graph_matches_batch_and_ignores_load(
         f"graph {idle:.5g} m^2, batch {reference:.5g} m^2\n{why}")
 
 
+def test_composed_graph_gives_the_same_result(
+    idle_run: tuple[subprocess.CompletedProcess[str], Path], tmp_path: Path
+) -> None:
+    """--compose (imu_to_sheave and the compensator in one process) changes the transport of the
+    sheave samples, not the answer: the same area to the last digit."""
+    _proc, record = idle_run
+    composed = _launch(tmp_path / "composed", "--compose")
+    assert composed.returncode == 0, composed.stderr[-3000:]
+    assert f"imu_to_sheave+{METHOD}" in composed.stderr
+    assert _area(tmp_path / "composed") == pytest.approx(_area(record), rel=1e-12)
+
+
 def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
     bad = tmp_path / "bad.yaml"
     text = Path(__file__).resolve().parents[1].joinpath(

@@ -12,6 +12,10 @@ dies stops everything, and the failing node's log tail is shown. Children die wi
 ``--live`` runs imu_to_sheave, the compensator, winch_driver and the recorder on wall time beside
 existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim, on the
 environment's ROS_DOMAIN_ID (default 0) so that it sees them.
+
+``--compose`` runs imu_to_sheave and the compensator in one process, the sheave samples handed
+over by a function call (:mod:`tow_compensation.composed_node`): one DDS hop fewer between the
+ship's IMU and the setpoint, same topics and results.
 """
 
 from __future__ import annotations
@@ -59,17 +63,25 @@ def _node_argv(spec: NodeSpec, scenario: Scenario) -> list[str]:
 
 
 def graph_specs(
-    scenario: Scenario, method: str, duration: float, record: Path | None, live: bool
+    scenario: Scenario, method: str, duration: float, record: Path | None, live: bool,
+    compose: bool = False,
 ) -> tuple[list[NodeSpec], NodeSpec | None]:
-    """The nodes of one run, in start order, and the clock owner (tow_sim) started last."""
+    """The nodes of one run, in start order, and the clock owner (tow_sim) started last.
+
+    ``compose``: imu_to_sheave and the compensator run in one process
+    (``tow node imu_to_sheave+<compensator>``, :mod:`tow_compensation.composed_node`).
+    """
     sim_time = not live
     specs: list[NodeSpec] = []
     if record is not None:
         specs.append(NodeSpec("recorder", (("output", str(record)), ("method", method),
                                            ("scenario_name", scenario.name)), sim_time))
     specs.append(NodeSpec("winch_driver", (), sim_time))
-    specs.append(NodeSpec(node_for(method), (), sim_time))
-    specs.append(NodeSpec("imu_to_sheave", (), sim_time))
+    if compose:
+        specs.append(NodeSpec(f"imu_to_sheave+{node_for(method)}", (), sim_time))
+    else:
+        specs.append(NodeSpec(node_for(method), (), sim_time))
+        specs.append(NodeSpec("imu_to_sheave", (), sim_time))
     if live:
         return specs, None
     if scenario.params("ship_motion").get("motion.type") == "bag":
@@ -154,10 +166,11 @@ def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec
         _check_alive(group)
         watcher.spin(0.2)
         up = watcher.nodes()
-        missing = [s.name for s in specs if s.name not in up and s.name != "bag_player"]
+        names = [name for s in specs for name in s.name.split("+")]  # composed: both nodes
+        missing = [name for name in names if name not in up and name != "bag_player"]
         wanted: dict[str, int] = {}
-        for s in specs:
-            topic = _READY_TOPICS.get(s.name)
+        for name in names:
+            topic = _READY_TOPICS.get(name)
             if topic:
                 wanted[topic] = wanted.get(topic, 0) + 1
         unconnected = [t for t, n in wanted.items() if watcher.subscribers(t) < n]
@@ -174,6 +187,7 @@ def run_graph(
     record: Path | None,
     live: bool,
     log_dir: Path,
+    compose: bool = False,
 ) -> float:
     """Bring up one graph, run it to completion, stop it; the wall time it ran, s."""
     # A simulated graph is private: it leases a domain of its own. A live graph joins the ship's
@@ -186,7 +200,7 @@ def run_graph(
     env["ROS_LOG_DIR"] = str(log_dir / "ros_log")
     group = ProcessGroup(log_dir, env)
     watcher = GraphWatcher(domain)
-    specs, sim = graph_specs(scenario, method, duration, record, live)
+    specs, sim = graph_specs(scenario, method, duration, record, live, compose)
     label = f"[{scenario.name} / {method}]"
     try:
         print(f"{label} starting {', '.join(s.name for s in specs)} on ROS_DOMAIN_ID {domain}",
@@ -272,6 +286,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="simulated seconds (live: wall seconds, 0 = until Ctrl-C); default 60")
     parser.add_argument("--record", type=Path, help="record each run to PATH (PATH/<method> for several)")
     parser.add_argument("--live", action="store_true", help="wall time beside existing ship topics; no sim")
+    parser.add_argument("--compose", action="store_true",
+                        help="run imu_to_sheave and the compensator in one process (lower latency)")
     parser.add_argument("--report", type=Path, help="after the runs, write a report of the recordings here")
     parser.add_argument("--settle", type=float, default=10.0, help="seconds excluded from the report")
     args = parser.parse_args(argv)
@@ -292,7 +308,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                     )
                 record.parent.mkdir(parents=True, exist_ok=True)
             log_dir = _log_dir(args.record, scenario.name, method, several=len(methods) > 1)
-            wall = run_graph(scenario, method, args.duration, record=record, live=args.live, log_dir=log_dir)
+            wall = run_graph(scenario, method, args.duration, record=record, live=args.live,
+                             log_dir=log_dir, compose=args.compose)
             what = "live" if args.live else f"{args.duration:.0f} s simulated in"
             print(f"[{scenario.name} / {method}] done: {what} {wall:.1f} s wall", file=sys.stderr)
             if record is not None:

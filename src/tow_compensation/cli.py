@@ -28,6 +28,11 @@ NODES: dict[str, str] = {
     "recorder": "tow_analysis.recorder_node:main",
 }
 
+#: Compensator nodes that can be composed with imu_to_sheave: ``tow node imu_to_sheave+NAME``
+#: runs both in one process (``tow_compensation.composed_node``).
+COMPOSABLE = ("simplified_waterline", "rigorous_waterline", "simplified_sheave", "rigorous_sheave",
+              "no_compensation")
+
 #: Sub-command -> "module:function" taking the remaining argv.
 COMMANDS: dict[str, str] = {
     "launch": "tow_compensation.bringup:main",
@@ -41,6 +46,7 @@ USAGE = """usage: tow <command> [args]
 
 commands:
   node NAME [--ros-args ...]   run one node: {nodes}
+                               (imu_to_sheave+COMPENSATOR: both composed in one process)
   launch SCENARIO [--method M] [--duration S] [--record PATH] [--live]
                                start the node graph as processes and stop it cleanly
   batch SCENARIO [--method M|all] [--duration S] [--json]
@@ -77,6 +83,13 @@ def main(argv: Sequence[str] | None = None) -> int:
             print("usage: tow node NAME [--ros-args ...]\nnodes: " + ", ".join(NODES))
             return 0 if rest else 2
         name = rest[0]
+        if name.startswith("imu_to_sheave+"):
+            if name.split("+", 1)[1] not in COMPOSABLE:
+                print(f"tow: cannot compose {name!r}; imu_to_sheave composes with one of "
+                      f"{', '.join(COMPOSABLE)}", file=sys.stderr)
+                return 2
+            composed = _load("tow_compensation.composed_node:main", f"node {name}")
+            return 2 if composed is None else int(composed(name, rest[1:]) or 0)  # type: ignore[call-arg]
         if name not in NODES:
             print(f"tow: unknown node {name!r}; nodes: {', '.join(NODES)}", file=sys.stderr)
             return 2

@@ -71,7 +71,9 @@ _NUMBER = re.compile(r"[-+]?\d[\d.e+-]*")
 class CompensatorNode(Node):
     """Thin wrapper: parse, call the core, publish the setpoint and diagnostics."""
 
-    def __init__(self, node_name: str, method: str) -> None:
+    def __init__(self, node_name: str, method: str, *, sheave_topics: bool = True) -> None:
+        """``sheave_topics`` False: the sheave samples come from :meth:`take_sheave_sample` (an
+        imu_to_sheave node composed into the same process) instead of the two topics."""
         super().__init__(node_name, **node_options())
         params = node_params(self)
         self.core = Compensator.from_params(params, method)
@@ -100,8 +102,9 @@ class CompensatorNode(Node):
         # wait a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
         if self.core.needs_angle:
             self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
-        self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
-        self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
+        if sheave_topics:
+            self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
+            self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
         self.create_timer(tick_period, self.on_tick)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.pair_timeout, 0.1), self.on_pair_timeout, clock=steady)
@@ -111,18 +114,31 @@ class CompensatorNode(Node):
     # --- inputs ---------------------------------------------------------------------------------
 
     def on_displacement(self, msg: Vector3Stamped) -> None:
-        stamp = stamp_to_seconds(msg.header.stamp)
-        if len(self.input_stamps) > 4 * MAX_PENDING:
-            self.input_stamps.clear()
-        self.input_stamps[stamp] = msg.header.stamp
-        self.pending.append((stamp, _vector(msg), time.monotonic()))
+        self._queue_displacement(msg.header.stamp, _vector(msg))
         self.release_ready()
 
     def on_velocity(self, msg: Vector3Stamped) -> None:
-        problems = self.core.observe_velocity(stamp_to_seconds(msg.header.stamp), _vector(msg))
+        self._observe_velocity(msg.header.stamp, _vector(msg))
+        self.release_ready()
+
+    def take_sheave_sample(self, stamp: Any, displacement: np.ndarray, velocity: np.ndarray) -> None:
+        """A sheave sample handed over in-process (header stamp, displacement m, velocity m/s):
+        the same as its two messages arriving, velocity first."""
+        self._observe_velocity(stamp, np.asarray(velocity, dtype=float))
+        self._queue_displacement(stamp, np.asarray(displacement, dtype=float))
+        self.release_ready()
+
+    def _observe_velocity(self, stamp: Any, velocity: np.ndarray) -> None:
+        problems = self.core.observe_velocity(stamp_to_seconds(stamp), velocity)
         if problems:
             self.publish_diagnostics(problems)
-        self.release_ready()
+
+    def _queue_displacement(self, stamp_msg: Any, displacement: np.ndarray) -> None:
+        stamp = stamp_to_seconds(stamp_msg)
+        if len(self.input_stamps) > 4 * MAX_PENDING:
+            self.input_stamps.clear()
+        self.input_stamps[stamp] = stamp_msg
+        self.pending.append((stamp, displacement, time.monotonic()))
 
     def on_angle(self, msg: JointState) -> None:
         stamp = stamp_to_seconds(msg.header.stamp)

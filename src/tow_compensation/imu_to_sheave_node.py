@@ -12,7 +12,8 @@ rejected. Remap the inputs to a real ship's topics with ``--ros-args -r /ship/im
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
@@ -53,6 +54,9 @@ class ImuToSheaveNode(Node):
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_status, clock=steady)
         self._last_problem_wall = 0.0
+        #: Called with (header stamp, sample) before each sample is published: a compensator
+        #: composed into this process (``tow_compensation.composed_node``) takes it from here.
+        self.sample_sinks: list[Callable[[Any, SheaveSample], None]] = []
         self.get_logger().info(
             f"imu_to_sheave: input {cfg.input} ({sub.topic_name}), imu.frame {cfg.imu_frame}, "
             f"sheave.offset {cfg.offset}"
@@ -73,6 +77,8 @@ class ImuToSheaveNode(Node):
 
     def _forward(self, msg: PoseStamped | Imu, out: SheaveSample | None, bad: list[Health]) -> None:
         if out is not None:
+            for sink in self.sample_sinks:  # first: the setpoint does not wait for these publishes
+                sink(msg.header.stamp, out)
             for pub, vec in ((self.pub_disp, out.displacement), (self.pub_vel, out.velocity)):
                 v = Vector3Stamped()
                 v.header.stamp = msg.header.stamp

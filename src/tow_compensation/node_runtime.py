@@ -8,6 +8,7 @@ traceback for a normal stop. Parameters come from ``--ros-args --params-file SCE
 
 from __future__ import annotations
 
+import gc
 import os
 import sys
 from collections.abc import Callable, Iterable, Sequence
@@ -112,17 +113,25 @@ def spin(executor: Executor, node: Node) -> None:
         executor.spin_once(timeout_sec=0.1)
 
 
-def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -> int:
-    """Init rclpy with ``argv`` (``--ros-args ...``), spin the node, stop cleanly; exit status."""
+def run_node(make_node: Callable[[], Node | Sequence[Node]], argv: Sequence[str] | None = None) -> int:
+    """Init rclpy with ``argv`` (``--ros-args ...``), spin the node (or the nodes composed into
+    this process, on one executor), stop cleanly; exit status."""
     args = ["tow", *(sys.argv[1:] if argv is None else argv)]
     rclpy.init(args=args)
-    node: Node | None = None
+    nodes: list[Node] = []
     executor: Executor | None = None
     try:
-        node = make_node()
+        made = make_node()
+        nodes = [made] if isinstance(made, Node) else list(made)
         executor = make_executor()
-        executor.add_node(node)
-        spin(executor, node)
+        for node in nodes:
+            executor.add_node(node)
+        # Everything made so far (modules, numba, scipy, the nodes) lives for the whole run: move
+        # it out of the collector's sight, so the garbage collections that the message traffic
+        # triggers scan only what the callbacks allocate and do not stall a callback.
+        gc.collect()
+        gc.freeze()
+        spin(executor, nodes[0])
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except SystemError as exc:  # a Ctrl-C inside numba code arrives wrapped in SystemError
@@ -133,8 +142,8 @@ def run_node(make_node: Callable[[], Node], argv: Sequence[str] | None = None) -
         return 2
     finally:
         if executor is not None:
-            executor.shutdown()  # before destroying the node: the EventsExecutor segfaults otherwise
-        if node is not None:
+            executor.shutdown()  # before destroying the nodes: the EventsExecutor segfaults otherwise
+        for node in nodes:
             node.destroy_node()
         if rclpy.ok():
             rclpy.shutdown()
