@@ -54,8 +54,10 @@ def test_composed_node_keeps_both_nodes_topics_and_stamps(probe: Probe) -> None:
         up = probe.spin_until(lambda: probe.imu.get_subscription_count() > 0
                               and probe.node.count_publishers("/winch/setpoint") > 0, 30.0)
         assert up, f"composed node did not come up: {proc.poll()}"
-        names = {n for n, _ in probe.node.get_node_names_and_namespaces()}
-        assert {"imu_to_sheave", "simplified_sheave"} <= names, names
+        def names() -> set[str]:
+            return {n for n, _ in probe.node.get_node_names_and_namespaces()}
+
+        assert probe.spin_until(lambda: {"imu_to_sheave", "simplified_sheave"} <= names(), 10.0), names()
         assert probe.node.count_subscribers("/sheave/displacement") == 1  # only the probe's
         sent = []
         msg = Imu()
