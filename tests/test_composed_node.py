@@ -69,8 +69,11 @@ def test_composed_node_keeps_both_nodes_topics_and_stamps(probe: Probe) -> None:
             probe.imu.publish(msg)
             sent.append(stamp.nanoseconds)
             probe.spin_until(lambda: False, 0.01)
-        assert probe.spin_until(lambda: all(s in probe.setpoints for s in sent), 10.0), (
-            f"{sum(s in probe.setpoints for s in sent)} of {len(sent)} setpoints")
+        stores = (probe.setpoints, probe.displacements, probe.velocities)
+        # (the setpoint is sent before the sheave topics, so it may arrive first)
+        assert probe.spin_until(lambda: all(s in st for st in stores for s in sent), 10.0), (
+            f"of {len(sent)}: {[sum(s in st for s in sent) for st in stores]} setpoints, "
+            "displacements, velocities")
         # the same samples through the compensator core give the same setpoints
         core = Compensator.from_params(load_scenario("preliminary").params("simplified_sheave"),
                                        "simplified_sheave")
