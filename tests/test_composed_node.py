@@ -13,12 +13,15 @@ from collections.abc import Callable
 
 import pytest
 from geometry_msgs.msg import Vector3Stamped
+from rclpy.duration import Duration
 from sensor_msgs.msg import Imu, JointState
 
 from ros_harness import ProbeNode, tow_node
 from tow_compensation.compensator import Compensator
 from tow_compensation.node_runtime import STREAM_QOS
 from tow_compensation.scenario import load_scenario
+
+LEAD = 1.0  # s
 
 
 def _ns(stamp: object) -> int:
@@ -63,7 +66,11 @@ def test_composed_node_keeps_both_nodes_topics_and_stamps(probe: Probe) -> None:
         msg = Imu()
         msg.orientation.w = 1.0
         for k in range(60):
-            stamp = probe.node.get_clock().now()
+            # Stamps LEAD ahead of the node's clock, as in test_compensator_node: the compensator's
+            # stale-hold setpoints from before the first sample carry the clock's time, and the
+            # setpoint stream never goes back in time, so on a slow machine they would hide the
+            # first samples' setpoints.
+            stamp = probe.node.get_clock().now() + Duration(seconds=LEAD)
             msg.header.stamp = stamp.to_msg()
             msg.linear_acceleration.z = 9.81 + 0.3 * math.sin(0.5 * k)
             probe.imu.publish(msg)

@@ -14,6 +14,7 @@ import sys
 from collections.abc import Iterator
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from tow_compensation.batch import run_batch
@@ -153,8 +154,21 @@ def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: 
         player.wait(timeout=10)
     from rosbags.highlevel import AnyReader
 
+    stamps: dict[str, list[float]] = {}
     with AnyReader([record]) as reader:
-        counts = {c.topic: c.msgcount for c in reader.connections}
-    # about 6 s at the bag's 100 Hz once the graph is up; stale holds would come at 10 Hz
-    assert counts.get("/sheave/displacement", 0) > 300, counts
-    assert counts.get("/winch/setpoint", 0) > 300, counts
+        wanted = [c for c in reader.connections
+                  if c.topic in ("/ship/pose", "/sheave/displacement", "/winch/setpoint")]
+        for conn, _t, raw in reader.messages(connections=wanted):
+            h = reader.deserialize(raw, conn.msgtype).header.stamp
+            stamps.setdefault(conn.topic, []).append(h.sec + 1e-9 * h.nanosec)
+    assert stamps.get("/sheave/displacement"), f"no displacement recorded: {list(stamps)}"
+    # While the graph ran (first to last displacement: start-up and stop take their time), every
+    # ship sample gave a displacement and a setpoint, at the ship's 100 Hz (stale holds would
+    # come at 10 Hz).
+    first, last = min(stamps["/sheave/displacement"]), max(stamps["/sheave/displacement"])
+    ship = [t for t in stamps["/ship/pose"] if first <= t <= last]
+    assert len(ship) > 150, f"only {len(ship)} ship samples while the graph ran"
+    for topic in ("/sheave/displacement", "/winch/setpoint"):
+        got = [t for t in stamps[topic] if first <= t <= last]
+        assert len(got) >= 0.95 * len(ship), f"{topic}: {len(got)} for {len(ship)} ship samples"
+        assert float(np.median(np.diff(sorted(got)))) == pytest.approx(0.01, rel=0.05), topic
