@@ -3,15 +3,12 @@
 from __future__ import annotations
 
 import math
-import os
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 
-from ros_harness import ProbeNode
+from ros_harness import ProbeNode, tow_node
 from tow_compensation.middleware import apply_host_only
 
 apply_host_only()
@@ -78,21 +75,9 @@ class Harness(ProbeNode):
 
 @pytest.fixture
 def node_process(ros_domain):
-    argv = [
-        sys.executable, "-m", "tow_compensation.cli", "node", "rigorous_sheave", "--ros-args",
-        "-p", "scenario:=preliminary",
-        "-p", f"compensator.stale_timeout:={STALE_TIMEOUT}",
-        "-p", f"compensator.angle_stale_timeout:={STALE_TIMEOUT}",
-    ]  # fmt: skip
-    proc = subprocess.Popen(argv, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    yield proc
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with tow_node("rigorous_sheave", "scenario:=preliminary", f"compensator.stale_timeout:={STALE_TIMEOUT}",
+                  f"compensator.angle_stale_timeout:={STALE_TIMEOUT}") as proc:
+        yield proc
 
 
 def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_process):
@@ -208,19 +193,8 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
 
 @pytest.fixture
 def sim_time_node(ros_domain):
-    argv = [
-        sys.executable, "-m", "tow_compensation.cli", "node", "simplified_sheave", "--ros-args",
-        "-p", "scenario:=preliminary", "-p", "use_sim_time:=true",
-    ]  # fmt: skip
-    proc = subprocess.Popen(argv, env=dict(os.environ), stdout=subprocess.PIPE, stderr=subprocess.STDOUT)
-    yield proc
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+    with tow_node("simplified_sheave", "scenario:=preliminary", "use_sim_time:=true") as proc:
+        yield proc
 
 
 def test_sim_time_node_pairs_by_stamp_and_goes_stale_on_the_simulated_clock(sim_time_node):

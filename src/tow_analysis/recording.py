@@ -179,7 +179,6 @@ class Recording:
                     continue
         return None
 
-
     def lockstep_breaks(self) -> list[Diagnostic]:
         """tow_sim's WARNs that it stepped past inputs that had not arrived (``stale_inputs``):
         the run then depends on machine timing and no longer equals a lockstep run."""

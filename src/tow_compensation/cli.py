@@ -12,6 +12,7 @@ import importlib.util
 import sys
 from collections.abc import Callable, Sequence
 
+from tow_compensation.methods import METHODS, node_for
 from tow_compensation.middleware import apply_host_only
 
 #: Node name -> "module:function" running that node with rclpy arguments.
@@ -30,8 +31,7 @@ NODES: dict[str, str] = {
 
 #: Compensator nodes that can be composed with imu_to_sheave: ``tow node imu_to_sheave+NAME``
 #: runs both in one process (``tow_compensation.composed_node``).
-COMPOSABLE = ("simplified_waterline", "rigorous_waterline", "simplified_sheave", "rigorous_sheave",
-              "no_compensation")
+COMPOSABLE = tuple(node_for(m) for m in METHODS)
 
 #: Sub-command -> "module:function" taking the remaining argv.
 COMMANDS: dict[str, str] = {

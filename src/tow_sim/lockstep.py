@@ -93,6 +93,11 @@ class SimNodeConfig:
     cable_period: float = 0.1
     diagnostics_period: float = 1.0
 
+    @property
+    def waits_for_inputs(self) -> bool:
+        """True when each step waits for the inputs of ``t_k`` (lockstep, not paced on wall time)."""
+        return self.lockstep and not self.real_time
+
     @staticmethod
     def from_params(p: Mapping[str, Any]) -> SimNodeConfig:
         """Read the node keys (see the module docstring); raises ScenarioError naming the key."""

@@ -64,8 +64,9 @@ from tow_sim.tow_model import SimulationBlowUp, TowModel
 
 FRAME = "seakeeping"
 #: Wall seconds the node waits at start for a settled graph before it publishes t_0 anyway (and
-#: WARNs): free run / real time, and lockstep (where a lost first message changes the result).
+#: WARNs), in free run / real time ...
 STARTUP_WAIT_S = 3.0
+#: ... and in lockstep, where a first message lost to a subscriber not yet matched changes the result.
 LOCKSTEP_STARTUP_WAIT_S = 20.0
 #: Wall seconds tow_sim stays up after its last step so the last messages are delivered.
 FINISH_LINGER_S = 0.5
@@ -146,8 +147,7 @@ class TowSimNode(Node):
         now = time.monotonic()
         if not self._started:
             matched = self._graph_settled(now)
-            lockstep = self.config.lockstep and not self.config.real_time
-            patience = LOCKSTEP_STARTUP_WAIT_S if lockstep else STARTUP_WAIT_S
+            patience = LOCKSTEP_STARTUP_WAIT_S if self.config.waits_for_inputs else STARTUP_WAIT_S
             if matched or now - self._start_wall > patience:
                 self._started = True
                 self._log_start(matched, now)
@@ -203,7 +203,7 @@ class TowSimNode(Node):
         return self._subscriber_seen is not None and now - self._subscriber_seen > GRAPH_SETTLE_S
 
     def _maybe_step(self) -> None:
-        if not self._started or not self.config.lockstep or self.config.real_time:
+        if not self._started or not self.config.waits_for_inputs:
             return
         if self.loop.failure is not None:
             return
