@@ -109,3 +109,48 @@ def test_adaptive_cutoff_follows_the_motion_period() -> None:
     assert abs(h - 1) > 0.005  # the blend is not perfect at 4 s, so the check below can fail
     late = t > 600.0
     np.testing.assert_allclose(z_hat[late], abs(h) * np.sin(w * t[late] + np.angle(h)), atol=2e-3)
+
+
+def test_jittered_stamps_match_a_full_matrix_exponential_per_step() -> None:
+    # Live stamps jitter by microseconds: every step has its own dt. The bank splits dt at a 1 ms
+    # grid and applies the remainder by a Taylor series; the reference here is the textbook
+    # zero-order hold, scipy's expm of the augmented matrix for each step's own dt.
+    from scipy.linalg import expm
+
+    from tow_compensation.heave_estimator import _canonical
+
+    cfg = HeaveFilterConfig(adaptive=False, cutoff_period=25.0)
+    A, cz, cv = _canonical(cfg)
+    n = cfg.order
+    M = np.zeros((n + 1, n + 1))
+    M[:n, :n], M[0, n] = A, 1.0
+    rng = np.random.default_rng(7)
+    t = np.arange(4000) * 0.01 + rng.normal(0.0, 2e-4, 4000)  # 0.2 ms rms jitter
+    accel = 0.5 * np.sin(1.3 * t) + 0.01
+    f = DriftFreeIntegrator(cfg, axes=1)
+    state = np.zeros(n + 1)
+    worst = 0.0
+    for k in range(t.size):
+        z, v = f.update(t[k] - t[k - 1] if k else 0.0, [accel[k]])
+        if k:
+            state[n] = 0.5 * (accel[k] + accel[k - 1])
+            state = expm(M * (t[k] - t[k - 1])) @ state
+        worst = max(worst, abs(z[0] - cz @ state[:n]), abs(v[0] - cv @ state[:n]))
+    assert worst < 1e-10  # m and m/s; the displacement itself is about 0.3 m
+
+
+def test_bank_members_equal_single_integrators() -> None:
+    from tow_compensation.heave_estimator import IntegratorBank
+
+    configs = [HeaveFilterConfig(adaptive=False, cutoff_period=p) for p in (25.0, 100.0)]
+    bank = IntegratorBank(configs, axes=2)
+    singles = [DriftFreeIntegrator(c, axes=2) for c in configs]
+    rng = np.random.default_rng(1)
+    for k in range(500):
+        dt = 0.0 if k == 0 else 0.02 + rng.normal(0.0, 1e-4)
+        u = rng.normal(0.0, 1.0, 2)
+        z, v = bank.update(dt, u)
+        for i, single in enumerate(singles):
+            zi, vi = single.update(dt, u)
+            np.testing.assert_allclose(z[i], zi, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(v[i], vi, rtol=1e-12, atol=1e-15)

@@ -31,8 +31,9 @@ filters (cut-off periods 25, 50, 100, 200 s by default) whose two members bracke
 
 Implementation: ``G_z`` and ``G_v`` share the state of ``1/D(s)`` in controllable canonical form
 (``x' = A x + B a``), discretised exactly for each step's ``dt`` (zero-order hold on the average
-of the two end accelerations, which removes the half-sample delay), cached per ``dt``. Each
-axis of seakeeping (x surge, y sway, z heave) runs the same filter.
+of the two end accelerations, which removes the half-sample delay); the members of the adaptive
+bank are stepped as one block-diagonal system (:class:`IntegratorBank`). Each axis of
+seakeeping (x surge, y sway, z heave) runs the same filter.
 """
 
 from __future__ import annotations
@@ -47,7 +48,13 @@ from scipy.linalg import expm
 
 from tow_compensation.scenario import Params, ScenarioError, get_bool, get_float, get_int
 
+Matrix = NDArray[np.float64]
+
 GRAVITY = np.array([0.0, 0.0, -9.81])  #: m/s^2 in seakeeping (z up)
+#: Order of the Taylor series of ``exp(M d)`` for a step's offset ``d`` from the 1 ms grid.
+TAYLOR_ORDER = 6
+#: Largest ``|d| ||M||_1`` for that series: its remainder is then below 0.01^7 / 7! ~ 2e-18.
+TAYLOR_MAX_NORM = 0.01
 
 
 @dataclass(frozen=True)
@@ -120,63 +127,130 @@ class HeaveFilterConfig:
         return np.polyval(num, s) / np.polyval(den, s)
 
 
+def _canonical(config: HeaveFilterConfig) -> tuple[Matrix, Matrix, Matrix]:
+    """``(A, Cz, Cv)`` of ``1/D(s)`` in controllable canonical form, ``B = e_0``.
+
+    State ``x = [w^(n-1), ..., w', w]`` with ``D(d/dt) w = u``; the outputs ``N(s)/s^2`` (displacement
+    from acceleration) and ``N(s)/s`` (velocity) are rows ``Cz``, ``Cv`` on that state.
+    """
+    num, den = config.polynomials()
+    n = config.order
+    A = np.zeros((n, n))
+    A[0, :] = -den[1:] / den[0]
+    A[1:, :-1] = np.eye(n - 1)
+
+    def row(poly: NDArray[np.float64]) -> NDArray[np.float64]:
+        r = np.zeros(n)
+        r[n - poly.size :] = poly  # poly highest first, degree < n
+        return r
+
+    return A, row(num[:-2]), row(num[:-1])
+
+
+class IntegratorBank:
+    """Drift-free integrators, one per config, on the same acceleration, stepped as one system.
+
+    The members' states are stacked into one block-diagonal system ``x' = A x + B u`` (each block
+    from :func:`_canonical`), so a step costs one matrix product whatever the number of members.
+    Each step holds the mean ``u_bar = (u_k + u_{k-1}) / 2`` of its two end accelerations (zero-order
+    hold on the average, no half-sample delay) and is exact for its ``dt``::
+
+        [x_k; u_bar] = exp(M dt) [x_{k-1}; u_bar],      M = [[A, B], [0, 0]]   (1/s)
+
+    Live stamps jitter by microseconds, so nearly every step has a new ``dt``, and a full matrix
+    exponential per step (tens of microseconds) would dominate the node's latency. ``dt`` is split
+    at a 1 ms grid value, ``dt = g + d``, and ``exp(M dt) = exp(M g) exp(M d)`` (exact: M commutes
+    with itself). ``exp(M g)`` comes from ``scipy.linalg.expm`` once per grid value;
+    ``exp(M d) v`` is applied to the state by its Taylor series to order :data:`TAYLOR_ORDER`,
+    whose remainder is below ``r^(K+1) / (K+1)!`` relative, ``r = |d| ||M||_1``. Where ``r`` exceeds
+    :data:`TAYLOR_MAX_NORM` (a cut-off period of a few seconds, or ``dt`` under 0.5 ms) the step
+    uses ``expm(M dt)`` itself, cached per 0.1 us of ``dt``.
+    """
+
+    def __init__(self, configs: list[HeaveFilterConfig], axes: int = 3) -> None:
+        self.configs = list(configs)
+        blocks = [_canonical(c) for c in self.configs]
+        n = sum(c.order for c in self.configs)
+        self._n, self._axes = n, axes
+        self._M = np.zeros((n + 1, n + 1))
+        self._Cz = np.zeros((len(blocks), n))
+        self._Cv = np.zeros((len(blocks), n))
+        i = 0
+        for k, (A, cz, cv) in enumerate(blocks):
+            m = A.shape[0]
+            self._M[i : i + m, i : i + m] = A
+            self._M[i, n] = 1.0  # B = e_0 of the block
+            self._Cz[k, i : i + m] = cz
+            self._Cv[k, i : i + m] = cv
+            i += m
+        self._norm = float(np.abs(self._M).sum(axis=0).max())  # ||M||_1, 1/s
+        self._grid: dict[float, NDArray[np.float64]] = {}  # exp(M g) per grid value g
+        self._exact: dict[int, NDArray[np.float64]] = {}  # exp(M dt) per 0.1 us of dt
+        self._v = np.zeros((n + 1, axes))  # [x; u_bar]
+        self._u_prev: NDArray[np.float64] | None = None
+
+    def reset(self) -> None:
+        """Forget the state (restart from rest)."""
+        self._v[:] = 0.0
+        self._u_prev = None
+
+    def update(self, dt: float, accel: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Advance by ``dt`` s to a new acceleration sample (m/s^2, one per axis); return the
+        members' displacements (m) and velocities (m/s), arrays of shape (members, axes)."""
+        u = np.asarray(accel, dtype=float).reshape(self._axes)
+        if self._u_prev is None or dt <= 0.0:
+            self._u_prev = u
+        else:
+            v = self._v
+            v[self._n] = 0.5 * (u + self._u_prev)
+            self._v = self._advance(dt, v)
+            self._u_prev = u
+        x = self._v[: self._n]
+        return self._Cz @ x, self._Cv @ x
+
+    def _advance(self, dt: float, v: NDArray[np.float64]) -> NDArray[np.float64]:
+        """``exp(M dt) v`` (see the class docstring)."""
+        grid = round(dt, 3)
+        d = dt - grid
+        if grid > 0.0 and abs(d) * self._norm <= TAYLOR_MAX_NORM:
+            E = self._grid.get(grid)
+            if E is None:
+                E = expm(self._M * grid)
+                if len(self._grid) > 64:
+                    self._grid.clear()
+                self._grid[grid] = E
+            if d != 0.0:
+                X = self._M * d
+                y = v
+                for k in range(TAYLOR_ORDER, 0, -1):  # Horner: v + X (v + X/2 (v + X/3 (...)))
+                    y = v + (X @ y) / k
+                v = y
+            return E @ v
+        key = round(dt * 1e7)
+        E = self._exact.get(key)
+        if E is None:
+            E = expm(self._M * dt)
+            if len(self._exact) > 256:
+                self._exact.clear()
+            self._exact[key] = E
+        return E @ v
+
+
 class DriftFreeIntegrator:
     """Acceleration (m/s^2, any number of axes) -> displacement (m) and velocity (m/s) via G_z, G_v."""
 
     def __init__(self, config: HeaveFilterConfig | None = None, axes: int = 3) -> None:
         self.config = config or HeaveFilterConfig()
-        num, den = self.config.polynomials()
-        n = self.config.order
-        a = den[1:] / den[0]
-        # controllable canonical form of 1/D: x = [w^(n-1), ..., w', w] with D(d/dt) w = u
-        self._A = np.zeros((n, n))
-        self._A[0, :] = -a
-        self._A[1:, :-1] = np.eye(n - 1)
-        self._B = np.zeros(n)
-        self._B[0] = 1.0
-        # output rows: y = sum_k c_k w^(k) -> coefficients on the state ordering above
-        def row(poly: NDArray[np.float64]) -> NDArray[np.float64]:
-            r = np.zeros(n)
-            r[n - poly.size :] = poly  # poly highest first, degree < n
-            return r
-
-        self._Cz = row(num[:-2])  # N(s) / s^2, degree n - 2
-        self._Cv = row(num[:-1])  # N(s) / s, degree n - 1
-        self._axes = axes
-        self._x = np.zeros((n, axes))
-        self._u_prev: NDArray[np.float64] | None = None
-        self._cache: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] = {}
+        self._bank = IntegratorBank([self.config], axes)
 
     def reset(self) -> None:
         """Forget the state (restart from rest)."""
-        self._x[:] = 0.0
-        self._u_prev = None
-
-    def _discrete(self, dt: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        key = round(dt * 1e7)
-        hit = self._cache.get(key)
-        if hit is None:
-            n = self.config.order
-            M = np.zeros((n + 1, n + 1))
-            M[:n, :n] = self._A * dt
-            M[:n, n] = self._B * dt
-            E = expm(M)
-            hit = (E[:n, :n], E[:n, n])
-            if len(self._cache) > 64:
-                self._cache.clear()
-            self._cache[key] = hit
-        return hit
+        self._bank.reset()
 
     def update(self, dt: float, accel: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         """Advance by ``dt`` s to a new acceleration sample; return (displacement, velocity)."""
-        u = np.asarray(accel, dtype=float).reshape(self._axes)
-        if self._u_prev is None or dt <= 0.0:
-            self._u_prev = u
-        else:
-            Ad, Bd = self._discrete(dt)
-            self._x = Ad @ self._x + np.outer(Bd, 0.5 * (u + self._u_prev))
-            self._u_prev = u
-        return self._Cz @ self._x, self._Cv @ self._x
+        z, v = self._bank.update(dt, accel)
+        return z[0], v[0]
 
 
 @dataclass(frozen=True)
@@ -226,13 +300,12 @@ class AdaptiveIntegrator:
     def __init__(self, config: HeaveFilterConfig, axes: int = 3) -> None:
         self.config = config
         self.periods = bank_periods(config)
-        self.members = [DriftFreeIntegrator(replace(config, cutoff_period=T), axes) for T in self.periods]
+        self.bank = IntegratorBank([replace(config, cutoff_period=T) for T in self.periods], axes)
         self._ref = int(np.argmin([abs(math.log(T / config.cutoff_period)) for T in self.periods]))
         self.reset()
 
     def reset(self) -> None:
-        for m in self.members:
-            m.reset()
+        self.bank.reset()
         self._vv = 0.0
         self._aa = 0.0
         self._elapsed = 0.0
@@ -241,19 +314,17 @@ class AdaptiveIntegrator:
 
     def update(self, dt: float, accel: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
         u = np.asarray(accel, dtype=float)
-        outs = [m.update(dt, u) for m in self.members]
+        z, v = self.bank.update(dt, u)
         if dt > 0.0:
             g = min(1.0, dt / self.config.period_time_constant)
-            self._vv += g * (float(outs[self._ref][1][-1]) ** 2 - self._vv)
+            self._vv += g * (float(v[self._ref, -1]) ** 2 - self._vv)
             self._aa += g * (float(u[-1]) ** 2 - self._aa)
             self._elapsed += dt
             if self._elapsed >= self.config.period_time_constant and self._aa > 0.0:
                 self.mean_period = 2.0 * math.pi * math.sqrt(self._vv / self._aa)
                 self.cutoff_period = self.config.cutoff_ratio * self.mean_period
         w = blend_weights(self.periods, self.cutoff_period)
-        disp = sum(wi * o[0] for wi, o in zip(w, outs, strict=True) if wi > 0.0)
-        vel = sum(wi * o[1] for wi, o in zip(w, outs, strict=True) if wi > 0.0)
-        return np.asarray(disp), np.asarray(vel)
+        return w @ z, w @ v
 
 
 class HeaveEstimator:
