@@ -134,6 +134,14 @@ def test_imu_to_sheave_reports_bad_and_stale_input(probe: Probe) -> None:
         pose(now + 0.3, 0.3, w=3.0)  # not a unit quaternion: held
         assert probe.spin_until(lambda: len(probe.disp) == 3, 5.0)
         assert probe.disp[-1].vector.z == 0.25
+        # bytes that neither the node's CDR reader nor rclpy can read: reported, the node goes on
+        probe.spin_until(lambda: False, 0.3)  # past the 0.2 s between immediate problem reports
+        probe.pub_pose.publish(b"\x00\x01\x00\x00" + bytes(6))
+        undecodable = lambda: any("cannot be decoded" in s.message for s in probe.statuses("input"))  # noqa: E731
+        assert probe.spin_until(undecodable, 5.0), [s.message for s in probe.statuses("input")]
+        pose(now + 0.35, 0.3)
+        assert probe.spin_until(lambda: len(probe.disp) == 4, 5.0), its.poll()
+        assert probe.disp[-1].vector.z == pytest.approx(0.3, abs=1e-12)
         # no more input: STALE within the 1 s status period after the 0.5 s timeout
         assert probe.spin_until(lambda: any(s.level == bytes([3]) for s in probe.statuses("input")), 5.0)
         assert all(math.isfinite(d.vector.z) for d in probe.disp)

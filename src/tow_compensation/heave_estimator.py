@@ -38,6 +38,7 @@ seakeeping (x surge, y sway, z heave) runs the same filter.
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, replace
 from math import comb
@@ -273,10 +274,10 @@ def bank_periods(config: HeaveFilterConfig) -> list[float]:
 
 def blend_weights(periods: list[float], target: float) -> NDArray[np.float64]:
     """Weights of the bank members: linear in log(period) between the two that bracket ``target``."""
-    logs = np.log(periods)
-    x = float(np.clip(math.log(target), logs[0], logs[-1]))
+    logs = [math.log(p) for p in periods]
+    x = min(max(math.log(target), logs[0]), logs[-1])
     w = np.zeros(len(periods))
-    i = int(np.searchsorted(logs, x, side="right")) - 1
+    i = bisect.bisect_right(logs, x) - 1
     if i >= len(periods) - 1:
         w[-1] = 1.0
         return w

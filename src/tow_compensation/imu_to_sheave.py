@@ -144,7 +144,7 @@ class ImuToSheave:
         self._heading_ref: float | None = None
         self._last_t: float | None = None
         self._last: SheaveSample | None = None
-        self._status: Health = ok(config.topic, "waiting for the first message")
+        self._status: Health | None = ok(config.topic, "waiting for the first message")  # None: ok
         self.accepted = 0
         self.rejected = 0
 
@@ -194,7 +194,8 @@ class ImuToSheave:
         if self.config.imu_frame == "ned_frd":
             R_in = NED_TO_ENU @ R_in @ FRD_TO_FLU
             omega, force = FRD_TO_FLU @ omega, FRD_TO_FLU @ force
-        R = rot_z(-self._heading(stamp, R_in)) @ R_in
+        heading = self._heading(stamp, R_in)
+        R = R_in if heading == 0.0 else rot_z(-heading) @ R_in
         est = self._heave.update(stamp, R, force)
         p = est.displacement - (R @ self._r - self._r)
         d = displacement_from_rotation(p, R, self._s)
@@ -213,6 +214,10 @@ class ImuToSheave:
         stale = self.guard.stale(now)
         if stale is not None:
             return [stale]
+        if self._status is None:  # built here, not for every sample
+            return [ok(self.config.topic, f"ok ({self.config.input} input)",
+                       {"accepted": str(self.accepted), "rejected": str(self.rejected),
+                        "stamp": f"{self._last_t:.9g}"})]
         return [self._status]
 
     # --- internals ------------------------------------------------------------------------------
@@ -263,11 +268,7 @@ class ImuToSheave:
             return self._reject(stamp, bad)
         self.accepted += 1
         self._last = SheaveSample(stamp, d, v, position=position)
-        self._status = ok(
-            self.config.topic,
-            f"ok ({self.config.input} input)",
-            {"accepted": str(self.accepted), "rejected": str(self.rejected), "stamp": f"{stamp:.9g}"},
-        )
+        self._status = None
         return self._last, []
 
 

@@ -15,15 +15,18 @@ import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from tow_compensation.health import Health
 from tow_compensation.imu_to_sheave import ImuToSheave, SheaveSample
+from tow_compensation.input_guard import problem
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
@@ -32,6 +35,7 @@ from tow_compensation.node_runtime import (
     run_node,
     stamp_to_seconds,
 )
+from tow_compensation.ros_cdr import CdrError, decode_imu, decode_pose_stamped
 
 DIAGNOSTICS_PERIOD = 1.0  #: s, wall
 MIN_PROBLEM_INTERVAL = 0.2  #: s, wall, between immediate diagnostics for rejected messages
@@ -47,10 +51,13 @@ class ImuToSheaveNode(Node):
         self.pub_disp = self.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
         self.pub_vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
+        # raw=True: the callbacks get the CDR bytes and read only the fields they use
+        # (tow_compensation.ros_cdr), which halves the cost of a sample on the latency path
         if cfg.input == "pose":
-            sub = self.create_subscription(PoseStamped, "/ship/pose", self.on_pose, STREAM_QOS)
+            sub = self.create_subscription(
+                PoseStamped, "/ship/pose", self.on_pose_bytes, STREAM_QOS, raw=True)
         else:
-            sub = self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS)
+            sub = self.create_subscription(Imu, "/ship/imu", self.on_imu_bytes, STREAM_QOS, raw=True)
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_status, clock=steady)
         self._last_problem_wall = 0.0
@@ -62,26 +69,64 @@ class ImuToSheaveNode(Node):
             f"sheave.offset {cfg.offset}"
         )
 
+    def on_pose_bytes(self, data: bytes) -> None:
+        try:
+            f = decode_pose_stamped(data)
+        except CdrError as exc:  # not XCDR1: rclpy's deserializer reads any encapsulation
+            msg = self._deserialize(data, PoseStamped, exc)
+            if msg is not None:
+                self.on_pose(msg)
+            return
+        self._take_pose(Time(sec=f.sec, nanosec=f.nanosec), f.position, f.orientation)
+
+    def on_imu_bytes(self, data: bytes) -> None:
+        try:
+            f = decode_imu(data)
+        except CdrError as exc:
+            msg = self._deserialize(data, Imu, exc)
+            if msg is not None:
+                self.on_imu(msg)
+            return
+        self._take_imu(Time(sec=f.sec, nanosec=f.nanosec), f.orientation, f.angular_velocity,
+                       f.linear_acceleration)
+
+    def _deserialize(self, data: bytes, msg_type: type, why: CdrError) -> Any:
+        """rclpy's reading of ``data``, or None (and an ERROR on /diagnostics) if it has none."""
+        try:
+            return deserialize_message(data, msg_type)
+        except Exception as exc:
+            topic = self.core.config.topic
+            self._forward(Time(), None, [problem(topic, "message", f"{len(data)} bytes",
+                                                 f"cannot be decoded ({why}; rclpy: {exc}); ignored")])
+            return None
+
     def on_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation
-        stamp = stamp_to_seconds(msg.header.stamp)
-        out, bad = self.core.on_pose(stamp, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
-        self._forward(msg, out, bad)
+        self._take_pose(msg.header.stamp, (p.x, p.y, p.z), (o.x, o.y, o.z, o.w))
 
     def on_imu(self, msg: Imu) -> None:
         o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
-        out, bad = self.core.on_imu(
-            stamp_to_seconds(msg.header.stamp), (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z)
-        )
-        self._forward(msg, out, bad)
+        self._take_imu(msg.header.stamp, (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z))
 
-    def _forward(self, msg: PoseStamped | Imu, out: SheaveSample | None, bad: list[Health]) -> None:
+    def _take_pose(self, stamp: Time, position: tuple[float, ...], orientation: tuple[float, ...]) -> None:
+        out, bad = self.core.on_pose(stamp_to_seconds(stamp), position, orientation)
+        self._forward(stamp, out, bad)
+
+    def _take_imu(
+        self, stamp: Time, orientation: tuple[float, ...], angular_velocity: tuple[float, ...],
+        linear_acceleration: tuple[float, ...],
+    ) -> None:
+        out, bad = self.core.on_imu(
+            stamp_to_seconds(stamp), orientation, angular_velocity, linear_acceleration)
+        self._forward(stamp, out, bad)
+
+    def _forward(self, stamp: Time, out: SheaveSample | None, bad: list[Health]) -> None:
         if out is not None:
             for sink in self.sample_sinks:  # first: the setpoint does not wait for these publishes
-                sink(msg.header.stamp, out)
+                sink(stamp, out)
             for pub, vec in ((self.pub_disp, out.displacement), (self.pub_vel, out.velocity)):
                 v = Vector3Stamped()
-                v.header.stamp = msg.header.stamp
+                v.header.stamp = stamp
                 v.header.frame_id = "seakeeping"
                 v.vector.x, v.vector.y, v.vector.z = (float(x) for x in vec)
                 pub.publish(v)

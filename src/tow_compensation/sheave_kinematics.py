@@ -131,16 +131,22 @@ def rotation_from_quaternion(q: ArrayLike) -> Matrix:
     )
 
 
-def _quat(q: ArrayLike) -> Vector:
-    arr = np.asarray(q, dtype=float).reshape(-1)
-    if arr.shape != (4,):
-        raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {np.shape(q)}")
-    if not np.all(np.isfinite(arr)):
-        raise ValueError(f"quaternion has non-finite components: {arr.tolist()}")
-    norm = float(np.linalg.norm(arr))
+def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
+    """The unit quaternion of ``q`` (x, y, z, w), in plain floats (this runs for every sample)."""
+    if isinstance(q, (tuple, list)) and len(q) == 4:
+        comps = [float(c) for c in q]
+    else:
+        arr = np.asarray(q, dtype=float).reshape(-1)
+        if arr.shape != (4,):
+            raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {np.shape(q)}")
+        comps = arr.tolist()
+    if not all(math.isfinite(c) for c in comps):
+        raise ValueError(f"quaternion has non-finite components: {comps}")
+    norm = math.sqrt(sum(c * c for c in comps))
     if norm < 1e-9:
         raise ValueError("quaternion has zero norm")
-    return arr / norm
+    x, y, z, w = (c / norm for c in comps)
+    return x, y, z, w
 
 
 def quaternion_from_attitude(attitude: ArrayLike) -> Vector:

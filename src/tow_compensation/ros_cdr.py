@@ -1,0 +1,95 @@
+"""Read the fields imu_to_sheave needs straight from a message's CDR bytes (no rclpy message).
+
+Turning a received ``sensor_msgs/Imu`` into a Python message object costs rclpy tens of
+microseconds (three covariance arrays become numpy arrays, every field a Python object), about as
+much as all of imu_to_sheave's computation, and it lies on the ``/ship/imu -> /winch/setpoint``
+path. The node therefore subscribes with ``raw=True`` and reads the few fields it uses here.
+
+Layout (OMG CDR version 1, "XCDR1", what Fast DDS sends for ROS 2 types): a 4-byte encapsulation
+header whose first two bytes say the byte order (``00 00`` big-endian, ``00 01`` little-endian),
+then the fields in declaration order, each primitive aligned to its own size (8 for float64)
+counted from the end of the encapsulation header. ``std_msgs/Header`` is ``int32 sec,
+uint32 nanosec, string frame_id`` (uint32 length including the NUL, then the bytes). What follows
+the header, with the offset from the first float64::
+
+    sensor_msgs/Imu:            orientation (x y z w) 0, orientation_covariance[9] 32,
+                                angular_velocity (x y z) 104, angular_velocity_covariance[9] 128,
+                                linear_acceleration (x y z) 200, linear_acceleration_covariance[9] 224
+    geometry_msgs/PoseStamped:  position (x y z) 0, orientation (x y z w) 24
+
+Any other encapsulation (XCDR2, or bytes too short for the layout) raises :class:`CdrError`; the
+node then falls back to rclpy's own deserializer, so an unusual publisher still works, only slower.
+``tests/test_ros_cdr.py`` checks every field against rclpy's and rosbags' serializers.
+"""
+
+from __future__ import annotations
+
+import struct
+from dataclasses import dataclass
+
+_BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}  #: CDR_BE, CDR_LE encapsulation ids
+_ORIGIN = 4  #: alignment is counted from the end of the encapsulation header
+
+_STAMP = {order: struct.Struct(f"{order}iII") for order in "<>"}  # sec, nanosec, frame_id length
+_IMU = {order: struct.Struct(f"{order}4d72x3d72x3d") for order in "<>"}  # skips covariances
+_POSE = {order: struct.Struct(f"{order}7d") for order in "<>"}
+
+
+class CdrError(ValueError):
+    """The bytes are not the XCDR1 layout this module reads."""
+
+
+@dataclass(frozen=True)
+class ImuFields:
+    """The ``sensor_msgs/Imu`` fields imu_to_sheave uses: stamp (sec, nanosec), orientation
+    (x, y, z, w), angular velocity rad/s and specific force m/s^2 (x, y, z), all as sent."""
+
+    sec: int
+    nanosec: int
+    orientation: tuple[float, float, float, float]
+    angular_velocity: tuple[float, float, float]
+    linear_acceleration: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class PoseFields:
+    """The ``geometry_msgs/PoseStamped`` fields: stamp, position m (x, y, z), orientation (x, y, z, w)."""
+
+    sec: int
+    nanosec: int
+    position: tuple[float, float, float]
+    orientation: tuple[float, float, float, float]
+
+
+def _header(data: bytes | memoryview) -> tuple[str, int, int, int]:
+    """(byte order, sec, nanosec, offset of the first float64 after the header)."""
+    order = _BYTE_ORDER.get(bytes(data[:2]))
+    if order is None:
+        raise CdrError(f"encapsulation {bytes(data[:4]).hex()} is not XCDR1 (00 00 or 00 01)")
+    try:
+        sec, nanosec, length = _STAMP[order].unpack_from(data, _ORIGIN)
+    except struct.error as exc:
+        raise CdrError(f"{len(data)} bytes: too short for a std_msgs/Header") from exc
+    end = 12 + length  # end of frame_id, counted from the origin
+    first = _ORIGIN + (end + 7) // 8 * 8  # the next float64, aligned to 8
+    return order, sec, nanosec, first
+
+
+def decode_imu(data: bytes | memoryview) -> ImuFields:
+    """The fields of a serialized ``sensor_msgs/Imu`` (see the module docstring)."""
+    order, sec, nanosec, first = _header(data)
+    try:
+        v = _IMU[order].unpack_from(data, first)
+    except struct.error as exc:
+        raise CdrError(f"{len(data)} bytes: too short for a sensor_msgs/Imu") from exc
+    return ImuFields(sec, nanosec, (v[0], v[1], v[2], v[3]), (v[4], v[5], v[6]), (v[7], v[8], v[9]))
+
+
+def decode_pose_stamped(data: bytes | memoryview) -> PoseFields:
+    """The fields of a serialized ``geometry_msgs/PoseStamped`` (see the module docstring)."""
+    order, sec, nanosec, first = _header(data)
+    try:
+        v = _POSE[order].unpack_from(data, first)
+    except struct.error as exc:
+        raise CdrError(f"{len(data)} bytes: too short for a geometry_msgs/PoseStamped") from exc
+    return PoseFields(sec, nanosec, (v[0], v[1], v[2]), (v[3], v[4], v[5], v[6]))
