@@ -9,8 +9,11 @@ from __future__ import annotations
 import json
 import multiprocessing
 import os
+import signal
 import subprocess
 import sys
+import threading
+import time
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -149,6 +152,7 @@ def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: 
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, env=dict(os.environ))
         assert proc.returncode == 0, proc.stderr[-3000:]
         assert f"on ROS_DOMAIN_ID {ros_domain}" in proc.stderr
+        assert "ship data flowing through the graph after" in proc.stderr, proc.stderr[-3000:]
     finally:
         player.terminate()
         player.wait(timeout=10)
@@ -172,3 +176,34 @@ def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: 
         got = [t for t in stamps[topic] if first <= t <= last]
         assert len(got) >= 0.95 * len(ship), f"{topic}: {len(got)} for {len(ship)} ship samples"
         assert float(np.median(np.diff(sorted(got)))) == pytest.approx(0.01, rel=0.05), topic
+
+
+def test_live_graph_without_a_ship_says_what_it_waits_for(ros_domain: int, tmp_path: Path) -> None:
+    """No ship publishes: the live graph comes up, says which streams are still empty and that
+    the ship topic has no publisher, does not start its duration, and stops cleanly on Ctrl-C."""
+    cmd = [sys.executable, "-m", "tow_compensation.cli", "launch", "flume_46cm", "--method",
+           "simplified_sheave", "--live", "--duration", "1", "--record", str(tmp_path / "none")]
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env=dict(os.environ))
+    lines: list[str] = []
+    assert proc.stderr is not None
+    reader = threading.Thread(target=lambda: lines.extend(iter(proc.stderr.readline, "")), daemon=True)
+    reader.start()
+    try:
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline and proc.poll() is None:
+            if any("waiting for ship data: nothing yet on" in line for line in lines):
+                break
+            time.sleep(0.2)
+        assert proc.poll() is None, "".join(lines)  # --duration 1 has not started counting
+        proc.send_signal(signal.SIGINT)
+        proc.wait(timeout=30)
+        reader.join(timeout=10)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+    text = "".join(lines)
+    assert "waiting for ship data: nothing yet on /ship/pose, /sheave/displacement" in text, text
+    assert "(/ship/pose: no publisher on it yet" in text, text
+    assert "flowing" not in text
+    assert proc.returncode == 130, text[-2000:]

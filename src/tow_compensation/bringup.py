@@ -11,7 +11,9 @@ dies stops everything, and the failing node's log tail is shown. Children die wi
 
 ``--live`` runs imu_to_sheave, the compensator, winch_driver and the recorder on wall time beside
 existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim, on the
-environment's ROS_DOMAIN_ID (default 0) so that it sees them.
+environment's ROS_DOMAIN_ID (default 0) so that it sees them. Once the nodes are up it waits
+until ship data have reached every recorded stream (or, without ``--record``, produced a
+displacement), names what is still empty every 10 s, and counts ``--duration`` from then.
 
 ``--compose`` runs imu_to_sheave and the compensator in one process, the sheave samples handed
 over by a function call (:mod:`tow_compensation.composed_node`): one DDS hop fewer between the
@@ -30,6 +32,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 
+from tow_compensation.imu_to_sheave import IMU_TOPIC, POSE_TOPIC
 from tow_compensation.methods import METHODS, expand_methods, node_for
 from tow_compensation.middleware import DomainLease, apply_host_only, domain_id
 from tow_compensation.process_group import Child, ProcessGroup
@@ -37,6 +40,11 @@ from tow_compensation.scenario import Scenario, ScenarioError, load_scenario
 
 #: Seconds to wait for the graph to come up before giving up.
 STARTUP_TIMEOUT_S = 60.0
+#: Live graph: the streams that must reach the recorder (besides the ship's) before the run counts.
+LIVE_RECORDED = ("/sheave/displacement", "/sheave/velocity", "/winch/setpoint", "/winch/state")
+#: Live graph: say what is missing after this many seconds without ship data, then this often.
+LIVE_REPORT_AFTER_S = 5.0
+LIVE_REPORT_EVERY_S = 10.0
 
 
 class LaunchError(RuntimeError):
@@ -116,11 +124,31 @@ class GraphWatcher:
         self.sim_time = 0.0
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
+        self.recorded: dict[str, int] = {}  # messages per topic, from the recorder's /diagnostics
+        self.displacements = 0  # /sheave/displacement messages seen here
+        self._live_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
 
     def _on_clock(self, msg: object) -> None:
         self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec  # type: ignore[attr-defined]
+
+    def watch_data(self) -> None:
+        """Follow the data a live graph makes: the recorder's counts and the displacements."""
+        from diagnostic_msgs.msg import DiagnosticArray
+        from geometry_msgs.msg import Vector3Stamped
+
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        self.node.create_subscription(Vector3Stamped, "/sheave/displacement", self._on_displacement,
+                                      self._live_qos, raw=True)
+
+    def _on_diagnostics(self, msg: object) -> None:
+        for status in msg.status:  # type: ignore[attr-defined]
+            if status.name == "recorder: recording":
+                self.recorded = {kv.key: int(kv.value) for kv in status.values if kv.value.isdigit()}
+
+    def _on_displacement(self, _data: bytes) -> None:
+        self.displacements += 1
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -142,7 +170,6 @@ class GraphWatcher:
 #: The input each node must have subscribed before the sim may start (one subscriber per node).
 _READY_TOPICS = {
     "winch_driver": "/winch/setpoint",
-    "imu_to_sheave": "/ship/pose",
     "ship_motion": "/clock",
     "bag_player": "/clock",
     "recorder": "/towfish/pose",
@@ -159,7 +186,7 @@ def _check_alive(group: ProcessGroup, allowed_done: frozenset[str] = frozenset()
         )
 
 
-def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec]) -> None:
+def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec], input_topic: str) -> None:
     deadline = time.monotonic() + STARTUP_TIMEOUT_S
     missing: list[str] = [s.name for s in specs]
     while time.monotonic() < deadline:
@@ -170,13 +197,42 @@ def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec
         missing = [name for name in names if name not in up and name != "bag_player"]
         wanted: dict[str, int] = {}
         for name in names:
-            topic = _READY_TOPICS.get(name)
+            topic = input_topic if name == "imu_to_sheave" else _READY_TOPICS.get(name)
             if topic:
                 wanted[topic] = wanted.get(topic, 0) + 1
         unconnected = [t for t, n in wanted.items() if watcher.subscribers(t) < n]
         if not missing and not unconnected:
             return
     raise LaunchError(f"graph not up after {STARTUP_TIMEOUT_S:.0f} s; missing nodes: {missing}")
+
+
+def _flowing(watcher: GraphWatcher, input_topic: str, recording: bool) -> list[str]:
+    """The streams of a live graph that have not carried a message yet (empty: all flow)."""
+    if not recording:
+        return [] if watcher.displacements else ["/sheave/displacement"]
+    return [t for t in (input_topic, *LIVE_RECORDED) if watcher.recorded.get(t, 0) <= 0]
+
+
+def _wait_flowing(watcher: GraphWatcher, group: ProcessGroup, input_topic: str, recording: bool,
+                  label: str) -> float:
+    """Wait until ship data go through the live graph (into the recording, if any); seconds waited.
+
+    Every node has its subscriptions once the graph is up, but DDS matches each of them with the
+    ship's publisher on its own time (seen: the recorder 2 s after imu_to_sheave), so the
+    recording and the ``--duration`` start from the moment the data flow, not from "graph up".
+    """
+    start = time.monotonic()
+    report_at = start + LIVE_REPORT_AFTER_S
+    while empty := _flowing(watcher, input_topic, recording):
+        _check_alive(group)
+        watcher.spin(0.2)
+        if time.monotonic() >= report_at:
+            publishers = watcher.node.count_publishers(input_topic)
+            where = "no publisher on it yet" if publishers == 0 else f"{publishers} publisher(s)"
+            print(f"{label} waiting for ship data: nothing yet on {', '.join(empty)} "
+                  f"({input_topic}: {where}; ROS_DOMAIN_ID {domain_id()})", file=sys.stderr)
+            report_at += LIVE_REPORT_EVERY_S
+    return time.monotonic() - start
 
 
 def run_graph(
@@ -207,14 +263,22 @@ def run_graph(
               file=sys.stderr)
         for spec in specs:
             group.start(spec.name, _child_argv(spec, scenario))
-        _wait_ready(watcher, group, specs)
-        start = time.monotonic()
+        input_topic = IMU_TOPIC if scenario.params("imu_to_sheave").get("input") == "imu" else POSE_TOPIC
         if sim is None:
-            print(f"{label} live graph up; Ctrl-C to stop", file=sys.stderr)
+            watcher.watch_data()
+        _wait_ready(watcher, group, specs, input_topic)
+        if sim is None:
+            print(f"{label} live graph up; waiting for ship data on {input_topic}", file=sys.stderr)
+            waited = _wait_flowing(watcher, group, input_topic, record is not None, label)
+            start = time.monotonic()
+            span = "until Ctrl-C" if duration <= 0 else f"for {duration:g} s"
+            print(f"{label} ship data flowing through the graph after {waited:.1f} s; "
+                  f"running {span}", file=sys.stderr)
             while duration <= 0 or time.monotonic() - start < duration:
                 _check_alive(group)
                 watcher.spin(0.5)
             return time.monotonic() - start
+        start = time.monotonic()
         sim_child: Child = group.start(sim.name, _node_argv(sim, scenario))
         print(f"{label} graph up; tow_sim started (settling the tow)", file=sys.stderr)
         progress = Progress(label, duration)
