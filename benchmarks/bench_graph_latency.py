@@ -8,8 +8,9 @@ starts them:
 
 * ``reference``: two no-op rclpy relays (``--relay imu`` and ``--relay sheave`` of this script):
   ``/ship/imu`` -> ``/sheave/displacement`` + ``/sheave/velocity`` -> ``/winch/setpoint`` once
-  both of a stamp are in. Same message types, QoS, executor and process layout, no computation:
-  the floor rclpy and Fast DDS set on this machine.
+  both of a stamp are in. Same message types, QoS, executor and process layout, no computation
+  and no message objects (raw CDR bytes in and out): the floor rclpy and Fast DDS set on this
+  machine.
 * ``towcomp``: ``imu_to_sheave`` (``input:=imu``, heave filter bank) and ``simplified_sheave``.
 * ``composed``: the same two nodes in one process (``tow node imu_to_sheave+simplified_sheave``,
   ``tow launch --compose``): the sheave sample goes to the compensator by a function call, so
@@ -27,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import struct
 import subprocess
 import sys
 import tempfile
@@ -42,49 +44,62 @@ RATE_HZ = 100.0
 WARMUP = 200  #: samples sent before timing starts
 
 
-def _ns(stamp: object) -> int:
-    return stamp.sec * 1_000_000_000 + stamp.nanosec  # type: ignore[attr-defined]
+#: header.stamp (int32 sec, uint32 nanosec) after the 4-byte CDR encapsulation header (little-endian)
+STAMP = struct.Struct("<iI")
 
 
 def run_relay(stage: str) -> int:
-    """A no-op stand-in node: ``imu`` (for imu_to_sheave) or ``sheave`` (for the compensator)."""
+    """A no-op stand-in node: ``imu`` (for imu_to_sheave) or ``sheave`` (for the compensator).
+
+    As cheap as an rclpy node can be: it takes the CDR bytes (``raw=True``), never builds a
+    message object, and publishes a serialized template with the input's stamp (the 8 bytes after
+    the 4-byte encapsulation header) copied in.
+    """
     from geometry_msgs.msg import Vector3Stamped
     from rclpy.node import Node
+    from rclpy.serialization import serialize_message
     from sensor_msgs.msg import Imu, JointState
 
     from tow_compensation.node_runtime import STREAM_QOS, run_node
+
+    def template(msg: object) -> bytes:
+        return bytes(serialize_message(msg))
+
+    def stamped(tmpl: bytes, stamp: bytes) -> bytes:
+        return tmpl[:4] + stamp + tmpl[12:]
 
     class ImuRelay(Node):
         def __init__(self) -> None:
             super().__init__("imu_to_sheave")
             self.disp = self.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
             self.vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
-            self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS)
+            out = Vector3Stamped()
+            out.header.frame_id = "seakeeping"
+            self.tmpl = template(out)
+            self.create_subscription(Imu, "/ship/imu", self.on_imu, STREAM_QOS, raw=True)
 
-        def on_imu(self, msg: Imu) -> None:
-            for pub in (self.disp, self.vel):
-                out = Vector3Stamped()
-                out.header.stamp = msg.header.stamp
-                out.header.frame_id = "seakeeping"
-                pub.publish(out)
+        def on_imu(self, data: bytes) -> None:
+            out = stamped(self.tmpl, data[4:12])
+            self.disp.publish(out)
+            self.vel.publish(out)
 
     class SheaveRelay(Node):
         def __init__(self) -> None:
             super().__init__("simplified_sheave")
             self.pub = self.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
-            self.seen: dict[int, int] = {}  # stamp ns -> messages of that stamp received
-            self.create_subscription(Vector3Stamped, "/sheave/displacement", self.on_vector, STREAM_QOS)
-            self.create_subscription(Vector3Stamped, "/sheave/velocity", self.on_vector, STREAM_QOS)
+            out = JointState()
+            out.name, out.position, out.velocity = ["winch"], [0.0], [0.0]
+            self.tmpl = template(out)
+            self.seen: dict[bytes, int] = {}  # stamp bytes -> messages of that stamp received
+            for topic in ("/sheave/displacement", "/sheave/velocity"):
+                self.create_subscription(Vector3Stamped, topic, self.on_vector, STREAM_QOS, raw=True)
 
-        def on_vector(self, msg: Vector3Stamped) -> None:
-            key = _ns(msg.header.stamp)
+        def on_vector(self, data: bytes) -> None:
+            key = data[4:12]
             self.seen[key] = self.seen.get(key, 0) + 1
             if self.seen[key] == 2:
                 del self.seen[key]
-                out = JointState()
-                out.header.stamp = msg.header.stamp
-                out.name, out.position, out.velocity = ["winch"], [0.0], [0.0]
-                self.pub.publish(out)
+                self.pub.publish(stamped(self.tmpl, key))
 
     return run_node(ImuRelay if stage == "imu" else SheaveRelay, [])
 
@@ -122,14 +137,15 @@ def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
     sent: dict[int, float] = {}
     lat: list[float] = []
 
-    def on_setpoint(msg: JointState) -> None:
+    def on_setpoint(data: bytes) -> None:  # the stamp from the CDR bytes: no message object here
         now = time.perf_counter()
-        start = sent.pop(_ns(msg.header.stamp), None)
+        sec, nanosec = STAMP.unpack_from(data, 4)
+        start = sent.pop(sec * 1_000_000_000 + nanosec, None)
         if start is not None:
             lat.append(now - start)
 
     pub = probe.create_publisher(Imu, "/ship/imu", STREAM_QOS)
-    probe.create_subscription(JointState, "/winch/setpoint", on_setpoint, STREAM_QOS)
+    probe.create_subscription(JointState, "/winch/setpoint", on_setpoint, STREAM_QOS, raw=True)
     executor = make_executor(context)
     executor.add_node(probe)
     try:

@@ -147,6 +147,8 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
         assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "out of order"), 10.0)
         h.angle(t + 0.001, theta, name="elevation")  # malformed: no tow_line joint
         assert h.spin_until(lambda: h.diag_has("/tow/angle", "no position for joint 'tow_line'"), 10.0)
+        h.pub_vel.publish(b"\x00\x01\x00\x00" + bytes(6))  # bytes neither reader can read
+        assert h.spin_until(lambda: h.diag_has("/sheave/velocity", "cannot be decoded"), 10.0)
 
         nan_stamp = t0 + 0.2
         held = [m for m in h.setpoints if abs(stamp_to_seconds(m.header.stamp) - nan_stamp) < 1e-6]

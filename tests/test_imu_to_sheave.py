@@ -217,3 +217,46 @@ def test_imu_gaps_bridged_or_restarted() -> None:
             assert abs(out.displacement[2] - s.position[2]) < 0.2  # heave is -0.71 m here
         else:
             assert out.displacement[2] == 0.0 and abs(s.position[2]) > 0.3
+
+
+@pytest.mark.parametrize("frame, heading", [("enu_flu", "input"), ("ned_frd", "input"), ("enu_flu", "fixed"),
+                                            ("enu_flu", "track")])
+def test_imu_path_equals_the_documented_formulas(frame: str, heading: str) -> None:
+    # on_imu computes on plain floats for speed; this recomputes the module docstring's formulas
+    # with numpy and sheave_kinematics: a = R f + g, d_i, v_i from the heave estimator,
+    # p = d_i - (R r - r), d = p + R s - s, v = v_i + R (omega x (s - r))
+    from tow_compensation.heave_estimator import HeaveEstimator
+
+    params = {"input": "imu", "imu.frame": frame, "imu.offset": [2.0, -0.5, 1.5],
+              "heading.mode": heading, "heading.mean_deg": 30.0, "heave.cutoff_period": 40.0}
+    core = _core(**params)
+    cfg = core.config
+    ref = HeaveEstimator(cfg.heave)
+    s, r = np.asarray(cfg.offset), np.asarray(cfg.imu_offset)
+    rng = np.random.default_rng(5)
+    psi_ref: float | None = None
+    t_prev = 0.0
+    for k in range(400):
+        t = 0.01 * k + rng.normal(0.0, 2e-5)
+        q = sk.quaternion_from_attitude(rng.normal(0.0, 0.1, 3) + np.array([0, 0, 0.4]))
+        w, f = rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.3, 3) + np.array([0, 0, 9.81])
+        out, bad = core.on_imu(t, q, w, f)
+        assert not bad and out is not None
+        R_in = sk.rotation_from_quaternion(q)
+        if frame == "ned_frd":
+            R_in, w, f = sk.NED_TO_ENU @ R_in @ sk.FRD_TO_FLU, sk.FRD_TO_FLU @ w, sk.FRD_TO_FLU @ f
+        if heading == "input":
+            psi = 0.0
+        elif heading == "fixed":
+            psi = math.radians(30.0)
+        else:  # first-order low-pass of the measured heading, time constant 300 s
+            measured = sk.heading_of(R_in)
+            psi_ref = measured if psi_ref is None else psi_ref + min(1.0, (t - t_prev) / 300.0) * (
+                (measured - psi_ref + math.pi) % (2 * math.pi) - math.pi)
+            psi = psi_ref
+        t_prev = t
+        R = sk.rot_z(-psi) @ R_in
+        est = ref.update(t, R, f)
+        p = est.displacement - (R @ r - r)
+        np.testing.assert_allclose(out.displacement, p + R @ s - s, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.velocity, est.velocity + R @ np.cross(w, s - r), rtol=0, atol=1e-12)

@@ -76,3 +76,35 @@ def test_other_encapsulations_and_short_bytes_are_refused() -> None:
         decode_imu(data[:100])
     with pytest.raises(CdrError, match="too short for a std_msgs/Header"):
         decode_imu(data[:8])
+
+
+@pytest.mark.parametrize("frame_id", ["", "s", "seakeeping", "abcdefghijk"])
+def test_written_vector3_stamped_reads_back_in_rclpy(frame_id: str) -> None:
+    from geometry_msgs.msg import Vector3Stamped
+    from rclpy.serialization import deserialize_message
+
+    from tow_compensation.ros_cdr import decode_vector3_stamped, encode_vector3_stamped
+
+    data = encode_vector3_stamped(17, 123_456_789, frame_id, (0.25, -1.5, 1e-9))
+    m = deserialize_message(data, Vector3Stamped)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (17, 123_456_789, frame_id)
+    assert (m.vector.x, m.vector.y, m.vector.z) == (0.25, -1.5, 1e-9)
+    assert decode_vector3_stamped(data) == (17, 123_456_789, (0.25, -1.5, 1e-9))
+
+
+@pytest.mark.parametrize("names", [[], ["winch"], ["tow_line", "a", "winch_drum"]])
+@pytest.mark.parametrize("frame_id", ["", "ab", "base_link"])
+def test_written_joint_state_reads_back_in_rclpy(names: list[str], frame_id: str) -> None:
+    from rclpy.serialization import deserialize_message
+    from sensor_msgs.msg import JointState
+
+    from tow_compensation.ros_cdr import encode_joint_state
+
+    pos = [0.5 * i - 0.3 for i in range(len(names))]
+    vel = [1.0 + i for i in range(len(names))]
+    eff = [2.0] * len(names) if len(names) > 1 else []
+    data = encode_joint_state(3, 4, frame_id, names, pos, vel, eff)
+    m = deserialize_message(data, JointState)
+    assert (m.header.stamp.sec, m.header.stamp.nanosec, m.header.frame_id) == (3, 4, frame_id)
+    assert list(m.name) == names
+    assert list(m.position) == pos and list(m.velocity) == vel and list(m.effort) == eff

@@ -25,10 +25,12 @@ from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
+from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from tow_compensation.compensator import (
@@ -39,7 +41,7 @@ from tow_compensation.compensator import (
     Setpoint,
 )
 from tow_compensation.health import Health, Level
-from tow_compensation.input_guard import health_name
+from tow_compensation.input_guard import health_name, problem
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
@@ -49,6 +51,7 @@ from tow_compensation.node_runtime import (
     seconds_to_stamp,
     stamp_to_seconds,
 )
+from tow_compensation.ros_cdr import CdrError, decode_vector3_stamped, encode_joint_state
 from tow_compensation.scenario import get_float
 from tow_compensation.stream_sync import SampleClock
 
@@ -102,9 +105,11 @@ class CompensatorNode(Node):
         # wait a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
         if self.core.needs_angle:
             self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
-        if sheave_topics:
-            self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement, STREAM_QOS)
-            self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity, STREAM_QOS)
+        if sheave_topics:  # CDR bytes in (tow_compensation.ros_cdr): no message objects on this path
+            self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement_bytes,
+                                     STREAM_QOS, raw=True)
+            self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity_bytes,
+                                     STREAM_QOS, raw=True)
         self.create_timer(tick_period, self.on_tick)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.pair_timeout, 0.1), self.on_pair_timeout, clock=steady)
@@ -113,13 +118,32 @@ class CompensatorNode(Node):
 
     # --- inputs ---------------------------------------------------------------------------------
 
-    def on_displacement(self, msg: Vector3Stamped) -> None:
-        self._queue_displacement(msg.header.stamp, _vector(msg))
-        self.release_ready()
+    def on_displacement_bytes(self, data: bytes) -> None:
+        sample = self._sheave_vector(data, DISPLACEMENT_TOPIC)
+        if sample is not None:
+            self._queue_displacement(*sample)
+            self.release_ready()
 
-    def on_velocity(self, msg: Vector3Stamped) -> None:
-        self._observe_velocity(msg.header.stamp, _vector(msg))
-        self.release_ready()
+    def on_velocity_bytes(self, data: bytes) -> None:
+        sample = self._sheave_vector(data, VELOCITY_TOPIC)
+        if sample is not None:
+            self._observe_velocity(*sample)
+            self.release_ready()
+
+    def _sheave_vector(self, data: bytes, topic: str) -> tuple[Time, np.ndarray] | None:
+        """(header stamp, vector) of a Vector3Stamped's CDR bytes, by rclpy if not XCDR1; None
+        (and an ERROR on /diagnostics) for bytes nobody can read."""
+        try:
+            sec, nanosec, vector = decode_vector3_stamped(data)
+        except CdrError as why:
+            try:
+                msg = deserialize_message(data, Vector3Stamped)
+            except Exception as exc:
+                self.publish_diagnostics([problem(topic, "message", f"{len(data)} bytes",
+                                                  f"cannot be decoded ({why}; rclpy: {exc}); ignored")])
+                return None
+            return msg.header.stamp, _vector(msg)
+        return Time(sec=sec, nanosec=nanosec), np.array(vector)
 
     def take_sheave_sample(self, stamp: Any, displacement: np.ndarray, velocity: np.ndarray) -> None:
         """A sheave sample handed over in-process (header stamp, displacement m, velocity m/s):
@@ -209,13 +233,10 @@ class CompensatorNode(Node):
 
     def publish(self, setpoint: Setpoint) -> None:
         if setpoint.publish:
-            msg = JointState()
             exact = self.input_stamps.pop(setpoint.t, None)
-            msg.header.stamp = exact if exact is not None else seconds_to_stamp(setpoint.t)
-            msg.name = ["winch"]
-            msg.position = [float(setpoint.payout)]
-            msg.velocity = [float(setpoint.rate)]
-            self.pub_setpoint.publish(msg)
+            stamp = exact if exact is not None else seconds_to_stamp(setpoint.t)
+            self.pub_setpoint.publish(encode_joint_state(
+                stamp.sec, stamp.nanosec, "", ["winch"], [float(setpoint.payout)], [float(setpoint.rate)]))
         self.core_health = setpoint.health
         key = tuple((h.name, int(h.level)) for h in self.health())
         if key != self.last_key:

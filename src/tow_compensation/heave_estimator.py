@@ -162,7 +162,8 @@ class IntegratorBank:
     exponential per step (tens of microseconds) would dominate the node's latency. ``dt`` is split
     at a 1 ms grid value, ``dt = g + d``, and ``exp(M dt) = exp(M g) exp(M d)`` (exact: M commutes
     with itself). ``exp(M g)`` comes from ``scipy.linalg.expm`` once per grid value;
-    ``exp(M d) v`` is applied to the state by its Taylor series to order :data:`TAYLOR_ORDER`,
+    ``exp(M d) v`` is applied to the state by its Taylor series to order :data:`TAYLOR_ORDER`
+    (the blocks ``exp(M g) M^k / k!`` are stacked per grid value, so a step is two products),
     whose remainder is below ``r^(K+1) / (K+1)!`` relative, ``r = |d| ||M||_1``. Where ``r`` exceeds
     :data:`TAYLOR_MAX_NORM` (a cut-off period of a few seconds, or ``dt`` under 0.5 ms) the step
     uses ``expm(M dt)`` itself, cached per 0.1 us of ``dt``.
@@ -174,18 +175,19 @@ class IntegratorBank:
         n = sum(c.order for c in self.configs)
         self._n, self._axes = n, axes
         self._M = np.zeros((n + 1, n + 1))
-        self._Cz = np.zeros((len(blocks), n))
-        self._Cv = np.zeros((len(blocks), n))
+        members = len(blocks)
+        self._C = np.zeros((2 * members, n))  # rows: the members' Cz, then their Cv
         i = 0
         for k, (A, cz, cv) in enumerate(blocks):
             m = A.shape[0]
             self._M[i : i + m, i : i + m] = A
             self._M[i, n] = 1.0  # B = e_0 of the block
-            self._Cz[k, i : i + m] = cz
-            self._Cv[k, i : i + m] = cv
+            self._C[k, i : i + m] = cz
+            self._C[members + k, i : i + m] = cv
             i += m
         self._norm = float(np.abs(self._M).sum(axis=0).max())  # ||M||_1, 1/s
-        self._grid: dict[float, NDArray[np.float64]] = {}  # exp(M g) per grid value g
+        self._grid: dict[float, NDArray[np.float64]] = {}  # _series(g) per grid value g
+        self._powers = np.arange(TAYLOR_ORDER + 1)
         self._exact: dict[int, NDArray[np.float64]] = {}  # exp(M dt) per 0.1 us of dt
         self._v = np.zeros((n + 1, axes))  # [x; u_bar]
         self._u_prev: NDArray[np.float64] | None = None
@@ -206,27 +208,34 @@ class IntegratorBank:
             v[self._n] = 0.5 * (u + self._u_prev)
             self._v = self._advance(dt, v)
             self._u_prev = u
-        x = self._v[: self._n]
-        return self._Cz @ x, self._Cv @ x
+        out = self._C @ self._v[: self._n]
+        members = out.shape[0] // 2
+        return out[:members], out[members:]
+
+    def _series(self, grid: float) -> NDArray[np.float64]:
+        """The blocks ``exp(M g) M^k / k!``, k = 0..K, stacked: shape ((K + 1)(n + 1), n + 1)."""
+        E = expm(self._M * grid)
+        blocks = [E]
+        for k in range(1, TAYLOR_ORDER + 1):
+            blocks.append(blocks[-1] @ self._M / k)
+        return np.vstack(blocks)
 
     def _advance(self, dt: float, v: NDArray[np.float64]) -> NDArray[np.float64]:
         """``exp(M dt) v`` (see the class docstring)."""
         grid = round(dt, 3)
         d = dt - grid
         if grid > 0.0 and abs(d) * self._norm <= TAYLOR_MAX_NORM:
-            E = self._grid.get(grid)
-            if E is None:
-                E = expm(self._M * grid)
+            series = self._grid.get(grid)
+            if series is None:
+                series = self._series(grid)
                 if len(self._grid) > 64:
                     self._grid.clear()
-                self._grid[grid] = E
-            if d != 0.0:
-                X = self._M * d
-                y = v
-                for k in range(TAYLOR_ORDER, 0, -1):  # Horner: v + X (v + X/2 (v + X/3 (...)))
-                    y = v + (X @ y) / k
-                v = y
-            return E @ v
+                self._grid[grid] = series
+            if d == 0.0:
+                return series[: self._n + 1] @ v  # the k = 0 block: exp(M g)
+            # sum_k d^k [exp(M g) M^k / k!] v, all K + 1 blocks in one product
+            terms = (series @ v).reshape(TAYLOR_ORDER + 1, -1)
+            return (d**self._powers @ terms).reshape(v.shape)
         key = round(dt * 1e7)
         E = self._exact.get(key)
         if E is None:
@@ -362,7 +371,14 @@ class HeaveEstimator:
         self._t = None
 
     def update(self, t: float, R: ArrayLike, specific_force: ArrayLike) -> MotionEstimate:
+        """Advance to time ``t`` (s) with attitude ``R`` and specific force ``f`` (m/s^2, IMU axes)."""
         a = np.asarray(R, dtype=float) @ np.asarray(specific_force, dtype=float) + GRAVITY
+        return self.update_acceleration(t, a)
+
+    def update_acceleration(self, t: float, a: ArrayLike) -> MotionEstimate:
+        """Advance to time ``t`` (s) with the kinematic acceleration ``a = R f + g`` (m/s^2,
+        seakeeping) already formed by the caller."""
+        a = np.asarray(a, dtype=float)
         if self._t is not None and not (0.0 < t - self._t <= self.max_gap):
             self.filter.reset()
         dt = 0.0 if self._t is None else t - self._t

@@ -58,7 +58,6 @@ from tow_compensation.scenario import Params, get_float, get_str, get_vector
 from tow_compensation.sheave_kinematics import (
     FRD_TO_FLU,
     NED_TO_ENU,
-    cross,
     displacement_from_rotation,
     heading_of,
     rot_z,
@@ -72,6 +71,14 @@ IMU_FRAMES = ("enu_flu", "ned_frd")
 HEADING_MODES = ("input", "fixed", "track")
 
 Vector = NDArray[np.float64]
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
+
+#: Field names of an IMU sample, in the order :meth:`ImuToSheave.on_imu` checks them.
+_IMU_FIELDS = (
+    *(f"orientation.{a}" for a in "xyzw"),
+    *(f"angular_velocity.{a}" for a in "xyz"),
+    *(f"linear_acceleration.{a}" for a in "xyz"),
+)
 
 
 @dataclass(frozen=True)
@@ -138,6 +145,8 @@ class ImuToSheave:
         self.config = config
         self._s = np.asarray(config.offset, dtype=float)
         self._r = np.asarray(config.imu_offset, dtype=float)
+        self._s_floats = tuple(self._s.tolist())
+        self._r_floats = tuple(self._r.tolist())
         self.guard = StreamGuard(config.topic, config.timeout)
         self._history: deque[tuple[float, Vector]] = deque(maxlen=3)
         self._heave = HeaveEstimator(config.heave)
@@ -181,26 +190,39 @@ class ImuToSheave:
         angular_velocity: ArrayLike,
         linear_acceleration: ArrayLike,
     ) -> tuple[SheaveSample | None, list[Health]]:
-        """A ``/ship/imu``: orientation (x, y, z, w), angular velocity rad/s, specific force m/s^2."""
+        """A ``/ship/imu``: orientation (x, y, z, w), angular velocity rad/s, specific force m/s^2.
+
+        The rigid-body steps run on plain floats (:func:`_rotation_rows`, :func:`_apply`): this
+        runs for every sample on the ``/ship/imu -> /winch/setpoint`` path, and a process woken
+        every 10 ms pays dearly for each numpy call (docs/architecture.md, "Latency").
+        """
         q, w, f = _floats(orientation, 4), _floats(angular_velocity, 3), _floats(linear_acceleration, 3)
-        fields = {f"orientation.{a}": v for a, v in zip("xyzw", q, strict=True)}
-        fields.update({f"angular_velocity.{a}": v for a, v in zip("xyz", w, strict=True)})
-        fields.update({f"linear_acceleration.{a}": v for a, v in zip("xyz", f, strict=True)})
+        fields = dict(zip(_IMU_FIELDS, (*q, *w, *f), strict=True))
         bad = self._admit(stamp, fields, q, "orientation")
         if bad:
             return self._reject(stamp, bad)
-        R_in = rotation_from_quaternion(q)
-        omega, force = np.asarray(w), np.asarray(f)
         if self.config.imu_frame == "ned_frd":
-            R_in = NED_TO_ENU @ R_in @ FRD_TO_FLU
-            omega, force = FRD_TO_FLU @ omega, FRD_TO_FLU @ force
+            R_in = NED_TO_ENU @ rotation_from_quaternion(q) @ FRD_TO_FLU
+            omega, force = tuple((FRD_TO_FLU @ w).tolist()), tuple((FRD_TO_FLU @ f).tolist())
+        else:
+            R_in, omega, force = _rotation_rows(q), tuple(w), tuple(f)
         heading = self._heading(stamp, R_in)
-        R = R_in if heading == 0.0 else rot_z(-heading) @ R_in
-        est = self._heave.update(stamp, R, force)
-        p = est.displacement - (R @ self._r - self._r)
-        d = displacement_from_rotation(p, R, self._s)
-        v = est.velocity + R @ cross(omega, self._s - self._r)
-        return self._emit(stamp, d, v, p)
+        R = _rows(R_in) if heading == 0.0 else _rows(rot_z(-heading) @ np.asarray(R_in))
+        ax, ay, az = _apply(R, force)
+        est = self._heave.update_acceleration(stamp, (ax, ay, az - 9.81))
+        s, r = self._s_floats, self._r_floats
+        rr = _apply(R, r)
+        rs = _apply(R, s)
+        # p = d_i - (R r - r);  d = p + R s - s;  v = v_i + R (omega x (s - r))
+        di, vi = est.displacement.tolist(), est.velocity.tolist()
+        p = [di[k] - (rr[k] - r[k]) for k in range(3)]
+        d = [p[k] + rs[k] - s[k] for k in range(3)]
+        arm = (s[0] - r[0], s[1] - r[1], s[2] - r[2])
+        c = (omega[1] * arm[2] - omega[2] * arm[1], omega[2] * arm[0] - omega[0] * arm[2],
+             omega[0] * arm[1] - omega[1] * arm[0])
+        rc = _apply(R, c)
+        v = [vi[k] + rc[k] for k in range(3)]
+        return self._emit(stamp, np.array(d), np.array(v), np.array(p))
 
     @property
     def heave_cutoff_period(self) -> float:
@@ -243,13 +265,13 @@ class ImuToSheave:
         held = SheaveSample(float(stamp), self._last.displacement.copy(), np.zeros(3), held=True)
         return held, bad
 
-    def _heading(self, stamp: float, R_in: NDArray[np.float64]) -> float:
+    def _heading(self, stamp: float, R_in: ArrayLike) -> float:
         mode = self.config.heading_mode
         if mode == "input":
             return 0.0
         if mode == "fixed":
             return self.config.heading_mean
-        psi = heading_of(R_in)
+        psi = heading_of(np.asarray(R_in))
         if self._heading_ref is None or self._last_t is None:
             self._heading_ref = psi
         else:
@@ -262,7 +284,7 @@ class ImuToSheave:
         self, stamp: float, d: Vector, v: Vector, position: Vector
     ) -> tuple[SheaveSample | None, list[Health]]:
         self._last_t = stamp
-        if not (np.all(np.isfinite(d)) and np.all(np.isfinite(v))):  # defensive: never publish NaN
+        if not all(math.isfinite(x) for x in (*d, *v)):  # defensive: never publish NaN
             msg = "computed; holding the last valid displacement"
             bad = [problem(self.config.topic, "output", "non-finite", msg)]
             return self._reject(stamp, bad)
@@ -270,6 +292,34 @@ class ImuToSheave:
         self._last = SheaveSample(stamp, d, v, position=position)
         self._status = None
         return self._last, []
+
+
+def _rotation_rows(q: list[float]) -> Rows:
+    """:func:`~tow_compensation.sheave_kinematics.rotation_from_quaternion` on plain floats (q
+    already checked finite and near unit norm by the guard; normalised here)."""
+    x, y, z, w = q
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    x, y, z, w = x / n, y / n, z / n, w / n
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
+    )
+
+
+def _rows(R: Rows | ArrayLike) -> Rows:
+    """A 3x3 rotation as rows of plain floats."""
+    if isinstance(R, tuple):
+        return R
+    a = np.asarray(R, dtype=float).tolist()
+    return (tuple(a[0]), tuple(a[1]), tuple(a[2]))  # type: ignore[return-value]
+
+
+def _apply(R: Rows, u: tuple[float, ...] | list[float]) -> tuple[float, float, float]:
+    """``R @ u`` for a 3x3 in rows and a 3-vector, plain floats."""
+    (a, b, c), (d, e, f), (g, h, i) = R
+    x, y, z = u
+    return (a * x + b * y + c * z, d * x + e * y + f * z, g * x + h * y + i * z)
 
 
 def _floats(values: ArrayLike | Any, size: int) -> list[float]:

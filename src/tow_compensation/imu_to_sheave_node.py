@@ -35,7 +35,7 @@ from tow_compensation.node_runtime import (
     run_node,
     stamp_to_seconds,
 )
-from tow_compensation.ros_cdr import CdrError, decode_imu, decode_pose_stamped
+from tow_compensation.ros_cdr import CdrError, decode_imu, decode_pose_stamped, encode_vector3_stamped
 
 DIAGNOSTICS_PERIOD = 1.0  #: s, wall
 MIN_PROBLEM_INTERVAL = 0.2  #: s, wall, between immediate diagnostics for rejected messages
@@ -125,11 +125,8 @@ class ImuToSheaveNode(Node):
             for sink in self.sample_sinks:  # first: the setpoint does not wait for these publishes
                 sink(stamp, out)
             for pub, vec in ((self.pub_disp, out.displacement), (self.pub_vel, out.velocity)):
-                v = Vector3Stamped()
-                v.header.stamp = stamp
-                v.header.frame_id = "seakeeping"
-                v.vector.x, v.vector.y, v.vector.z = (float(x) for x in vec)
-                pub.publish(v)
+                x, y, z = (float(c) for c in vec)
+                pub.publish(encode_vector3_stamped(stamp.sec, stamp.nanosec, "seakeeping", (x, y, z)))
         if bad and time.monotonic() - self._last_problem_wall >= MIN_PROBLEM_INTERVAL:
             self._last_problem_wall = time.monotonic()
             self.pub_diag.publish(diagnostic_array(self, bad))

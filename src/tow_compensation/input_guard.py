@@ -110,9 +110,12 @@ def check_unit_quaternion(
     topic: str, field: str, q: Sequence[float], *, tolerance: float = 1e-3
 ) -> list[Health]:
     """ERROR if quaternion ``q`` (any order of 4 components) has non-finite parts or ``| |q| - 1 | > tol``."""
-    bad = check_finite(topic, {f"{field}[{i}]": v for i, v in enumerate(q)})
-    if bad:
-        return bad
+    try:
+        finite = all(math.isfinite(v) for v in q)
+    except TypeError:
+        finite = False
+    if not finite:  # the report is built only when there is something to report
+        return check_finite(topic, {f"{field}[{i}]": v for i, v in enumerate(q)})
     norm = math.sqrt(sum(float(v) ** 2 for v in q))
     if abs(norm - 1.0) > tolerance:
         return [

@@ -1,9 +1,10 @@
-"""Read the fields imu_to_sheave needs straight from a message's CDR bytes (no rclpy message).
+"""CDR bytes of the messages on the latency path, read and written without rclpy message objects.
 
 Turning a received ``sensor_msgs/Imu`` into a Python message object costs rclpy tens of
 microseconds (three covariance arrays become numpy arrays, every field a Python object), about as
 much as all of imu_to_sheave's computation, and it lies on the ``/ship/imu -> /winch/setpoint``
-path. The node therefore subscribes with ``raw=True`` and reads the few fields it uses here.
+path. The nodes on that path therefore subscribe with ``raw=True`` and read the few fields they
+use here, and publish the bytes written here (rclpy's ``Publisher.publish`` takes ``bytes``).
 
 Layout (OMG CDR version 1, "XCDR1", what Fast DDS sends for ROS 2 types): a 4-byte encapsulation
 header whose first two bytes say the byte order (``00 00`` big-endian, ``00 01`` little-endian),
@@ -16,6 +17,11 @@ the header, with the offset from the first float64::
                                 angular_velocity (x y z) 104, angular_velocity_covariance[9] 128,
                                 linear_acceleration (x y z) 200, linear_acceleration_covariance[9] 224
     geometry_msgs/PoseStamped:  position (x y z) 0, orientation (x y z w) 24
+    geometry_msgs/Vector3Stamped: vector (x y z) 0
+
+``sensor_msgs/JointState`` (written only) is ``header, string[] name, float64[] position,
+float64[] velocity, float64[] effort``: each sequence a uint32 count (aligned to 4) then its
+elements, each string a uint32 length with the NUL and the bytes.
 
 Any other encapsulation (XCDR2, or bytes too short for the layout) raises :class:`CdrError`; the
 node then falls back to rclpy's own deserializer, so an unusual publisher still works, only slower.
@@ -33,6 +39,7 @@ _ORIGIN = 4  #: alignment is counted from the end of the encapsulation header
 _STAMP = {order: struct.Struct(f"{order}iII") for order in "<>"}  # sec, nanosec, frame_id length
 _IMU = {order: struct.Struct(f"{order}4d72x3d72x3d") for order in "<>"}  # skips covariances
 _POSE = {order: struct.Struct(f"{order}7d") for order in "<>"}
+_VECTOR = {order: struct.Struct(f"{order}3d") for order in "<>"}
 
 
 class CdrError(ValueError):
@@ -93,3 +100,67 @@ def decode_pose_stamped(data: bytes | memoryview) -> PoseFields:
     except struct.error as exc:
         raise CdrError(f"{len(data)} bytes: too short for a geometry_msgs/PoseStamped") from exc
     return PoseFields(sec, nanosec, (v[0], v[1], v[2]), (v[3], v[4], v[5], v[6]))
+
+
+def decode_vector3_stamped(data: bytes | memoryview) -> tuple[int, int, tuple[float, float, float]]:
+    """(sec, nanosec, (x, y, z)) of a serialized ``geometry_msgs/Vector3Stamped``."""
+    order, sec, nanosec, first = _header(data)
+    try:
+        x, y, z = _VECTOR[order].unpack_from(data, first)
+    except struct.error as exc:
+        raise CdrError(f"{len(data)} bytes: too short for a geometry_msgs/Vector3Stamped") from exc
+    return sec, nanosec, (x, y, z)
+
+
+class _Writer:
+    """Little-endian XCDR1 bytes, aligned from the end of the encapsulation header."""
+
+    def __init__(self) -> None:
+        self.buf = bytearray(b"\x00\x01\x00\x00")
+
+    def align(self, size: int) -> None:
+        self.buf += b"\x00" * (-(len(self.buf) - _ORIGIN) % size)
+
+    def header(self, sec: int, nanosec: int, frame_id: str) -> None:
+        self.buf += _STAMP["<"].pack(sec, nanosec, 0)[:8]
+        self.string(frame_id)
+
+    def string(self, text: str) -> None:
+        raw = text.encode()
+        self.align(4)
+        self.buf += struct.pack("<I", len(raw) + 1) + raw + b"\x00"
+
+    def doubles(self, values: tuple[float, ...] | list[float]) -> None:
+        self.align(4)
+        self.buf += struct.pack("<I", len(values))
+        if values:
+            self.align(8)
+            self.buf += struct.pack(f"<{len(values)}d", *values)
+
+
+def encode_vector3_stamped(
+    sec: int, nanosec: int, frame_id: str, vector: tuple[float, float, float]
+) -> bytes:
+    """A ``geometry_msgs/Vector3Stamped`` as CDR bytes."""
+    w = _Writer()
+    w.header(sec, nanosec, frame_id)
+    w.align(8)
+    w.buf += _VECTOR["<"].pack(*vector)
+    return bytes(w.buf)
+
+
+def encode_joint_state(
+    sec: int, nanosec: int, frame_id: str, names: list[str], position: list[float],
+    velocity: list[float], effort: list[float] | None = None,
+) -> bytes:
+    """A ``sensor_msgs/JointState`` as CDR bytes (positions, velocities and efforts as given)."""
+    w = _Writer()
+    w.header(sec, nanosec, frame_id)
+    w.align(4)
+    w.buf += struct.pack("<I", len(names))
+    for name in names:
+        w.string(name)
+    w.doubles(position)
+    w.doubles(velocity)
+    w.doubles(effort or [])
+    return bytes(w.buf)
