@@ -184,6 +184,38 @@ def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
     return np.asarray(lat)
 
 
+def processing_cost(samples: int = 400) -> None:
+    """Print the per-sample cost of the cores on the path (imu_to_sheave, simplified_sheave law),
+    in a tight loop and after a 10 ms sleep, as a 100 Hz node runs them: a process that sleeps
+    between samples finds its caches cold, and on this VM that multiplies the cost several times."""
+    import math
+
+    from tow_compensation.compensator import Compensator
+    from tow_compensation.imu_to_sheave import ImuToSheave
+    from tow_compensation.scenario import load_scenario
+
+    scenario = load_scenario("preliminary")
+    for pause in (0.0, 0.01):
+        to_sheave = ImuToSheave.from_params({**scenario.params("imu_to_sheave"), "input": "imu"})
+        law = Compensator.from_params(scenario.params("simplified_sheave"), "simplified_sheave")
+        cost = []
+        for i in range(samples):
+            if pause:
+                time.sleep(pause)
+            t = 100.0 + 0.01 * i + 2e-5 * math.sin(i)  # live stamps jitter
+            t0 = time.perf_counter()
+            out, _ = to_sheave.on_imu(t, (0.0, 0.0, 0.0, 1.0), (0.0, 0.0, 0.0),
+                                      (0.0, 0.0, 9.81 + 0.5 * math.sin(0.01 * i)))
+            if out is not None:
+                law.observe_velocity(t, out.velocity)
+                law.update(t, out.displacement, None)
+            cost.append(time.perf_counter() - t0)
+        us = np.asarray(cost[50:]) * 1e6
+        label = "tight loop" if not pause else "after a 10 ms sleep (as at 100 Hz)"
+        print(f"  cores per sample, {label:<36s} median {np.median(us):6.0f} us, p90 "
+              f"{np.percentile(us, 90):6.0f} us")
+
+
 def _row(name: str, lat_ms: np.ndarray) -> str:
     return (f"  {name:<58s} {lat_ms.size:6d} {np.median(lat_ms):8.3f} {np.percentile(lat_ms, 90):8.3f} "
             f"{np.percentile(lat_ms, 99):8.3f} {lat_ms.max():8.3f}")
@@ -199,6 +231,8 @@ def main() -> None:
     if args.relay:
         raise SystemExit(run_relay(args.relay))
     executor = os.environ.get("TOW_EXECUTOR", "events")
+    print("processing of one IMU sample, in this process (no DDS):")
+    processing_cost()
     print(f"latency /ship/imu -> /winch/setpoint: {RATE_HZ:g} Hz, executor {executor}, "
           f"{os.cpu_count()} cores, load average {os.getloadavg()[0]:.2f}")
     print(f"  {'graph':<58s} {'n':>6s} {'median':>8s} {'p90':>8s} {'p99':>8s} {'max':>8s}  (ms)")

@@ -183,7 +183,7 @@ def test_live_graph_without_a_ship_says_what_it_waits_for(ros_domain: int, tmp_p
     the ship topic has no publisher, does not start its duration, and stops cleanly on Ctrl-C."""
     cmd = [sys.executable, "-m", "tow_compensation.cli", "launch", "flume_46cm", "--method",
            "simplified_sheave", "--live", "--duration", "1", "--record", str(tmp_path / "none")]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+    proc = subprocess.Popen(cmd, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
                             env=dict(os.environ))
     lines: list[str] = []
     assert proc.stderr is not None
@@ -197,7 +197,10 @@ def test_live_graph_without_a_ship_says_what_it_waits_for(ros_domain: int, tmp_p
             time.sleep(0.2)
         assert proc.poll() is None, "".join(lines)  # --duration 1 has not started counting
         proc.send_signal(signal.SIGINT)
-        proc.wait(timeout=30)
+        try:  # each of the 4 nodes gets up to 5 s for SIGINT, 2 s for SIGTERM, 2 s for SIGKILL
+            proc.wait(timeout=60)
+        except subprocess.TimeoutExpired:
+            pytest.fail("tow launch did not stop within 60 s of SIGINT:\n" + "".join(lines))
         reader.join(timeout=10)
     finally:
         if proc.poll() is None:

@@ -12,6 +12,7 @@ import ctypes
 import os
 import signal
 import subprocess
+import sys
 import time
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -87,6 +88,7 @@ class ProcessGroup:
             try:
                 child.popen.wait(timeout=wait)
             except subprocess.TimeoutExpired:
+                print(f"tow: node {child.name} still running {wait:g} s after {sig.name}", file=sys.stderr)
                 continue
         return child.popen.poll()
 
