@@ -36,7 +36,7 @@ from tow_analysis.recorder import (
     pose_xz_from_cdr,
 )
 from tow_compensation.health import Health, Level
-from tow_compensation.node_runtime import diagnostic_array, node_options, run_node
+from tow_compensation.node_runtime import STREAM_QOS, diagnostic_array, node_options, run_node
 
 #: Deep reliable queue: the recorder must not drop messages under a burst.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -78,6 +78,7 @@ class RecorderNode(Node):
         self.pending = [t for t in topics if t not in DESIGN_TOPICS]
         self.bad_messages = 0
         self.subs: list[tuple[Any, str, bool]] = []
+        self.sim_time = bool(self.get_parameter("use_sim_time").value)
         warm_up()  # load the compiled ellipse kernels now, not in the first timer callback
         for topic in topics:
             if topic in DESIGN_TOPICS:
@@ -90,10 +91,13 @@ class RecorderNode(Node):
     def subscribe(self, topic: str, msgtype: str) -> None:
         self.writer.add_topic(topic, msgtype)
         is_pose = topic == "/towfish/pose"
+        # In a simulated-time graph the streams come from our transient-local publishers: ask for
+        # their history too, so that a subscription matched late still records the first samples.
+        ours = self.sim_time and topic in DESIGN_TOPICS and topic != "/diagnostics"
         sub = self.create_subscription(
             message_class(msgtype), topic,
             lambda data, t=topic, pose=is_pose: self.on_message(t, data, pose),
-            RECORD_QOS, raw=True,
+            STREAM_QOS if ours else RECORD_QOS, raw=True,
         )
         self.subs.append((sub, topic, is_pose))
 

@@ -45,6 +45,7 @@ from tow_compensation.input_guard import health_name, problem
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
+    input_qos,
     node_options,
     node_params,
     run_node,
@@ -104,12 +105,12 @@ class CompensatorNode(Node):
         # displacement waits for the angle sample due at its stamp (angle_settled): without that
         # wait a busy machine made lockstep runs pair t_k with the angle of t_{k-1}.
         if self.core.needs_angle:
-            self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, STREAM_QOS)
+            self.create_subscription(JointState, ANGLE_TOPIC, self.on_angle, input_qos(self.sim_time))
         if sheave_topics:  # CDR bytes in (tow_compensation.ros_cdr): no message objects on this path
             self.create_subscription(Vector3Stamped, DISPLACEMENT_TOPIC, self.on_displacement_bytes,
-                                     STREAM_QOS, raw=True)
+                                     input_qos(self.sim_time), raw=True)
             self.create_subscription(Vector3Stamped, VELOCITY_TOPIC, self.on_velocity_bytes,
-                                     STREAM_QOS, raw=True)
+                                     input_qos(self.sim_time), raw=True)
         self.create_timer(tick_period, self.on_tick)
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.pair_timeout, 0.1), self.on_pair_timeout, clock=steady)

@@ -30,6 +30,7 @@ from tow_compensation.input_guard import problem
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
+    input_qos,
     node_options,
     node_params,
     run_node,
@@ -53,11 +54,11 @@ class ImuToSheaveNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # raw=True: the callbacks get the CDR bytes and read only the fields they use
         # (tow_compensation.ros_cdr), which halves the cost of a sample on the latency path
+        qos = input_qos(bool(self.get_parameter("use_sim_time").value))
         if cfg.input == "pose":
-            sub = self.create_subscription(
-                PoseStamped, "/ship/pose", self.on_pose_bytes, STREAM_QOS, raw=True)
+            sub = self.create_subscription(PoseStamped, "/ship/pose", self.on_pose_bytes, qos, raw=True)
         else:
-            sub = self.create_subscription(Imu, "/ship/imu", self.on_imu_bytes, STREAM_QOS, raw=True)
+            sub = self.create_subscription(Imu, "/ship/imu", self.on_imu_bytes, qos, raw=True)
         steady = RosClock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_status, clock=steady)
         self._last_problem_wall = 0.0

@@ -26,7 +26,7 @@ from rclpy.context import Context  # noqa: E402
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
 from rclpy.time import Time  # noqa: E402
 
 #: Environment variable choosing the nodes' executor: ``events`` (default) or ``single``.
@@ -35,7 +35,23 @@ EXECUTOR_ENV = "TOW_EXECUTOR"
 #: QoS for the streams between our nodes: reliable, keep last 1000. A reliable writer only
 #: re-sends what is still in its history, so a depth of 10 let a recorder that fell 100 ms behind
 #: on a busy machine lose samples for good (seen: 4911 of 5001 towfish poses recorded).
-STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST)
+#: Transient local: a subscription that DDS matches only after the first samples were sent (each
+#: pair of nodes is matched in its own time, seconds apart on a loaded machine) still receives
+#: them. In lockstep that is the difference between a run and a deadlock: a winch_driver matched
+#: late missed the t = 0 setpoint, so tow_sim waited for its t = 0 state until lockstep_timeout.
+STREAM_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                        durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: The same for subscriptions of a live node: volatile, so that it also matches the volatile
+#: publishers of other software (a ship's IMU driver, an angle sensor); a transient-local
+#: subscription matches transient-local publishers only.
+LIVE_INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
+                            history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+
+
+def input_qos(sim_time: bool) -> QoSProfile:
+    """QoS of a node's stream subscriptions: :data:`STREAM_QOS` in a simulated-time graph (all
+    publishers are ours), :data:`LIVE_INPUT_QOS` on wall time."""
+    return STREAM_QOS if sim_time else LIVE_INPUT_QOS
 
 
 def node_options() -> dict[str, Any]:

@@ -29,6 +29,7 @@ from tow_compensation.health import Health, Level
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
+    input_qos,
     node_options,
     node_params,
     run_node,
@@ -81,8 +82,8 @@ class WinchDriverNode(Node):
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
         # whichever of the two the executor serves first.
-        self.create_subscription(JointState, "/tow/angle", self.on_tow_angle, STREAM_QOS)
-        self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, STREAM_QOS)
+        self.create_subscription(JointState, "/tow/angle", self.on_tow_angle, input_qos(self.sim_time))
+        self.create_subscription(JointState, "/winch/setpoint", self.on_setpoint, input_qos(self.sim_time))
         period = self.winch.config.setpoint_timeout if self.sim_time else 1.0 / state_rate
         self.create_timer(period, self.on_timer)
         self.create_timer(DIAGNOSTICS_PERIOD, self.publish_diagnostics)

@@ -51,6 +51,7 @@ from tow_compensation.health import Health, Level
 from tow_compensation.node_runtime import (
     STREAM_QOS,
     diagnostic_array,
+    input_qos,
     node_options,
     node_params,
     run_node,
@@ -98,8 +99,9 @@ class TowSimNode(Node):
         self.pub_cable = self.create_publisher(Marker, "/tow/cable", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", STREAM_QOS)
         self.pub_clock = self.create_publisher(Clock, "/clock", STREAM_QOS)
-        self.create_subscription(PoseStamped, SHIP_POSE, self._on_pose, STREAM_QOS)
-        self.create_subscription(JointState, WINCH_STATE, self._on_winch, STREAM_QOS)
+        inputs = input_qos(self.config.waits_for_inputs)  # lockstep: only our nodes publish these
+        self.create_subscription(PoseStamped, SHIP_POSE, self._on_pose, inputs)
+        self.create_subscription(JointState, WINCH_STATE, self._on_winch, inputs)
         self._started = False
         self._start_wall = time.monotonic()
         self._subscriber_seen: float | None = None  # wall time the endpoint counts last changed
