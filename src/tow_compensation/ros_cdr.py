@@ -82,34 +82,33 @@ def _header(data: bytes | memoryview) -> tuple[str, int, int, int]:
     return order, sec, nanosec, first
 
 
-def decode_imu(data: bytes | memoryview) -> ImuFields:
-    """The fields of a serialized ``sensor_msgs/Imu`` (see the module docstring)."""
+def _stamped_floats(
+    data: bytes | memoryview, layouts: dict[str, struct.Struct], msgtype: str
+) -> tuple[int, int, tuple[float, ...]]:
+    """(sec, nanosec, the float64 fields ``layouts`` reads after the header) of ``data``."""
     order, sec, nanosec, first = _header(data)
     try:
-        v = _IMU[order].unpack_from(data, first)
+        return sec, nanosec, layouts[order].unpack_from(data, first)
     except struct.error as exc:
-        raise CdrError(f"{len(data)} bytes: too short for a sensor_msgs/Imu") from exc
+        raise CdrError(f"{len(data)} bytes: too short for a {msgtype}") from exc
+
+
+def decode_imu(data: bytes | memoryview) -> ImuFields:
+    """The fields of a serialized ``sensor_msgs/Imu`` (see the module docstring)."""
+    sec, nanosec, v = _stamped_floats(data, _IMU, "sensor_msgs/Imu")
     return ImuFields(sec, nanosec, (v[0], v[1], v[2], v[3]), (v[4], v[5], v[6]), (v[7], v[8], v[9]))
 
 
 def decode_pose_stamped(data: bytes | memoryview) -> PoseFields:
     """The fields of a serialized ``geometry_msgs/PoseStamped`` (see the module docstring)."""
-    order, sec, nanosec, first = _header(data)
-    try:
-        v = _POSE[order].unpack_from(data, first)
-    except struct.error as exc:
-        raise CdrError(f"{len(data)} bytes: too short for a geometry_msgs/PoseStamped") from exc
+    sec, nanosec, v = _stamped_floats(data, _POSE, "geometry_msgs/PoseStamped")
     return PoseFields(sec, nanosec, (v[0], v[1], v[2]), (v[3], v[4], v[5], v[6]))
 
 
 def decode_vector3_stamped(data: bytes | memoryview) -> tuple[int, int, tuple[float, float, float]]:
     """(sec, nanosec, (x, y, z)) of a serialized ``geometry_msgs/Vector3Stamped``."""
-    order, sec, nanosec, first = _header(data)
-    try:
-        x, y, z = _VECTOR[order].unpack_from(data, first)
-    except struct.error as exc:
-        raise CdrError(f"{len(data)} bytes: too short for a geometry_msgs/Vector3Stamped") from exc
-    return sec, nanosec, (x, y, z)
+    sec, nanosec, v = _stamped_floats(data, _VECTOR, "geometry_msgs/Vector3Stamped")
+    return sec, nanosec, (v[0], v[1], v[2])
 
 
 class _Writer:
