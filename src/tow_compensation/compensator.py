@@ -178,6 +178,7 @@ class Compensator:
         self._reference: float | None = (
             None if config.waterline_reference == "first_angle" else config.geometry.nominal_tow_angle
         )
+        self._geometry = replace(config.geometry, reference_angle=self._reference)
         self._payout = 0.0  # last valid payout, m
         self._rate = 0.0  # last valid rate, m/s
         self._hold_start: float | None = None
@@ -300,7 +301,9 @@ class Compensator:
             return self._hold(t, problems)
         assert vel is not None
         angle = self._theta if self.needs_angle else None
-        geometry = replace(self.config.geometry, reference_angle=self._reference)
+        if self._geometry.reference_angle != self._reference:  # rebuilt only when it changes
+            self._geometry = replace(self.config.geometry, reference_angle=self._reference)
+        geometry = self._geometry
         try:
             payout, rate = self._law(disp, vel, geometry, angle, self._theta_rate)
         except ValueError as exc:
@@ -422,7 +425,7 @@ class Compensator:
             by_name.setdefault(health_name(ANGLE_TOPIC), self._angle_status)
         if self._vel_status is not None:
             by_name.setdefault(health_name(VELOCITY_TOPIC), self._vel_status)
-        out = [by_name.pop(health_name(topic), None) or ok(topic) for topic in topics]
+        out = [by_name.pop(health_name(topic), None) or _OK[topic] for topic in topics]
         return out + list(by_name.values())
 
     def _hold(self, t: float, problems: list[Health], *, publish: bool = True) -> Setpoint:
@@ -447,6 +450,10 @@ class Compensator:
         return Setpoint(
             self._payout, rate, [*self._statuses(problems), status], t, holding=True, publish=publish
         )
+
+
+#: The OK status of each input stream, made once (a Health is immutable).
+_OK = {topic: ok(topic) for topic in (DISPLACEMENT_TOPIC, VELOCITY_TOPIC, ANGLE_TOPIC)}
 
 
 def _worse(current: Health | None, new: Health) -> Health:
