@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tow_compensation.health import Health
-from tow_compensation.heave_estimator import HeaveEstimator, HeaveFilterConfig
+from tow_compensation.heave_estimator import GRAVITY, HeaveEstimator, HeaveFilterConfig
 from tow_compensation.input_guard import StreamGuard, check_unit_quaternion, ok, problem
 from tow_compensation.scenario import Params, get_float, get_str, get_vector
 from tow_compensation.sheave_kinematics import (
@@ -71,6 +71,7 @@ IMU_FRAMES = ("enu_flu", "ned_frd")
 HEADING_MODES = ("input", "fixed", "track")
 
 Vector = NDArray[np.float64]
+_GRAVITY_Z = float(GRAVITY[2])  #: m/s^2, seakeeping z up
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 #: Field names of an IMU sample, in the order :meth:`ImuToSheave.on_imu` checks them.
@@ -208,8 +209,8 @@ class ImuToSheave:
             R_in, omega, force = _rotation_rows(q), tuple(w), tuple(f)
         heading = self._heading(stamp, R_in)
         R = _rows(R_in) if heading == 0.0 else _rows(rot_z(-heading) @ np.asarray(R_in))
-        ax, ay, az = _apply(R, force)
-        est = self._heave.update_acceleration(stamp, (ax, ay, az - 9.81))
+        ax, ay, az = _apply(R, force)  # a = R f + g
+        est = self._heave.update_acceleration(stamp, (ax, ay, az + _GRAVITY_Z))
         s, r = self._s_floats, self._r_floats
         rr = _apply(R, r)
         rs = _apply(R, s)
