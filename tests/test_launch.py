@@ -166,10 +166,14 @@ def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: 
             h = reader.deserialize(raw, conn.msgtype).header.stamp
             stamps.setdefault(conn.topic, []).append(h.sec + 1e-9 * h.nanosec)
     assert stamps.get("/sheave/displacement"), f"no displacement recorded: {list(stamps)}"
-    # While the graph ran (first to last displacement: start-up and stop take their time), every
-    # ship sample gave a displacement and a setpoint, at the ship's 100 Hz (stale holds would
-    # come at 10 Hz).
-    first, last = min(stamps["/sheave/displacement"]), max(stamps["/sheave/displacement"])
+    # While the graph ran, every ship sample gave a displacement and a setpoint, at the ship's
+    # 100 Hz (stale holds would come at 10 Hz). "Ran": from the first setpoint computed from a
+    # displacement (it carries the displacement's stamp; DDS matches each pair of nodes in its own
+    # time, seen 2 s apart on a loaded machine, and holds come before) to the last displacement.
+    displaced = set(stamps["/sheave/displacement"])
+    computed = [t for t in stamps.get("/winch/setpoint", []) if t in displaced]
+    assert computed, "no setpoint computed from a displacement"
+    first, last = min(computed), max(stamps["/sheave/displacement"])
     ship = [t for t in stamps["/ship/pose"] if first <= t <= last]
     assert len(ship) > 150, f"only {len(ship)} ship samples while the graph ran"
     for topic in ("/sheave/displacement", "/winch/setpoint"):
@@ -206,7 +210,8 @@ def test_live_graph_without_a_ship_says_what_it_waits_for(ros_domain: int, tmp_p
         if proc.poll() is None:
             proc.kill()
     text = "".join(lines)
-    assert "waiting for ship data: nothing yet on /ship/pose, /sheave/displacement" in text, text
+    waited_for = "waiting for ship data: nothing yet on /winch/setpoint from a displacement, /ship/pose, "
+    assert waited_for in text, text
     assert "(/ship/pose: no publisher on it yet" in text, text
     assert "flowing" not in text
     assert proc.returncode == 130, text[-2000:]

@@ -12,8 +12,8 @@ dies stops everything, and the failing node's log tail is shown. Children die wi
 ``--live`` runs imu_to_sheave, the compensator, winch_driver and the recorder on wall time beside
 existing ship topics (a real IMU/MRU, or ``tow bag play``), with no ship_motion and no sim, on the
 environment's ROS_DOMAIN_ID (default 0) so that it sees them. Once the nodes are up it waits
-until ship data have reached every recorded stream (or, without ``--record``, produced a
-displacement), names what is still empty every 10 s, and counts ``--duration`` from then.
+until a setpoint computed from ship data has come out and ship data have reached every
+recorded stream, names what is still empty every 10 s, and counts ``--duration`` from then.
 
 ``--compose`` runs imu_to_sheave and the compensator in one process, the sheave samples handed
 over by a function call (:mod:`tow_compensation.composed_node`): one DDS hop fewer between the
@@ -125,7 +125,10 @@ class GraphWatcher:
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
         self.recorded: dict[str, int] = {}  # messages per topic, from the recorder's /diagnostics
-        self.displacements = 0  # /sheave/displacement messages seen here
+        self._displacement_stamps: set[bytes] = set()  # recent /sheave/displacement stamps (CDR)
+        #: True once a /winch/setpoint carried a displacement's stamp: computed from ship data,
+        #: not a hold of the compensator's timer
+        self.computed_setpoint = False
         self._live_qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
         self.executor = rclpy.executors.SingleThreadedExecutor(context=self.context)
         self.executor.add_node(self.node)
@@ -134,21 +137,31 @@ class GraphWatcher:
         self.sim_time = msg.clock.sec + 1e-9 * msg.clock.nanosec  # type: ignore[attr-defined]
 
     def watch_data(self) -> None:
-        """Follow the data a live graph makes: the recorder's counts and the displacements."""
+        """Follow the data a live graph makes: the recorder's counts, displacements, setpoints."""
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
 
         self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
+        from sensor_msgs.msg import JointState
+
         self.node.create_subscription(Vector3Stamped, "/sheave/displacement", self._on_displacement,
                                       self._live_qos, raw=True)
+        self.node.create_subscription(JointState, "/winch/setpoint", self._on_setpoint, self._live_qos,
+                                      raw=True)
 
     def _on_diagnostics(self, msg: object) -> None:
         for status in msg.status:  # type: ignore[attr-defined]
             if status.name == "recorder: recording":
                 self.recorded = {kv.key: int(kv.value) for kv in status.values if kv.value.isdigit()}
 
-    def _on_displacement(self, _data: bytes) -> None:
-        self.displacements += 1
+    def _on_displacement(self, data: bytes) -> None:
+        if len(self._displacement_stamps) > 1000:
+            self._displacement_stamps.clear()
+        self._displacement_stamps.add(bytes(data[4:12]))  # header.stamp after the CDR header
+
+    def _on_setpoint(self, data: bytes) -> None:
+        if bytes(data[4:12]) in self._displacement_stamps:
+            self.computed_setpoint = True
 
     def spin(self, seconds: float) -> None:
         deadline = time.monotonic() + seconds
@@ -207,10 +220,13 @@ def _wait_ready(watcher: GraphWatcher, group: ProcessGroup, specs: list[NodeSpec
 
 
 def _flowing(watcher: GraphWatcher, input_topic: str, recording: bool) -> list[str]:
-    """The streams of a live graph that have not carried a message yet (empty: all flow)."""
-    if not recording:
-        return [] if watcher.displacements else ["/sheave/displacement"]
-    return [t for t in (input_topic, *LIVE_RECORDED) if watcher.recorded.get(t, 0) <= 0]
+    """What of a live graph has not carried ship data yet (empty: all flows): a setpoint computed
+    from a displacement (the compensator's timer sends holds without one) and, when recording,
+    every recorded stream."""
+    missing = [] if watcher.computed_setpoint else ["/winch/setpoint from a displacement"]
+    if recording:
+        missing += [t for t in (input_topic, *LIVE_RECORDED) if watcher.recorded.get(t, 0) <= 0]
+    return missing
 
 
 def _wait_flowing(watcher: GraphWatcher, group: ProcessGroup, input_topic: str, recording: bool,
