@@ -111,7 +111,11 @@ def test_adaptive_cutoff_follows_the_motion_period() -> None:
     np.testing.assert_allclose(z_hat[late], abs(h) * np.sin(w * t[late] + np.angle(h)), atol=2e-3)
 
 
-def test_jittered_stamps_match_a_full_matrix_exponential_per_step() -> None:
+@pytest.mark.parametrize("period, rate_hz, cutoff", [(0.01, 100, 25.0), (0.0002, 5000, 25.0),
+                                                      (0.01, 100, 1.5)])
+def test_jittered_stamps_match_a_full_matrix_exponential_per_step(
+    period: float, rate_hz: int, cutoff: float
+) -> None:
     # Live stamps jitter by microseconds: every step has its own dt. The bank splits dt at a 1 ms
     # grid and applies the remainder by a Taylor series; the reference here is the textbook
     # zero-order hold, scipy's expm of the augmented matrix for each step's own dt.
@@ -119,13 +123,16 @@ def test_jittered_stamps_match_a_full_matrix_exponential_per_step() -> None:
 
     from tow_compensation.heave_estimator import _canonical
 
-    cfg = HeaveFilterConfig(adaptive=False, cutoff_period=25.0)
+    # 5 kHz (dt under the 1 ms grid) and a 1.5 s cut-off (|d| ||M|| too large for the series)
+    # take the full-expm path instead
+    cfg = HeaveFilterConfig(adaptive=False, cutoff_period=cutoff)
     A, cz, cv = _canonical(cfg)
     n = cfg.order
     M = np.zeros((n + 1, n + 1))
     M[:n, :n], M[0, n] = A, 1.0
     rng = np.random.default_rng(7)
-    t = np.arange(4000) * 0.01 + rng.normal(0.0, 2e-4, 4000)  # 0.2 ms rms jitter
+    t = np.arange(4000) * period + rng.normal(0.0, 0.02 * period, 4000)  # 2 % rms jitter
+    assert np.all(np.diff(t) > 0), rate_hz
     accel = 0.5 * np.sin(1.3 * t) + 0.01
     f = DriftFreeIntegrator(cfg, axes=1)
     state = np.zeros(n + 1)

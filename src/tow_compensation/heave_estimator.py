@@ -166,7 +166,7 @@ class IntegratorBank:
     (the blocks ``exp(M g) M^k / k!`` are stacked per grid value, so a step is two products),
     whose remainder is below ``r^(K+1) / (K+1)!`` relative, ``r = |d| ||M||_1``. Where ``r`` exceeds
     :data:`TAYLOR_MAX_NORM` (a cut-off period of a few seconds, or ``dt`` under 0.5 ms) the step
-    uses ``expm(M dt)`` itself, cached per 0.1 us of ``dt``.
+    uses ``expm(M dt)`` itself, cached per exact value of ``dt`` (a lockstep run repeats them).
     """
 
     def __init__(self, configs: list[HeaveFilterConfig], axes: int = 3) -> None:
@@ -188,7 +188,7 @@ class IntegratorBank:
         self._norm = float(np.abs(self._M).sum(axis=0).max())  # ||M||_1, 1/s
         self._grid: dict[float, NDArray[np.float64]] = {}  # _series(g) per grid value g
         self._powers = np.arange(TAYLOR_ORDER + 1)
-        self._exact: dict[int, NDArray[np.float64]] = {}  # exp(M dt) per 0.1 us of dt
+        self._exact: dict[float, NDArray[np.float64]] = {}  # exp(M dt) per dt seen
         self._v = np.zeros((n + 1, axes))  # [x; u_bar]
         self._u_prev: NDArray[np.float64] | None = None
 
@@ -236,13 +236,12 @@ class IntegratorBank:
             # sum_k d^k [exp(M g) M^k / k!] v, all K + 1 blocks in one product
             terms = (series @ v).reshape(TAYLOR_ORDER + 1, -1)
             return (d**self._powers @ terms).reshape(v.shape)
-        key = round(dt * 1e7)
-        E = self._exact.get(key)
+        E = self._exact.get(dt)
         if E is None:
             E = expm(self._M * dt)
             if len(self._exact) > 256:
                 self._exact.clear()
-            self._exact[key] = E
+            self._exact[dt] = E
         return E @ v
 
 
