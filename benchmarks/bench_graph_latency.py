@@ -28,7 +28,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import struct
 import subprocess
 import sys
 import tempfile
@@ -39,13 +38,10 @@ import numpy as np
 
 from tow_compensation.middleware import DomainLease, apply_host_only
 from tow_compensation.process_group import ProcessGroup
+from tow_compensation.ros_cdr import header_stamp
 
 RATE_HZ = 100.0
 WARMUP = 200  #: samples sent before timing starts
-
-
-#: header.stamp (int32 sec, uint32 nanosec) after the 4-byte CDR encapsulation header (little-endian)
-STAMP = struct.Struct("<iI")
 
 
 def run_relay(stage: str) -> int:
@@ -139,7 +135,7 @@ def measure_latency(graph: str, samples: int, log_dir: Path) -> np.ndarray:
 
     def on_setpoint(data: bytes) -> None:  # the stamp from the CDR bytes: no message object here
         now = time.perf_counter()
-        sec, nanosec = STAMP.unpack_from(data, 4)
+        sec, nanosec = header_stamp(data)
         start = sent.pop(sec * 1_000_000_000 + nanosec, None)
         if start is not None:
             lat.append(now - start)

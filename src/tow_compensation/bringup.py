@@ -32,10 +32,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from types import FrameType
 
-from tow_compensation.imu_to_sheave import IMU_TOPIC, POSE_TOPIC
+from tow_compensation.imu_to_sheave import ImuToSheaveConfig
 from tow_compensation.methods import METHODS, expand_methods, node_for
 from tow_compensation.middleware import DomainLease, apply_host_only, domain_id
 from tow_compensation.process_group import Child, ProcessGroup
+from tow_compensation.ros_cdr import header_stamp
 from tow_compensation.scenario import Scenario, ScenarioError, load_scenario
 
 #: Seconds to wait for the graph to come up before giving up.
@@ -125,7 +126,7 @@ class GraphWatcher:
         qos = QoSProfile(depth=1, reliability=ReliabilityPolicy.BEST_EFFORT)
         self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
         self.recorded: dict[str, int] = {}  # messages per topic, from the recorder's /diagnostics
-        self._displacement_stamps: set[bytes] = set()  # recent /sheave/displacement stamps (CDR)
+        self._displacement_stamps: set[tuple[int, int]] = set()  # recent /sheave/displacement stamps
         #: True once a /winch/setpoint carried a displacement's stamp: computed from ship data,
         #: not a hold of the compensator's timer
         self.computed_setpoint = False
@@ -140,10 +141,9 @@ class GraphWatcher:
         """Follow the data a live graph makes: the recorder's counts, displacements, setpoints."""
         from diagnostic_msgs.msg import DiagnosticArray
         from geometry_msgs.msg import Vector3Stamped
-
-        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
         from sensor_msgs.msg import JointState
 
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 50)
         self.node.create_subscription(Vector3Stamped, "/sheave/displacement", self._on_displacement,
                                       self._live_qos, raw=True)
         self.node.create_subscription(JointState, "/winch/setpoint", self._on_setpoint, self._live_qos,
@@ -157,10 +157,10 @@ class GraphWatcher:
     def _on_displacement(self, data: bytes) -> None:
         if len(self._displacement_stamps) > 1000:
             self._displacement_stamps.clear()
-        self._displacement_stamps.add(bytes(data[4:12]))  # header.stamp after the CDR header
+        self._displacement_stamps.add(header_stamp(data))
 
     def _on_setpoint(self, data: bytes) -> None:
-        if bytes(data[4:12]) in self._displacement_stamps:
+        if header_stamp(data) in self._displacement_stamps:
             self.computed_setpoint = True
 
     def spin(self, seconds: float) -> None:
@@ -279,7 +279,7 @@ def run_graph(
               file=sys.stderr)
         for spec in specs:
             group.start(spec.name, _child_argv(spec, scenario))
-        input_topic = IMU_TOPIC if scenario.params("imu_to_sheave").get("input") == "imu" else POSE_TOPIC
+        input_topic = ImuToSheaveConfig.from_params(scenario.params("imu_to_sheave")).topic
         if sim is None:
             watcher.watch_data()
         _wait_ready(watcher, group, specs, input_topic)

@@ -30,7 +30,6 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import Vector3Stamped
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
 from tow_compensation.compensator import (
@@ -41,9 +40,10 @@ from tow_compensation.compensator import (
     Setpoint,
 )
 from tow_compensation.health import Health, Level
-from tow_compensation.input_guard import health_name, problem
+from tow_compensation.input_guard import health_name
 from tow_compensation.node_runtime import (
     STREAM_QOS,
+    deserialize_fallback,
     diagnostic_array,
     input_qos,
     node_options,
@@ -137,11 +137,9 @@ class CompensatorNode(Node):
         try:
             sec, nanosec, vector = decode_vector3_stamped(data)
         except CdrError as why:
-            try:
-                msg = deserialize_message(data, Vector3Stamped)
-            except Exception as exc:
-                self.publish_diagnostics([problem(topic, "message", f"{len(data)} bytes",
-                                                  f"cannot be decoded ({why}; rclpy: {exc}); ignored")])
+            msg, bad = deserialize_fallback(data, Vector3Stamped, why, topic)
+            if bad is not None:
+                self.publish_diagnostics([bad])
                 return None
             return msg.header.stamp, _vector(msg)
         return Time(sec=sec, nanosec=nanosec), np.array(vector)

@@ -58,10 +58,12 @@ from tow_compensation.scenario import Params, get_float, get_str, get_vector
 from tow_compensation.sheave_kinematics import (
     FRD_TO_FLU,
     NED_TO_ENU,
+    Rows,
     displacement_from_rotation,
     heading_of,
     rot_z,
     rotation_from_quaternion,
+    rotation_rows_from_quaternion,
 )
 
 POSE_TOPIC = "/ship/pose"
@@ -72,7 +74,6 @@ HEADING_MODES = ("input", "fixed", "track")
 
 Vector = NDArray[np.float64]
 _GRAVITY_Z = float(GRAVITY[2])  #: m/s^2, seakeeping z up
-Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 #: Field names of an IMU sample, in the order :meth:`ImuToSheave.on_imu` checks them.
 _IMU_FIELDS = (
@@ -193,7 +194,7 @@ class ImuToSheave:
     ) -> tuple[SheaveSample | None, list[Health]]:
         """A ``/ship/imu``: orientation (x, y, z, w), angular velocity rad/s, specific force m/s^2.
 
-        The rigid-body steps run on plain floats (:func:`_rotation_rows`, :func:`_apply`): this
+        The rigid-body steps run on plain floats (``rotation_rows_from_quaternion``, :func:`_apply`): this
         runs for every sample on the ``/ship/imu -> /winch/setpoint`` path, and a process woken
         every 10 ms pays dearly for each numpy call (docs/architecture.md, "Latency").
         """
@@ -206,7 +207,7 @@ class ImuToSheave:
             R_in = NED_TO_ENU @ rotation_from_quaternion(q) @ FRD_TO_FLU
             omega, force = tuple((FRD_TO_FLU @ w).tolist()), tuple((FRD_TO_FLU @ f).tolist())
         else:
-            R_in, omega, force = _rotation_rows(q), tuple(w), tuple(f)
+            R_in, omega, force = rotation_rows_from_quaternion(q), tuple(w), tuple(f)
         heading = self._heading(stamp, R_in)
         R = _rows(R_in) if heading == 0.0 else _rows(rot_z(-heading) @ np.asarray(R_in))
         ax, ay, az = _apply(R, force)  # a = R f + g
@@ -293,19 +294,6 @@ class ImuToSheave:
         self._last = SheaveSample(stamp, d, v, position=position)
         self._status = None
         return self._last, []
-
-
-def _rotation_rows(q: list[float]) -> Rows:
-    """:func:`~tow_compensation.sheave_kinematics.rotation_from_quaternion` on plain floats (q
-    already checked finite and near unit norm by the guard; normalised here)."""
-    x, y, z, w = q
-    n = math.sqrt(x * x + y * y + z * z + w * w)
-    x, y, z, w = x / n, y / n, z / n, w / n
-    return (
-        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
-        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
-        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
-    )
 
 
 def _rows(R: Rows | ArrayLike) -> Rows:

@@ -21,14 +21,13 @@ from geometry_msgs.msg import PoseStamped, Vector3Stamped
 from rclpy.clock import Clock as RosClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import Imu
 
 from tow_compensation.health import Health
 from tow_compensation.imu_to_sheave import ImuToSheave, SheaveSample
-from tow_compensation.input_guard import problem
 from tow_compensation.node_runtime import (
     STREAM_QOS,
+    deserialize_fallback,
     diagnostic_array,
     input_qos,
     node_options,
@@ -93,13 +92,10 @@ class ImuToSheaveNode(Node):
 
     def _deserialize(self, data: bytes, msg_type: type, why: CdrError) -> Any:
         """rclpy's reading of ``data``, or None (and an ERROR on /diagnostics) if it has none."""
-        try:
-            return deserialize_message(data, msg_type)
-        except Exception as exc:
-            topic = self.core.config.topic
-            self._forward(Time(), None, [problem(topic, "message", f"{len(data)} bytes",
-                                                 f"cannot be decoded ({why}; rclpy: {exc}); ignored")])
-            return None
+        msg, bad = deserialize_fallback(data, msg_type, why, self.core.config.topic)
+        if bad is not None:
+            self._forward(Time(), None, [bad])
+        return msg
 
     def on_pose(self, msg: PoseStamped) -> None:
         p, o = msg.pose.position, msg.pose.orientation

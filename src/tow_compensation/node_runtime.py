@@ -15,6 +15,7 @@ from collections.abc import Callable, Iterable, Sequence
 from typing import Any
 
 from tow_compensation.health import Health
+from tow_compensation.input_guard import problem
 from tow_compensation.middleware import apply_host_only
 from tow_compensation.scenario import ScenarioError, load_scenario
 
@@ -27,6 +28,7 @@ from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedE
 from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy  # noqa: E402
+from rclpy.serialization import deserialize_message  # noqa: E402
 from rclpy.time import Time  # noqa: E402
 
 #: Environment variable choosing the nodes' executor: ``events`` (default) or ``single``.
@@ -101,6 +103,19 @@ def diagnostic_array(node: Node, items: Iterable[Health]) -> DiagnosticArray:
         status.values = [KeyValue(key=k, value=str(v)) for k, v in item.values.items()]
         msg.status.append(status)
     return msg
+
+
+def deserialize_fallback(
+    data: bytes, msg_type: type, why: Exception, topic: str
+) -> tuple[Any, Health | None]:
+    """rclpy's reading of bytes that :mod:`tow_compensation.ros_cdr` could not read (``why``):
+    ``(message, None)``, or ``(None, an ERROR naming topic, size and both reasons)`` when rclpy
+    cannot read them either, so that the node reports the sample and carries on."""
+    try:
+        return deserialize_message(data, msg_type), None
+    except Exception as exc:  # an unreadable sample must not stop the node
+        return None, problem(topic, "message", f"{len(data)} bytes",
+                             f"cannot be decoded ({why}; rclpy: {exc}); ignored")
 
 
 def make_executor(context: Context | None = None) -> Executor:

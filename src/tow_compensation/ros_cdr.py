@@ -36,6 +36,7 @@ from dataclasses import dataclass
 _BYTE_ORDER = {b"\x00\x00": ">", b"\x00\x01": "<"}  #: CDR_BE, CDR_LE encapsulation ids
 _ORIGIN = 4  #: alignment is counted from the end of the encapsulation header
 
+_TIME_LE = struct.Struct("<iI")  # header.stamp: sec, nanosec (written little-endian)
 _STAMP = {order: struct.Struct(f"{order}iII") for order in "<>"}  # sec, nanosec, frame_id length
 _IMU = {order: struct.Struct(f"{order}4d72x3d72x3d") for order in "<>"}  # skips covariances
 _POSE = {order: struct.Struct(f"{order}7d") for order in "<>"}
@@ -82,6 +83,12 @@ def _header(data: bytes | memoryview) -> tuple[str, int, int, int]:
     return order, sec, nanosec, first
 
 
+def header_stamp(data: bytes | memoryview) -> tuple[int, int]:
+    """(sec, nanosec) of the ``std_msgs/Header`` that starts a serialized stamped message."""
+    _order, sec, nanosec, _first = _header(data)
+    return sec, nanosec
+
+
 def _stamped_floats(
     data: bytes | memoryview, layouts: dict[str, struct.Struct], msgtype: str
 ) -> tuple[int, int, tuple[float, ...]]:
@@ -121,7 +128,7 @@ class _Writer:
         self.buf += b"\x00" * (-(len(self.buf) - _ORIGIN) % size)
 
     def header(self, sec: int, nanosec: int, frame_id: str) -> None:
-        self.buf += _STAMP["<"].pack(sec, nanosec, 0)[:8]
+        self.buf += _TIME_LE.pack(sec, nanosec)
         self.string(frame_id)
 
     def string(self, text: str) -> None:

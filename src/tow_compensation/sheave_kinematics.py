@@ -32,6 +32,8 @@ from numpy.typing import ArrayLike, NDArray
 
 Vector = NDArray[np.float64]
 Matrix = NDArray[np.float64]
+#: A 3x3 matrix as three rows of plain floats.
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 #: NED world vector -> ENU world vector (swap north/east, negate down).
 NED_TO_ENU: Matrix = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
@@ -121,13 +123,17 @@ def rotation_from_quaternion(q: ArrayLike) -> Matrix:
 
     Raises ValueError for a quaternion of (near) zero norm or with non-finite components.
     """
+    return np.array(rotation_rows_from_quaternion(q))
+
+
+def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:
+    """:func:`rotation_from_quaternion` as three rows of plain floats, for code that runs for
+    every sample (a numpy matrix costs more than the arithmetic)."""
     x, y, z, w = _quat(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
+    return (
+        (1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)),
+        (2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)),
+        (2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)),
     )
 
 
