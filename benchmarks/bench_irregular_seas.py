@@ -44,6 +44,7 @@ LAWS: list[tuple[str, str, list[str]]] = [
     ("simplified", "simplified_sheave", []),
     ("rigorous (measured)", "rigorous_sheave", []),
     ("rigorous (mean)", "rigorous_sheave", ["compensator.angle_estimator:=mean"]),
+    ("rigorous (shift)", "rigorous_sheave", ["compensator.angle_estimator:=shift"]),
 ]
 
 

@@ -230,9 +230,12 @@ _SPECS: list[KeySpec] = [
        **_NONNEG),
     _k("compensator.angle_rate_feedforward", "bool", "", False, "add dp/dtheta theta_dot"),
     _k("compensator.angle_estimator", "str", "", "measured", "angle of the rigorous laws: the "
-       "measured one (the paper) or its slow mean (wave-period low-pass)", choices=("measured", "mean")),
-    _k("compensator.angle_estimator_periods", "float", "", 1.0, "mean estimate: low-pass time "
-       "constant per stage in wave periods", **_POS),
+       "measured one (the paper), its slow mean (wave-period low-pass), or shift: the nominal angle "
+       "moved only by a slow mean beyond angle_shift_deg", choices=("measured", "mean", "shift")),
+    _k("compensator.angle_estimator_periods", "float", "", 1.0, "mean and shift estimates: low-pass "
+       "time constant per stage in wave periods", **_POS),
+    _k("compensator.angle_shift_deg", "float", "deg", 1.0, "shift estimate: dead band of the slow "
+       "mean around the nominal angle (0 = the mean estimate)", **_NONNEG),
     _k("compensator.wave_period", "float", "s", UNSET, "mean estimate: wave period (absent: from "
        "the up-crossings of the sheave heave)", **_POS),
     _k("compensator.waterline_reference", "str", "", "first_angle",

@@ -30,6 +30,24 @@ convention of the first-order filter above; ``a = exp(-dt/tau)``, ``e1 = x1 - m`
 
     x1 <- m + e1 a,    x2 <- m + (e2 + e1 dt / tau) a
 
+``shift``: the nominal angle ``theta0`` (``compensator.nominal_tow_angle_deg``, what the simplified
+laws use), moved only when the slow mean ``x2`` of ``mean`` has left it by more than the dead band
+``delta = compensator.angle_shift_deg``. With ``d = x2 - theta0`` (the non-negative garrote of
+Breiman 1995, a continuous threshold whose bias falls off as ``delta^2 / d``)::
+
+    estimate = theta0 + g(d),   g(d) = d (1 - delta^2 / d^2)  for |d| > delta,  0 otherwise
+    rate     = g'(d) x2_rate,   g'(d) = 1 + delta^2 / d^2     for |d| > delta,  0 otherwise
+
+Why: in a steady tow the line's mean angle is the nominal one (the static solve's), and what the
+slow mean adds to it is its own wander: the low-frequency part of the whip and the wave groups
+(preliminary_irregular, Hs 2 m: +-0.5 deg around 30.7; flume_46cm's turbulence: +-1.0 deg around
+43.2; flume_13cm: 0.3 deg), which the law turns into payout errors of either sign. A change of tow
+speed or current moves the mean by degrees (preliminary_speed_change: 7 deg) and stays. So the
+estimate is exactly ``theta0`` (Rigorous is Simplified) until the sensor says, beyond ``delta``,
+that the nominal angle is wrong; then it follows the slow mean, less a bias ``delta^2 / |d|``
+(0.14 deg for a 7 deg shift with delta 1 deg). ``delta = 0`` is ``mean``. A live change of
+theta0 (:attr:`AngleEstimator.nominal`) applies from the next sample.
+
 Gain at the wave frequency ``w = 2 pi / T_w``: ``1 / (1 + (w tau)^2)`` = 1/40.5 (2.5%) for one
 period per stage, so a whip of amplitude A leaves a ripple of 0.025 A; a constant angle passes
 exactly (gain 1 at 0 Hz). A step of the mean is followed as ``1 - (1 + t/tau) exp(-t/tau)``: 90%
@@ -54,7 +72,7 @@ from typing import Any
 
 from tow_common.scenario import ScenarioError, get_float, get_str
 
-MODES = ("measured", "mean")
+MODES = ("measured", "mean", "shift")
 RMS_TIME = 30.0  #: s, averaging time of the mean square of dz for the hysteresis band
 HYSTERESIS = 0.25  #: band half-width in units of rms(dz)
 PERIOD_CROSSINGS = 8  #: up-crossing intervals averaged into T_w
@@ -63,23 +81,25 @@ PERIOD_CROSSINGS = 8  #: up-crossing intervals averaged into T_w
 @dataclass(frozen=True)
 class AngleEstimatorConfig:
     """``mode`` (MODES), ``angle_filter`` tau of ``measured`` (s, 0 = off), ``periods`` (stage time
-    constant in wave periods, ``mean``), ``wave_period`` (s, None = measured online)."""
+    constant in wave periods, ``mean`` and ``shift``), ``wave_period`` (s, None = measured online),
+    ``dead_band`` delta of ``shift`` (rad)."""
 
     mode: str = "measured"
     angle_filter: float = 0.0
     periods: float = 1.0
     wave_period: float | None = None
+    dead_band: float = math.radians(1.0)
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> AngleEstimatorConfig:
         """Keys ``compensator.angle_estimator``, ``.angle_filter``, ``.angle_estimator_periods``,
-        ``.wave_period`` (ScenarioError naming the key on a bad value)."""
+        ``.wave_period``, ``.angle_shift_deg`` (ScenarioError naming the key on a bad value)."""
         mode = get_str(p, "compensator.angle_estimator", "measured", choices=MODES)
         tau = get_float(p, "compensator.angle_filter", 0.0, non_negative=True)
-        if mode == "mean" and tau > 0.0:
+        if mode != "measured" and tau > 0.0:
             raise ScenarioError(
                 f"{tau} s: the first-order angle filter belongs to compensator.angle_estimator "
-                "'measured'; 'mean' has its own low-pass (compensator.angle_estimator_periods)",
+                f"'measured'; {mode!r} has its own low-pass (compensator.angle_estimator_periods)",
                 key="compensator.angle_filter",
             )
         wave_period = None
@@ -90,6 +110,7 @@ class AngleEstimatorConfig:
             angle_filter=tau,
             periods=get_float(p, "compensator.angle_estimator_periods", 1.0, positive=True),
             wave_period=wave_period,
+            dead_band=math.radians(get_float(p, "compensator.angle_shift_deg", 1.0, non_negative=True)),
         )
 
 
@@ -134,16 +155,21 @@ class WavePeriod:
 class AngleEstimator:
     """The angle the rigorous laws use and its rate, from the measured samples (module docstring)."""
 
-    def __init__(self, config: AngleEstimatorConfig) -> None:
+    def __init__(self, config: AngleEstimatorConfig, nominal: float | None = None) -> None:
+        """``nominal``: theta0 (rad), required by ``shift``."""
+        if config.mode == "shift" and nominal is None:
+            raise ValueError("compensator.angle_estimator 'shift' needs the nominal tow angle theta0")
         self.config = config
+        self.nominal = nominal
         self._waves = WavePeriod()
         self._prev: tuple[float, float] | None = None  # (stamp, estimate) of the last sample
-        self._x1 = 0.0  # first stage of ``mean``, rad
+        self._x1 = 0.0  # first stage of ``mean``/``shift``, rad
+        self._x2 = 0.0  # second stage (the slow mean), rad
         self._rate = 0.0
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any]) -> AngleEstimator:
-        return cls(AngleEstimatorConfig.from_params(p))
+    def from_params(cls, p: Mapping[str, Any], nominal: float | None = None) -> AngleEstimator:
+        return cls(AngleEstimatorConfig.from_params(p), nominal)
 
     @property
     def wave_period(self) -> float | None:
@@ -152,7 +178,7 @@ class AngleEstimator:
 
     @property
     def time_constant(self) -> float | None:
-        """tau of the ``mean`` low-pass per stage, s (None while ``T_w`` is unknown); the
+        """tau of the ``mean``/``shift`` low-pass per stage, s (None while ``T_w`` is unknown); the
         ``measured`` mode's ``angle_filter``."""
         if self.config.mode == "measured":
             return self.config.angle_filter
@@ -171,17 +197,18 @@ class AngleEstimator:
 
     def observe_displacement(self, t: float, dz: float) -> None:
         """The sheave's vertical displacement ``dz`` (m) at ``t``, for the online wave period."""
-        if self.config.mode == "mean" and self.config.wave_period is None:
+        if self.config.mode != "measured" and self.config.wave_period is None:
             self._waves.observe(float(t), float(dz))
 
     def update(self, stamp: float, measured: float) -> float:
         """Take one valid measured angle (rad) stamped ``stamp`` (s, increasing); the estimate."""
         stamp, measured = float(stamp), float(measured)
         if self._prev is None:
-            self._prev = (stamp, measured)
-            self._x1 = measured
+            self._x1 = self._x2 = measured
             self._rate = 0.0
-            return measured
+            theta = measured if self.config.mode != "shift" else self._shifted(0.0)
+            self._prev = (stamp, theta)
+            return theta
         prev_stamp, prev = self._prev
         dt = stamp - prev_stamp
         if self.config.mode == "measured":
@@ -191,13 +218,27 @@ class AngleEstimator:
             self._rate = (theta - prev) / dt if dt > 0.0 else 0.0
         else:
             tau = self.time_constant
-            if tau is None:  # no wave period yet: hold the first angle
-                theta, self._rate = prev, 0.0
-            else:
+            mean_rate = 0.0
+            if tau is not None:  # else no wave period yet: hold the first angle
                 a = math.exp(-dt / tau)
-                e1, e2 = self._x1 - measured, prev - measured
+                e1, e2 = self._x1 - measured, self._x2 - measured
                 self._x1 = measured + e1 * a
-                theta = measured + (e2 + e1 * dt / tau) * a
-                self._rate = (self._x1 - theta) / tau
+                self._x2 = measured + (e2 + e1 * dt / tau) * a
+                mean_rate = (self._x1 - self._x2) / tau
+            if self.config.mode == "mean":
+                theta, self._rate = self._x2, mean_rate
+            else:
+                theta = self._shifted(mean_rate)
         self._prev = (stamp, theta)
         return theta
+
+    def _shifted(self, mean_rate: float) -> float:
+        """``shift``: theta0 + g(x2 - theta0), and its rate into ``_rate`` (module docstring)."""
+        assert self.nominal is not None  # checked in __init__
+        d, delta = self._x2 - self.nominal, self.config.dead_band
+        if abs(d) <= delta:
+            self._rate = 0.0
+            return self.nominal
+        ratio = (delta / d) ** 2
+        self._rate = (1.0 + ratio) * mean_rate
+        return self.nominal + d * (1.0 - ratio)

@@ -43,14 +43,17 @@ Parameters (flat scenario keys; SI units)
 | ``winch.payout_min``, ``winch.payout_max`` | -+min(5, 0.25 ``cable.length``) | the payout envelope, m |
 | ``compensator.angle_filter`` | 0 (off) | first-order low-pass time constant on the measured angle, s |
 | ``compensator.angle_rate_feedforward`` | false | add ``dp/dtheta * dtheta/dt`` to the rate |
-| ``compensator.angle_estimator`` | ``measured`` | rigorous laws' angle: ``measured`` (paper) or ``mean`` |
-| ``compensator.angle_estimator_periods`` | 1.0 | ``mean``: low-pass time constant, wave periods |
-| ``compensator.wave_period`` | measured | ``mean``: wave period, s (absent: from the heave) |
+| ``compensator.angle_estimator`` | ``measured`` | rigorous laws' angle: ``measured``, ``mean``, ``shift`` |
+| ``compensator.angle_estimator_periods`` | 1.0 | ``mean``/``shift``: low-pass time constant, wave periods |
+| ``compensator.angle_shift_deg`` | 1.0 | ``shift``: dead band of the slow mean around theta0, deg |
+| ``compensator.wave_period`` | measured | ``mean``/``shift``: wave period, s (absent: from the heave) |
 | ``compensator.waterline_reference`` | ``first_angle`` | theta_ref of the rigorous waterline law |
 
 ``compensator.angle_estimator: mean`` feeds the rigorous laws the slow mean of the measured angle
 instead of the angle itself (:mod:`tow_compensation.angle_estimator`: the line's transverse whip
-with every wave removed by a low-pass whose time constant follows the wave period).
+with every wave removed by a low-pass whose time constant follows the wave period);
+``shift`` feeds them theta0 until that slow mean leaves theta0 by more than
+``compensator.angle_shift_deg`` (a change of tow speed or current), then the slow mean.
 
 ``compensator.waterline_reference``: ``first_angle`` takes the first valid measured angle (the
 exposed length of the tow as the node found it, normally the settled tow), ``nominal`` takes
@@ -205,7 +208,8 @@ class Compensator:
         self._angle_input: tuple[float, float] | None = None  # last (stamp, value) passed to update
         self._theta: float | None = None  # filtered measured angle, rad
         self._theta_rate = 0.0
-        self._estimator = AngleEstimator(replace(config.angle_estimator, angle_filter=config.angle_filter))
+        self._estimator = AngleEstimator(replace(config.angle_estimator, angle_filter=config.angle_filter),
+                                         config.geometry.nominal_tow_angle)
         self._reference: float | None = (
             None if config.waterline_reference == "first_angle" else config.geometry.nominal_tow_angle
         )
@@ -236,6 +240,7 @@ class Compensator:
         self.config = replace(self.config, geometry=geometry)
         if self.config.waterline_reference == "nominal":
             self._reference = float(theta0)
+        self._estimator.nominal = float(theta0)  # angle_estimator 'shift' moves from theta0
         self._geometry = replace(geometry, reference_angle=self._reference)
         if self._hold_start is None and self._last_published is not None:
             self._hold_start = self._last_t  # (as if a hold had begun at the last sample)
@@ -263,7 +268,7 @@ class Compensator:
             # makes the angle unusable until the next valid sample, so the compensator holds.
             self._angle_status = _worse(self._angle_status, bad[0])
             return bad
-        theta = self._estimator.update(float(stamp), value)  # measured, filtered or slow mean
+        theta = self._estimator.update(float(stamp), value)  # measured, filtered, slow mean or shift
         self._theta_rate = self._estimator.rate if self.config.angle_rate_feedforward else 0.0
         self._theta = theta
         if self._reference is None:

@@ -4,9 +4,11 @@ On ``preliminary_speed_change`` the tow slows from 3.0 to 2.5 m/s: the nominal a
 simplified laws (30.7 deg) is then 7 deg off the line's (38.2 deg static), and Rigorous Sheave,
 which measures it, must leave the body moving less than Simplified Sheave. On ``preliminary`` the
 conditions do not change and Rigorous Sheave must be no worse than Simplified Sheave, with the
-paper's measured angle and with the slow-mean estimate. The speed change is moved earlier here (at
-2 s, over 10 s) so that a 120 s run has 60 s of the new steady tow to measure; the shipped
-scenario's own figures (300 s, the last 150 s) are in docs/results.md.
+paper's measured angle, with the slow-mean estimate and with the shift estimate. In an irregular
+sea (``preliminary_irregular``, which ships the shift estimate) Rigorous Sheave is Simplified
+Sheave while the conditions hold, and clearly better once the tow slows. The speed change is
+moved earlier here (at 2 s, over 10 s) so that a 120 s run has 60 s of the new steady tow to
+measure; the shipped scenario's own figures (300 s, the last 150 s) are in docs/results.md.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ def _areas(result: dict) -> dict[str, float]:
     return {r["method"]: r["ellipse_area_m2"] for r in result["runs"]}
 
 
-@pytest.mark.parametrize("estimator", ["mean", "measured"])
+@pytest.mark.parametrize("estimator", ["shift", "mean", "measured"])
 def test_rigorous_sheave_beats_simplified_after_a_speed_change(estimator: str) -> None:
     result = run_batch("preliminary_speed_change", SHEAVE, 120.0, settle_s=60.0,
                        overrides={**EARLY_CHANGE, "compensator.angle_estimator": estimator})
@@ -33,9 +35,22 @@ def test_rigorous_sheave_beats_simplified_after_a_speed_change(estimator: str) -
     assert all(not r["problems"] for r in result["runs"])
 
 
-@pytest.mark.parametrize("estimator", ["mean", "measured"])
+@pytest.mark.parametrize("estimator", ["shift", "mean", "measured"])
 def test_rigorous_sheave_no_worse_than_simplified_on_preliminary(estimator: str) -> None:
     result = run_batch("preliminary", SHEAVE, 40.0, settle_s=10.0,
                        overrides={"compensator.angle_estimator": estimator})
     area = _areas(result)
     assert area["rigorous_sheave"] <= area["simplified_sheave"]
+
+
+def test_rigorous_sheave_in_an_irregular_sea_is_simplified_until_the_tow_slows() -> None:
+    """Seed 5 (no setting was chosen on it), 40 s steady: the shift estimate stays theta0, so the
+    two laws leave the same area to the bit; with the speed change, Rigorous is clearly better
+    (300 s shipped timing, seeds 0 and 7: 0.0123 and 0.0132 against 0.0264 and 0.0276 m^2)."""
+    steady = _areas(run_batch("preliminary_irregular", SHEAVE, 40.0, settle_s=10.0,
+                              overrides={"motion.seed": 5}))
+    assert steady["rigorous_sheave"] == steady["simplified_sheave"]
+    change = {"motion.seed": 5, "flow.speed_change.time": 2.0, "flow.speed_change.ramp": 10.0,
+              "flow.speed_change.speed": 2.5}
+    slowed = _areas(run_batch("preliminary_irregular", SHEAVE, 120.0, settle_s=60.0, overrides=change))
+    assert slowed["rigorous_sheave"] < 0.7 * slowed["simplified_sheave"]

@@ -156,3 +156,100 @@ def test_compensator_rigorous_sheave_with_the_mean_estimate_rejects_the_whip() -
     # raw: dz cos(theta) * whip = 0.5 * 0.866 * 0.035 = 15 mm at the peak; mean: ~2.5% of it
     assert np.max(np.abs(err_raw)) > 0.014
     assert np.max(np.abs(err_mean)) < 0.03 * np.max(np.abs(err_raw))
+
+
+# --- shift: theta0 until the slow mean leaves it by more than the dead band ------------------------
+
+def _shift_estimator(nominal: float, dead_band_deg: float = 1.0, wave_period: float = 6.0) -> AngleEstimator:
+    config = AngleEstimatorConfig(mode="shift", wave_period=wave_period,
+                                  dead_band=math.radians(dead_band_deg))
+    return AngleEstimator(config, nominal)
+
+
+def _garrote(d: float, delta: float) -> float:
+    return 0.0 if abs(d) <= delta else d * (1.0 - (delta / d) ** 2)
+
+
+def test_shift_is_exactly_the_nominal_angle_while_the_slow_mean_stays_in_the_dead_band() -> None:
+    """A whip of 2 deg and a mean 0.6 deg off theta0: the estimate is theta0 to the bit, its rate 0."""
+    est = _shift_estimator(MEAN)
+    w = 2 * math.pi / 6.0
+    for k in range(int(120 * RATE)):
+        tk = k / RATE
+        assert est.update(tk, MEAN + math.radians(0.6) + WHIP * math.sin(w * tk)) == MEAN
+        assert est.rate == 0.0
+
+
+def test_shift_follows_a_step_of_the_mean_as_the_garrote_of_the_mean_estimate() -> None:
+    """Against the ``mean`` estimate of the same samples: g(x2 - theta0) exactly, at every sample;
+    after a 7 deg step the bias is delta^2 / 7 deg (0.14 deg), after a 0.9 deg one it is 0.9 deg."""
+    for step_deg, bias_deg in ((7.0, 1.0 / 7.0), (-7.0, -1.0 / 7.0), (0.9, 0.9)):
+        shift, mean = _shift_estimator(MEAN), _mean_estimator(6.0)
+        delta = math.radians(1.0)
+        step = math.radians(step_deg)
+        t = np.arange(0.0, 120.0, 1 / RATE)
+        for tk in t:
+            m = MEAN + (step if tk >= 10.0 else 0.0)
+            got, x2 = shift.update(tk, m), mean.update(tk, m)
+            assert got == pytest.approx(MEAN + _garrote(x2 - MEAN, delta), abs=1e-15)
+            d = x2 - MEAN
+            rate = 0.0 if abs(d) <= delta else (1 + (delta / d) ** 2) * mean.rate
+            assert shift.rate == pytest.approx(rate, abs=1e-15)
+        assert math.degrees(MEAN + step - got) == pytest.approx(bias_deg, rel=1e-4)  # (mean: 1 - 2e-7)
+
+
+def test_shift_is_continuous_at_the_edge_of_the_dead_band() -> None:
+    """A slow ramp of the mean through theta0 + delta: no step of the estimate (a payout step)."""
+    est = _shift_estimator(MEAN, wave_period=2.0)
+    t = np.arange(0.0, 100.0, 1 / RATE)
+    out = np.array([est.update(tk, MEAN + math.radians(0.03) * tk) for tk in t])
+    jumps = np.abs(np.diff(out))
+    assert np.max(jumps) < 3 * math.radians(0.03) / RATE  # at most 2x the ramp's own step (g' <= 2)
+    assert out[-1] - MEAN > math.radians(1.5)  # it did leave the band
+
+
+def test_shift_with_a_zero_dead_band_is_the_mean_estimate() -> None:
+    shift, mean = _shift_estimator(MEAN, dead_band_deg=0.0), _mean_estimator(6.0)
+    for k in range(3000):
+        tk = k / RATE
+        m = MEAN + WHIP * math.sin(tk) + (math.radians(3.0) if tk > 5.0 else 0.0)
+        assert shift.update(tk, m) == mean.update(tk, m)
+        assert shift.rate == mean.rate
+
+
+def test_shift_keys_and_refusal() -> None:
+    cfg = AngleEstimatorConfig.from_params({"compensator.angle_estimator": "shift",
+                                            "compensator.angle_shift_deg": 2.5})
+    assert (cfg.mode, cfg.dead_band) == ("shift", pytest.approx(math.radians(2.5)))
+    assert AngleEstimatorConfig.from_params({}).dead_band == pytest.approx(math.radians(1.0))
+    with pytest.raises(ScenarioError, match=r"compensator\.angle_shift_deg"):
+        AngleEstimatorConfig.from_params({"compensator.angle_shift_deg": -1.0})
+    with pytest.raises(ScenarioError, match=r"compensator\.angle_filter"):
+        AngleEstimatorConfig.from_params({"compensator.angle_estimator": "shift",
+                                          "compensator.angle_filter": 1.0})
+    with pytest.raises(ValueError, match="nominal tow angle"):
+        AngleEstimator(cfg)
+
+
+def test_compensator_rigorous_sheave_with_shift_is_simplified_sheave_in_a_steady_tow() -> None:
+    """Rigorous Sheave on the shift estimate gives Simplified Sheave's setpoints to the bit while
+    the mean stays within the band; a live change of theta0 moves the band with it."""
+    base = {"compensator.nominal_tow_angle_deg": 30.0}
+    shift = Compensator.from_params({**base, "compensator.angle_estimator": "shift"}, "rigorous_sheave")
+    simple = Compensator.from_params(base, "simplified_sheave")
+    w = 2 * math.pi / 5.0
+    for k in range(int(60 * RATE)):
+        tk = k / RATE
+        d = np.array([0.3 * math.sin(0.7 * w * tk), 0.0, 0.5 * math.sin(w * tk)])
+        v = np.array([0.21 * w * math.cos(0.7 * w * tk), 0.0, 0.5 * w * math.cos(w * tk)])
+        angle = MEAN + math.radians(0.5) + WHIP * math.sin(w * tk)
+        a, b = shift.update(tk, d, v, angle, tk), simple.update(tk, d, v)
+        assert (a.payout, a.rate) == (b.payout, b.rate)
+    shift.set_nominal_tow_angle(math.radians(28.0))  # the mean is now 2.5 deg off: it shifts
+    assert shift._estimator.nominal == math.radians(28.0)
+    for k in range(int(60 * RATE), int(61 * RATE)):
+        shift.update(k / RATE, np.zeros(3), np.zeros(3), MEAN, k / RATE)
+    d = shift._estimator._x2 - math.radians(28.0)  # about 2.5 deg
+    assert math.degrees(d) > 2.0
+    expected = math.radians(28.0) + _garrote(d, math.radians(1.0))
+    assert shift.measured_angle == pytest.approx(expected, abs=1e-15)

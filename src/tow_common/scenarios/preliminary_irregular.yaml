@@ -52,3 +52,7 @@
                                         # associated with the winch itself" (see preliminary_winch)
     compensator:
       nominal_tow_angle_deg: 30.7       # the settled top angle of this tow (tow batch preliminary: steady)
+      angle_estimator: shift            # the rigorous laws: theta0 until the line's slow mean angle leaves it
+                                        # by > compensator.angle_shift_deg (1 deg); in this sea the measured
+                                        # angle makes them worse than Simplified in 4 of 5 seas
+                                        # (docs/results.md); -p ...:=measured for the paper's

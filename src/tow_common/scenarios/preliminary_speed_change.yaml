@@ -45,5 +45,6 @@
                                         # associated with the winch itself" (see preliminary_winch)
     compensator:
       nominal_tow_angle_deg: 30.7       # the settled top angle at the first speed (as in preliminary)
-      angle_estimator: mean             # the rigorous laws use the slow mean of the measured angle
+      angle_estimator: shift            # the rigorous laws: theta0 until the slow mean of the measured angle
+                                        # leaves it by > compensator.angle_shift_deg (1 deg), then that mean
                                         # (docs/compensation-laws.md); -p ...:=measured for the paper's
