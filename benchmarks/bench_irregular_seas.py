@@ -5,10 +5,11 @@ were not tuned on (issue 11: "within 1.3x of the ideal-winch area of the same la
 Every sea is ``preliminary_irregular`` (the preliminary tow, JONSWAP through the 25 m vessel's
 response operators) with ``motion.seed`` and the spectrum changed by ``-p``. Two winches: ``ideal``
 (``winch.model: ideal``) and ``drive``: ``preliminary_winch``'s sized drive (the scenario's
-``winch.*`` keys) with ``preliminary_winch``'s own controller settings as shipped. Three laws:
+``winch.*`` keys) with ``preliminary_winch``'s own controller settings as shipped. Four laws:
 ``simplified_sheave``, ``rigorous_sheave`` on the measured angle (the paper) and
 ``rigorous_sheave`` with ``compensator.angle_estimator: mean`` (the slow mean of the measured
-angle, docs/compensation-laws.md). Cells are the batch cores (``bench_compensation.run_cell``).
+angle) and with ``shift`` (theta0 until that mean leaves it by more than 1 deg; the scenario's
+own, docs/compensation-laws.md). Cells are the batch cores (``bench_compensation.run_cell``).
 
 Printed per sea: the uncompensated area, each law's area on both winches, the ratio drive/ideal,
 and whether each Rigorous variant is <= Simplified on the drive; then a summary line per criterion.
@@ -42,7 +43,7 @@ SEAS: list[tuple[str, list[str]]] = [
 ]
 LAWS: list[tuple[str, str, list[str]]] = [
     ("simplified", "simplified_sheave", []),
-    ("rigorous (measured)", "rigorous_sheave", []),
+    ("rigorous (measured)", "rigorous_sheave", ["compensator.angle_estimator:=measured"]),
     ("rigorous (mean)", "rigorous_sheave", ["compensator.angle_estimator:=mean"]),
     ("rigorous (shift)", "rigorous_sheave", ["compensator.angle_estimator:=shift"]),
 ]
