@@ -13,7 +13,12 @@ Controllers, all on the scenario's Table 3 DC motor with winch dynamics on (``-p
 
 * ``paper``: the paper's PD (``winch.feedforward: none``) and the measured angle, as shipped;
 * ``FF``: + velocity and acceleration feed-forward (``winch.feedforward: velocity_acceleration``);
-* ``FF+T``: + the line-tension torque feed-forward (``winch.tension_feedforward: true``).
+* ``FF+T``: + the line-tension torque feed-forward (``winch.tension_feedforward: true``);
+* ``ideal``: ``winch.model: ideal`` (the payout is the setpoint), for reference.
+
+Two floors per seed: the shipped one (``flume_stationary`` as it is, the paper's PD holding the
+drum at payout 0) and the floor held by the same controller as the row (``flume_stationary`` with
+the row's ``-p`` keys): the drum's give under the turbulent tension moves the floor too.
 
 Laws: Simplified Sheave, Rigorous Sheave on the measured angle and on the ``shift`` estimate
 (``compensator.angle_estimator: shift``, docs/compensation-laws.md). Also printed: the RMS of
@@ -42,6 +47,7 @@ CONTROLLERS: dict[str, list[str]] = {
     "paper": ["winch.feedforward:=none"],
     "FF": ["winch.feedforward:=velocity_acceleration"],
     "FF+T": ["winch.feedforward:=velocity_acceleration", "winch.tension_feedforward:=true"],
+    "ideal": ["winch.model:=ideal"],
 }
 LAWS: dict[str, tuple[str, list[str]]] = {
     "simplified": ("simplified_sheave", []),
@@ -57,6 +63,8 @@ def cells(seeds: int) -> list[Cell]:
         sd = [f"sim.seed:={seed}"]
         out.append(("flume_stationary", f"46|{seed}|floor", "none", sd))
         for ctrl, c_items in CONTROLLERS.items():
+            if ctrl != "paper":  # (the paper's floor is the shipped one)
+                out.append(("flume_stationary", f"46|{seed}|{ctrl}|floor", "none", sd + c_items))
             for law, (method, l_items) in LAWS.items():
                 out.append(("flume_46cm", f"46|{seed}|{ctrl}|{law}", method, sd + c_items + l_items))
     out.append(("flume_13cm", "13|0|floor", "none", ["motion.type:=stationary"]))
@@ -86,8 +94,11 @@ def report(results: Sequence[dict[str, Any]], seeds: int) -> str:
     by = {r["label"]: r for r in results}
     lines = [f"### flume_46cm over sim.seed 0-{seeds - 1} ({seeds} seeds), area / flume_stationary", "",
              "| controller | law | pooled ratio | per-seed ratio mean +- std (range) | <= simplified "
-             "(seeds) | drum - setpoint RMS mm |", "|---|---|---|---|---|---|"]
+             "(seeds) | drum - setpoint RMS mm | pooled ratio, floor of the same controller |",
+             "|---|---|---|---|---|---|---|"]
     floor = [by[f"46|{s}|floor"]["area_cm2"] for s in range(seeds)]
+    own_floor = {ctrl: sum(by[f"46|{s}|floor" if ctrl == "paper" else f"46|{s}|{ctrl}|floor"]["area_cm2"]
+                           for s in range(seeds)) for ctrl in CONTROLLERS}
     for ctrl in CONTROLLERS:
         simp = [by[f"46|{s}|{ctrl}|simplified"]["area_cm2"] for s in range(seeds)]
         for law in LAWS:
@@ -98,7 +109,10 @@ def report(results: Sequence[dict[str, Any]], seeds: int) -> str:
             wins = "-" if law == "simplified" else f"{won}/{seeds}"
             track = statistics.mean(by[f"46|{s}|{ctrl}|{law}"]["track_mm"] for s in range(seeds))
             lines.append(f"| {ctrl} | {law} | {sum(area) / sum(floor):.3f} | {statistics.mean(ratio):.3f} +- "
-                         f"{spread:.3f} ({min(ratio):.3f}-{max(ratio):.3f}) | {wins} | {track:.3f} |")
+                         f"{spread:.3f} ({min(ratio):.3f}-{max(ratio):.3f}) | {wins} | {track:.3f} | "
+                         f"{sum(area) / own_floor[ctrl]:.3f} |")
+    lines += ["", "Floor summed over the seeds, by the controller holding the drum: "
+              + ", ".join(f"{ctrl} {total:.4g} cm^2" for ctrl, total in own_floor.items())]
     f13 = by["13|0|floor"]["area_cm2"]
     lines += ["", f"### flume_13cm (no turbulence), floor {f13:.4g} cm^2", "",
               "| controller | law | area cm^2 | / floor | <= simplified | drum - setpoint RMS mm |",
