@@ -191,6 +191,30 @@ class AngleEstimator:
         return None if self._prev is None else self._prev[1]
 
     @property
+    def slow_mean(self) -> float | None:
+        """``mean``/``shift``: the slow mean ``x2`` of the measured angle, rad (None in ``measured``
+        or before the first sample)."""
+        return None if self.config.mode == "measured" or self._prev is None else self._x2
+
+    def describe(self) -> tuple[str, dict[str, str]]:
+        """What the estimate is, for ``/diagnostics``: a phrase and key values (deg)."""
+        mean = self.slow_mean
+        if mean is None:
+            return "", {}
+        values = {"angle_estimator": self.config.mode, "slow_mean_deg": f"{math.degrees(mean):.3f}"}
+        if self.config.mode == "mean":
+            return f" (slow mean, tau {self.time_constant or 0.0:.3g} s)", values
+        assert self.nominal is not None
+        off = math.degrees(mean - self.nominal)
+        band = math.degrees(self.config.dead_band)
+        values |= {"nominal_deg": f"{math.degrees(self.nominal):.3f}", "shift_deg": f"{off:.3f}"}
+        if abs(off) <= band:
+            return f" (nominal; the line's slow mean is {off:+.2f} deg off it, within {band:g} deg)", values
+        return (f" (shifted: the line's slow mean is {off:+.2f} deg off the nominal "
+                f"{math.degrees(self.nominal):.2f} deg; compensator.nominal_tow_angle_deg is out of date)",
+                values)
+
+    @property
     def rate(self) -> float:
         """Its rate, rad/s (the ``measured`` mode: the difference quotient of the last interval)."""
         return self._rate

@@ -273,7 +273,9 @@ class Compensator:
         self._theta = theta
         if self._reference is None:
             self._reference = theta
-        self._angle_status = ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg", {"angle_rad": f"{theta:.9g}"})
+        phrase, values = self._estimator.describe()
+        self._angle_status = ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg{phrase}",
+                                {"angle_rad": f"{theta:.9g}", **values})
         return []
 
     def observe_velocity(self, stamp: float, velocity: Sequence[float] | np.ndarray) -> list[Health]:

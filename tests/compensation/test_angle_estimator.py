@@ -14,6 +14,7 @@ import math
 import numpy as np
 import pytest
 
+from tow_common.health import Health, Level
 from tow_common.scenario import ScenarioError
 from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig, WavePeriod
 from tow_compensation.compensation_laws import LawGeometry, rigorous_sheave
@@ -253,3 +254,23 @@ def test_compensator_rigorous_sheave_with_shift_is_simplified_sheave_in_a_steady
     assert math.degrees(d) > 2.0
     expected = math.radians(28.0) + _garrote(d, math.radians(1.0))
     assert shift.measured_angle == pytest.approx(expected, abs=1e-15)
+
+
+def test_the_angle_status_says_whether_the_shift_estimate_is_on_the_nominal_angle() -> None:
+    """/diagnostics: an operator sees the slow mean's offset, and is told when theta0 is out of date."""
+    comp = Compensator.from_params({"compensator.nominal_tow_angle_deg": 30.0,
+                                    "compensator.angle_estimator": "shift",
+                                    "compensator.wave_period": 5.0}, "rigorous_sheave")
+
+    def angle_status(t: float, angle: float) -> Health:
+        setpoint = comp.update(t, np.zeros(3), np.zeros(3), angle, t)
+        return next(h for h in setpoint.health if h.name.endswith("tow/angle"))
+
+    status = angle_status(0.0, math.radians(30.4))
+    assert status.level == Level.OK and "nominal; the line's slow mean is +0.40 deg off it" in status.message
+    assert status.values["shift_deg"] == "0.400" and status.values["angle_estimator"] == "shift"
+    for k in range(1, int(60 * RATE)):
+        status = angle_status(k / RATE, math.radians(36.0))
+    assert status.level == Level.OK
+    assert "shifted: the line's slow mean is +6.00 deg off the nominal 30.00 deg" in status.message
+    assert "compensator.nominal_tow_angle_deg" in status.message
