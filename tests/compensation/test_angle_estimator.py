@@ -13,6 +13,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tow_common.health import Health, Level
 from tow_common.scenario import ScenarioError
@@ -274,3 +276,30 @@ def test_the_angle_status_says_whether_the_shift_estimate_is_on_the_nominal_angl
     assert status.level == Level.OK
     assert "shifted: the line's slow mean is +6.00 deg off the nominal 30.00 deg" in status.message
     assert "compensator.nominal_tow_angle_deg" in status.message
+
+
+@settings(max_examples=60, deadline=None, derandomize=True)
+@given(
+    nominal_deg=st.floats(10.0, 70.0),
+    band_deg=st.floats(0.0, 3.0),
+    offset_deg=st.floats(-10.0, 10.0),
+    whip_deg=st.floats(0.0, 5.0),
+    period=st.floats(2.0, 15.0),
+)
+def test_shift_lies_between_theta0_and_the_slow_mean_within_the_band(
+    nominal_deg: float, band_deg: float, offset_deg: float, whip_deg: float, period: float
+) -> None:
+    """Whatever the tow: the estimate is never farther than delta from the slow mean, never on the
+    far side of it from theta0, and never beyond the slow mean's own excursion."""
+    nominal, band = math.radians(nominal_deg), math.radians(band_deg)
+    est = AngleEstimator(AngleEstimatorConfig(mode="shift", wave_period=period, dead_band=band), nominal)
+    w = 2 * math.pi / period
+    for k in range(0, int(40 * RATE), 7):
+        tk = k / RATE
+        ramp = math.radians(offset_deg) * min(tk / 10.0, 1.0)  # the mean moves over 10 s
+        m = nominal + ramp + math.radians(whip_deg) * math.sin(w * tk)
+        theta = est.update(tk, m)
+        mean = est.slow_mean
+        assert mean is not None
+        assert abs(theta - mean) <= band + 1e-12
+        assert min(nominal, mean) - 1e-12 <= theta <= max(nominal, mean) + 1e-12
