@@ -12,7 +12,7 @@ import math
 
 import numpy as np
 import pytest
-from test_sim_static_envelope import _equilibrium_residual
+from equilibrium import equilibrium_residual
 
 from tow_bringup.batch import run_batch
 from tow_common.scenario import load_scenario
@@ -29,7 +29,7 @@ def test_deep_tow_settles_in_equilibrium_and_its_steady_tow_is_mesh_converged() 
     steady = {}
     for links in (10, 20, 40):
         model = _model(links)
-        assert _equilibrium_residual(model) < 1e-8
+        assert equilibrium_residual(model) < 1e-8
         assert model.cable_out == pytest.approx(1500.0, rel=1e-12)
         steady[links] = model.steady
     ref = steady[40]

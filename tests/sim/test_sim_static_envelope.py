@@ -19,9 +19,9 @@ import math
 
 import numpy as np
 import pytest
+from equilibrium import equilibrium_residual
 from scipy.optimize import brentq
 
-from tow_sim.cable_dynamics import compute_forces
 from tow_sim.tow_model import TowModel
 
 
@@ -53,20 +53,6 @@ def _critical_angle_deg(model: TowModel) -> float:
                                1e-9, math.pi / 2 - 1e-9))
 
 
-def _equilibrium_residual(model: TowModel) -> float:
-    """max_j |F_j + T_j t_j - T_{j-1} t_{j-1}| / max T over the free nodes (at rest)."""
-    x, L, T = model.node_positions, model.link_lengths, model.tensions
-    n = L.size
-    F = np.zeros_like(x)
-    compute_forces(x, np.zeros_like(x), L, 0.0, model._par, model._prof_d, model._prof_f,
-                   np.zeros(3), F, np.zeros((n + 1, 3, 3)), np.empty((n + 1, 3, 3)))
-    t = np.diff(x, axis=0) / L[:, None]
-    res = F.copy()
-    res[:-1] += T[:, None] * t
-    res[1:] -= T[:, None] * t
-    return float(np.max(np.linalg.norm(res[1:], axis=1)) / np.max(T))
-
-
 @pytest.mark.parametrize("links", [10, 20, 60, 160])
 @pytest.mark.parametrize("cd_tangential", [0.0, 0.008])
 def test_bare_cable_static_shape_is_the_critical_angle(links: int, cd_tangential: float) -> None:
@@ -80,7 +66,7 @@ def test_bare_cable_static_shape_is_the_critical_angle(links: int, cd_tangential
     upper = angles[: links // 2]
     assert np.max(np.abs(upper - phi)) < 1e-4
     assert model.steady.top_angle_deg == pytest.approx(phi, abs=1e-4)
-    assert _equilibrium_residual(model) < 1e-9
+    assert equilibrium_residual(model) < 1e-9
 
 
 @pytest.mark.parametrize("links", [10, 40, 160])
@@ -98,7 +84,7 @@ def test_neutral_towed_array_settles_at_the_critical_angle(links: int, excess: f
     phi = _critical_angle_deg(model)
     angles = _link_angles_deg(model.node_positions)
     assert np.max(np.abs(angles[: links // 2] - phi)) < 1e-3
-    assert _equilibrium_residual(model) < 1e-9
+    assert equilibrium_residual(model) < 1e-9
     assert model.steady.depth_m > 15.0
 
 
@@ -113,7 +99,7 @@ def test_short_and_long_lines_settle(length: float, links: int) -> None:
                            "flow.speed": 4.0, "sheave.height_above_waterline": -0.5})
         model = TowModel.from_params(p)
         assert np.linalg.norm(model.node_positions[0] - np.zeros(3)) < 1e-9 * length
-        assert _equilibrium_residual(model) < 1e-8
+        assert equilibrium_residual(model) < 1e-8
         assert model.cable_out == pytest.approx(length, rel=1e-12)
 
 
