@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import math
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
 
 from diagnostic_msgs.msg import DiagnosticArray
@@ -90,6 +90,11 @@ def no_fault(_t: float, sample: Sample) -> Sample:
     return sample
 
 
+def nodes_of(status_names: Iterable[str]) -> set[str]:
+    """The node names of ``/diagnostics`` status names (``"node: status"``)."""
+    return {name.split(":", 1)[0] for name in status_names}
+
+
 @dataclass
 class Record:
     """What came back: setpoints ``(arrival s, stamp s, payout m, rate m/s)`` and statuses
@@ -125,7 +130,7 @@ class Record:
         :attr:`nodes` and a compensator heard; :attr:`drum_only` statuses aside."""
         for when in (t, t + grace):
             levels = self.levels_at(when)
-            heard = {name.split(":", 1)[0] for name in levels}
+            heard = nodes_of(levels)
             if not set(self.nodes) <= heard or len(heard - set(self.nodes)) < 1:
                 return False
             if max(level for name, level in levels.items() if name not in self.drum_only) != OK:
@@ -248,7 +253,7 @@ class ShipScript(ProbeNode):
         first seconds of a test count as not-OK."""
 
         def up() -> bool:
-            heard = {name.split(":", 1)[0] for _, name, _, _ in self.record.statuses}
+            heard = nodes_of(name for _, name, _, _ in self.record.statuses)
             return (self.node.count_subscribers(self.topic) >= 1
                     and self.node.count_publishers("/winch/setpoint") >= 1
                     and set(self.record.nodes) <= heard)
