@@ -1,9 +1,11 @@
-"""Test-suite wide set-up: host-only DDS for every process, and one ROS_DOMAIN_ID per test."""
+"""Test-suite wide set-up: host-only DDS for every process, one ROS_DOMAIN_ID per test, and a
+SIGINT the child processes can receive."""
 
 from __future__ import annotations
 
 import itertools
 import os
+import signal
 from collections.abc import Iterator
 
 import pytest
@@ -11,6 +13,14 @@ import pytest
 from tow_common.middleware import apply_host_only
 
 apply_host_only()
+
+# A shell without job control starts a background command with SIGINT ignored, and an ignored
+# signal stays ignored across exec: every node and CLI the tests start would then ignore the
+# SIGINT by which the tests stop them (Ctrl-C), and Python would not install its KeyboardInterrupt
+# handler in them. Seen when the suite ran as `cmd &` from a script: `tow launch --live` and
+# `tow sweep` ran on after SIGINT. With a handler here the children start with SIGINT at default.
+if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
+    signal.signal(signal.SIGINT, signal.default_int_handler)
 
 _counter = itertools.count()
 
