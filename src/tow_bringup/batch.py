@@ -120,13 +120,13 @@ def simulate(
     tension = 0.0  # line tension the winch knows, N: none until the first /tow/angle
     for k in range(steps + 1):
         t = loop.t
-        ship = motion.state(t)  # /ship/pose(t_k)
-        quaternion = quaternion_from_attitude(ship.attitude)
-        sample, problems = to_sheave.on_pose(t, ship.position, quaternion)
+        position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
+        quaternion = quaternion_from_attitude(attitude)
+        sample, problems = to_sheave.on_pose(t, position, quaternion)
         if sample is None:
             raise ScenarioError(f"ship motion at t = {t:.3f} s refused: {problems[0].message}")
         disp, vel = sample.displacement, sample.velocity
-        loop.on_pose(t, ship.position, quaternion)
+        loop.on_pose(t, position, quaternion)
         out = loop.outputs()  # /towfish/pose(t_k), /tow/angle(t_k) (angle, top tension as effort)
         trace.note(out.events)
         if out.angle is not None:

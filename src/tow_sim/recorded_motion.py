@@ -95,6 +95,11 @@ class RecordedMotion:
     def duration(self) -> float:
         return float(self.t[-1])
 
+    def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """``(position, attitude)`` (m, rad) at ``t`` s: those of :meth:`state`, alone."""
+        tt = float(min(max(t, 0.0), self.t[-1]))
+        return self._pos(tt), self._att(tt)  # type: ignore[attr-defined]
+
     def state(self, t: float) -> ShipState:
         """Interpolated ship state at ``t`` s since the start of the recording."""
         tt = float(min(max(t, 0.0), self.t[-1]))

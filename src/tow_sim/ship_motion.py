@@ -166,6 +166,17 @@ class ShipMotion:
         """Motion at time ``t`` s."""
         return self.trajectory(np.array([float(t)])).state(0)
 
+    def pose(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(position, attitude)`` at time ``t`` s: :meth:`state`'s ``position`` (m) and
+        ``attitude`` (rad) alone, bit for bit (the same operations on the same one-sample phasor
+        as :meth:`trajectory`), without the derivatives and body rates a ``/ship/pose`` does not
+        carry (``tow batch`` runs it every step)."""
+        if self.omega.size == 0:
+            return np.zeros(3), np.zeros(3)
+        phasor = np.exp(1j * np.outer(np.array([float(t)]), self.omega))  # (1, M)
+        q = np.real(phasor @ self.coeff.T)[0]
+        return q[:3].copy(), q[3:].copy()
+
 
 def _sinusoid_params(p: Params) -> dict[str, np.ndarray]:
     amp = np.zeros(6)
