@@ -132,15 +132,15 @@ def simulate(
         if out.angle is not None:
             angle, angle_stamp, tension = out.angle, t, float(out.tension or 0.0)
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
-        winch.advance(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver);
-        # the tension's stamp is the load cell's for the tension feed-forward
+        winch.run_to(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver's
+        # advance); the tension's stamp is the load cell's for the tension feed-forward
         winch.command(setpoint.payout, setpoint.rate, t)
-        state = winch.state()  # what winch_driver publishes as /winch/state(t_k)
-        loop.on_winch(t, state.payout, state.rate)
+        payout, rate = winch.reading()  # what winch_driver publishes as /winch/state(t_k)
+        loop.on_winch(t, payout, rate)
         trace.t.append(t)
         trace.body.append(np.asarray(out.body_position, dtype=float))
         trace.sheave.append(disp)
-        trace.payout.append(state.payout)
+        trace.payout.append(payout)
         trace.setpoint.append(setpoint.payout)
         trace.angle.append(float(loop.model.top_angle))
         trace.tension.append(float(loop.model.top_tension))

@@ -403,6 +403,20 @@ class Winch:
         sample, for the tension feed-forward; None: no measurement): each tick uses the newest
         sample stamped at or before it, if at most ``winch.tension_timeout`` s old.
         """
+        self._run(t_end, line_tension_n, tension_stamp)
+        state = self.state()
+        self._events = {}
+        return state
+
+    def run_to(self, t_end: float, line_tension_n: float = 0.0,
+               tension_stamp: float | None = None) -> None:
+        """:meth:`advance` for a caller that does not use the state there: the same ticks and the
+        same start of a new health period, without building the :class:`WinchState` (s, N, s)."""
+        self._run(t_end, line_tension_n, tension_stamp)
+        self._events = {}
+
+    def _run(self, t_end: float, line_tension_n: float, tension_stamp: float | None) -> None:
+        """The ticks of :meth:`advance`."""
         if not math.isfinite(line_tension_n):
             self._event("tension_invalid")
             line_tension_n = 0.0
@@ -417,6 +431,22 @@ class Winch:
         elif t_end > self._t:
             t0, dt = self._t0, self._dt
             next_tick = t0 + (self._ticks + 1) * dt
+            if self._ticks_repeat():
+                # ideal winch tracking without extrapolation or tension feed-forward: every tick
+                # sets the reference to the (already clamped) target, the same values each time,
+                # and there is no plant to integrate; only the stale check depends on the tick's
+                # time, and it is monotonic in it. So when the last tick due is not stale, the
+                # ticks before it change nothing that it does not set again: run only that one.
+                n, last, upcoming = 0, None, next_tick
+                while upcoming <= t_end + 1e-9:
+                    n, last = n + 1, upcoming
+                    upcoming = t0 + (self._ticks + n + 1) * dt  # as the loop below steps it
+                if last is not None and (self._last_valid_t is None or
+                                         last - self._last_valid_t <= self.config.setpoint_timeout + 1e-9):
+                    self._ticks += n
+                    self._t = last
+                    self._tick(last)
+                    next_tick = upcoming
             while next_tick <= t_end + 1e-9:
                 self._plant(next_tick - self._t, line_tension_n)
                 self._t = next_tick
@@ -426,11 +456,23 @@ class Winch:
             if t_end > self._t:
                 self._plant(t_end - self._t, line_tension_n)
                 self._t = t_end
-        state = self.state()
-        self._events = {}
-        return state
+
+    def _ticks_repeat(self) -> bool:
+        """True when a control tick's effect does not depend on the ticks before it (all but the
+        stale check): an ``ideal`` winch (no plant, no encoder) in TRACK mode whose reference does
+        not move along the setpoint's rate (no feed-forward) and reads no tension samples."""
+        return (self.ideal and self._mode == Mode.TRACK and not self._extrapolate
+                and not self.config.tension_feedforward)
 
     # --- read-out --------------------------------------------------------------------------
+
+    def reading(self) -> tuple[float, float]:
+        """``(payout, rate)`` of :meth:`state` now (m, m/s: the encoder's, or the reference for
+        ``ideal``), without building its health and the plant's truth."""
+        if self.ideal:
+            return self._ref, self._ref_rate
+        assert self.backend is not None
+        return self.backend.read_encoder() * self._q, self._window_rate()
 
     def state(self) -> WinchState:
         """The state now, with health covering the events since the last ``advance``."""
