@@ -130,29 +130,26 @@ def _pack_parameters(cfg: TowConfig) -> np.ndarray:
     return par
 
 
-def _hermite(p0: Any, p1: Any, m0: Any, m1: Any) -> np.ndarray:
-    """Monomial coefficients ``c`` (4, ...) of the cubic with ``c(0) = p0``, ``c(1) = p1``,
-    ``c'(0) = m0``, ``c'(1) = m1`` (``m`` = velocity x span): ``p(u) = c0 + c1 u + c2 u^2 +
-    c3 u^3``, i.e. ``c2 = 3 (p1 - p0) - 2 m0 - m1``, ``c3 = 2 (p0 - p1) + m0 + m1``. Runs once
-    per lockstep step on 3-vectors, so it avoids numpy's per-call overhead where it can."""
-    if isinstance(p0, float | int) and isinstance(p1, float | int):
-        d = float(p1) - float(p0)
-        a, b = float(m0), float(m1)
-        return np.array((float(p0), a, 3.0 * d - 2.0 * a - b, -2.0 * d + a + b))
-    c = np.empty((4, *np.shape(p0)))
-    c[0] = p0
-    c[1] = m0
-    d = np.subtract(p1, p0)
-    c[2] = 3.0 * d - 2.0 * np.asarray(m0) - m1
-    c[3] = -2.0 * d + m0 + m1
-    return c
+def _hermite_floats(
+    p0: list[float], p1: list[float], m0: list[float], m1: list[float]
+) -> tuple[list[float], list[float], list[float], list[float]]:
+    """Monomial coefficients, rows ``c0..c3`` (plain floats, one per component), of the cubic with
+    ``c(0) = p0``, ``c(1) = p1``, ``c'(0) = m0``, ``c'(1) = m1`` (``m`` = velocity x span):
+    ``p(u) = c0 + c1 u + c2 u^2 + c3 u^3``, i.e. ``c2 = 3 (p1 - p0) - 2 m0 - m1``,
+    ``c3 = 2 (p0 - p1) + m0 + m1``. Runs twice per lockstep step, on 3-vectors and scalars, so it
+    avoids numpy's per-call overhead; each element is the same IEEE operations, in the same order,
+    as the elementwise numpy expressions it replaced, so the coefficients are bit for bit theirs."""
+    c2, c3 = [], []
+    for a, b, u, w in zip(p0, p1, m0, m1, strict=True):
+        d = b - a
+        c2.append(3.0 * d - 2.0 * u - w)
+        c3.append(-2.0 * d + u + w)
+    return list(p0), list(m0), c2, c3
 
 
-def _peak_acceleration(c: np.ndarray, span: float) -> float:
+def _peak_from_rows(c2: list[float], c3: list[float], span: float) -> float:
     """Largest ``|d^2 p/dt^2|`` of the cubic over the step (linear in u: at an end), m/s^2:
-    ``2 c2 / span^2`` at the start, ``(2 c2 + 6 c3) / span^2`` at the end."""
-    c2 = np.ravel(c[2]).tolist()
-    c3 = np.ravel(c[3]).tolist()
+    ``2 c2 / span^2`` at the start, ``(2 c2 + 6 c3) / span^2`` at the end (rows as plain floats)."""
     a0 = math.sqrt(sum(x * x for x in c2))
     a1 = math.sqrt(sum((2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)))
     return max(2.0 * a0, a1) / (span * span)
@@ -584,19 +581,24 @@ class TowModel:
             raise ValueError(f"t_end {t_end} s is before the model time {self._t} s")
         if span <= 1e-12:
             return
-        s0 = self._sheave
-        p1 = np.array((px, py, pz))
+        s0 = self._sheave.tolist()
+        p1 = [px, py, pz]
         # C1 inputs over the step: cubic Hermite from (position, velocity) at the start to the
-        # target with the step's difference quotient as the end velocity (module docstring)
-        sheave_rate = (p1 - s0) / span
-        S = _hermite(s0, p1, span * self._sheave_rate, span * sheave_rate)
+        # target with the step's difference quotient as the end velocity (module docstring);
+        # on plain floats (this runs every step; _hermite_floats says why it is the same)
+        rate1 = [(b - a) / span for a, b in zip(s0, p1, strict=True)]
+        S_rows = _hermite_floats(s0, p1, [span * r for r in self._sheave_rate.tolist()],
+                                 [span * r for r in rate1])
+        S = np.array(S_rows)
         payout_rate_dq = (payout - self._payout) / span
         restore = min(self._pending, RESTORE_RATE * span)
-        Q = _hermite(0.0, payout - self._payout, span * self._payout_rate_dq,
-                     span * payout_rate_dq)
+        Q_rows = _hermite_floats([0.0], [payout - self._payout], [span * self._payout_rate_dq],
+                                 [span * payout_rate_dq])
+        Q = np.array([row[0] for row in Q_rows])
         Q[1] += restore  # the merge's pay-back, linear (at most RESTORE_RATE)
         # stability: the tensions now plus the inertia the step's input accelerations add
-        accel = _peak_acceleration(S, span) + _peak_acceleration(Q, span)
+        accel = (_peak_from_rows(S_rows[2], S_rows[3], span)
+                 + _peak_from_rows(Q_rows[2], Q_rows[3], span))
         dt_max = min(self.cfg.dt, self.cfg.stability_safety * self.stability_step(accel))
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         if nsteps > MAX_SUBSTEPS:
@@ -604,7 +606,7 @@ class TowModel:
                 self._t,
                 f"the step to t={t_end:.6f} s asks the tow point and payout for "
                 f"{accel:.3g} m/s^2, which needs {nsteps} integrator steps of {dt_max:.2e} s "
-                f"(limit {MAX_SUBSTEPS}): sheave {np.array2string(p1, precision=3)} m, "
+                f"(limit {MAX_SUBSTEPS}): sheave {np.array2string(np.array(p1), precision=3)} m, "
                 f"payout {payout:.3f} m",
             )
         dt = span / nsteps
@@ -619,9 +621,9 @@ class TowModel:
             self._restore(saved)
             raise
         self._t = t_end
-        self._sheave = p1
+        self._sheave = np.array(p1)
         self._sheave_vel = np.array((vx, vy, vz))
-        self._sheave_rate = sheave_rate
+        self._sheave_rate = np.array(rate1)
         self._payout_rate_dq = payout_rate_dq
         self._pending -= restore
         self._l0_base = float(self._L[0]) - payout + self._pending
