@@ -97,6 +97,11 @@ MAX_ANGULAR_RATE = math.radians(2000.0)
 #: Largest quaternion component the norm check is computed for (its square would overflow).
 _MAX_QUATERNION_COMPONENT = 1e150
 
+#: Field names of a pose sample, in the order :meth:`ImuToSheave.on_pose` checks them.
+_POSE_FIELDS = (
+    *(f"pose.position.{a}" for a in "xyz"),
+    *(f"pose.orientation.{a}" for a in "xyzw"),
+)
 #: Field names of an IMU sample, in the order :meth:`ImuToSheave.on_imu` checks them.
 _IMU_FIELDS = (
     *(f"orientation.{a}" for a in "xyzw"),
@@ -177,6 +182,9 @@ class ImuToSheave:
         self._heave_status: HeaveStatus | None = None  # what _heave_health was built from
         self._heave_health: Health | None = None
         self._heading_ref: float | None = None
+        #: Rz(-heading) of :meth:`_heading` when that does not depend on the input, else None
+        self._rh_fixed = {"input": rot_z(-0.0), "fixed": rot_z(-config.heading_mean)}.get(
+            config.heading_mode)
         self._last_t: float | None = None
         self._last: SheaveSample | None = None
         self._status: Health | None = ok(config.topic, "waiting for the first message")  # None: ok
@@ -194,20 +202,21 @@ class ImuToSheave:
     ) -> tuple[SheaveSample | None, list[Health]]:
         """A ``/ship/pose``: CG displacement (m, x y z) and orientation quaternion (x, y, z, w)."""
         pos, q = _floats(position, 3), _floats(orientation, 4)
-        fields = {f"pose.position.{a}": v for a, v in zip("xyz", pos, strict=True)}
-        fields.update({f"pose.orientation.{a}": v for a, v in zip("xyzw", q, strict=True)})
+        fields = dict(zip(_POSE_FIELDS, (*pos, *q), strict=True))
         bad = self._admit(stamp, fields, q, "pose.orientation")
         if bad:
             return self._reject(stamp, bad)
         R_in = rotation_from_quaternion(q)
         ref = self._heading(stamp, R_in)
-        Rh = rot_z(-ref)
+        # Rz(-heading): made once when the heading reference is a constant (modes input, fixed)
+        Rh = self._rh_fixed if self._rh_fixed is not None else rot_z(-ref)
         R = Rh @ R_in
-        d = displacement_from_rotation(Rh @ np.asarray(pos), R, self._s)
+        p = Rh @ np.asarray(pos)
+        d = displacement_from_rotation(p, R, self._s)
         if self._last_t is not None and stamp - self._last_t > self.config.timeout:
             self._history.clear()
         self._history.append((stamp, d))
-        return self._emit(stamp, d, _backward_derivative(self._history), Rh @ np.asarray(pos))
+        return self._emit(stamp, d, _backward_derivative(self._history), p)
 
     def on_imu(
         self,
@@ -411,6 +420,10 @@ def _backward_derivative(history: deque[tuple[float, Vector]]) -> Vector:
     rejects a non-finite result."""
     if len(history) < 2:
         return np.zeros(3)
+    try:  # on plain floats: the same IEEE operations, in the same order, as the numpy form below
+        return np.array(_derivative_floats(history))
+    except ZeroDivisionError:  # a step of 0 after underflow: numpy's quiet inf and NaN, as always
+        pass
     with np.errstate(over="ignore", divide="ignore", invalid="ignore"):
         if len(history) == 2:
             (t0, d0), (t1, d1) = history
@@ -419,3 +432,19 @@ def _backward_derivative(history: deque[tuple[float, Vector]]) -> Vector:
         h0, h1 = t1 - t0, t2 - t1
         return (d2 * (2 * h1 + h0) / (h1 * (h1 + h0)) - d1 * (h1 + h0) / (h1 * h0)
                 + d0 * h1 / (h0 * (h1 + h0)))
+
+
+def _derivative_floats(history: deque[tuple[float, Vector]]) -> list[float]:
+    """:func:`_backward_derivative` of 2 or 3 samples one component at a time, each the same
+    expression as the numpy one (so bit for bit the same); ZeroDivisionError where numpy would
+    divide by zero."""
+    if len(history) == 2:
+        (t0, d0), (t1, d1) = history
+        return [(b - a) / (t1 - t0) for a, b in zip(d0.tolist(), d1.tolist(), strict=True)]
+    (t0, d0), (t1, d1), (t2, d2) = history
+    h0, h1 = t1 - t0, t2 - t1
+    w2, v2 = (2 * h1 + h0), (h1 * (h1 + h0))
+    w1, v1 = (h1 + h0), (h1 * h0)
+    v0 = (h0 * (h1 + h0))
+    return [x2 * w2 / v2 - x1 * w1 / v1 + x0 * h1 / v0
+            for x0, x1, x2 in zip(d0.tolist(), d1.tolist(), d2.tolist(), strict=True)]
