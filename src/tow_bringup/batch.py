@@ -143,7 +143,8 @@ def simulate(
         trace.payout.append(payout)
         trace.setpoint.append(setpoint.payout)
         trace.angle.append(float(loop.model.top_angle))
-        trace.tension.append(float(loop.model.top_tension))
+        assert out.tension is not None  # set while the model runs (a failed step raised above)
+        trace.tension.append(out.tension)  # the model's top tension at t_k, as outputs() read it
         if k == steps:
             break
         if not loop.step():
