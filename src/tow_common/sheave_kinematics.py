@@ -232,6 +232,33 @@ def sheave_displacement(position: ArrayLike, attitude: ArrayLike, offset: ArrayL
     return displacement_from_rotation(position, rotation(attitude), offset)
 
 
+def sheave_displacements(positions: ArrayLike, attitudes: ArrayLike, offset: ArrayLike) -> Matrix:
+    """:func:`sheave_displacement` of each row of ``positions`` (N, 3) m and ``attitudes`` (N, 3)
+    rad: (N, 3) m. The same ``math.cos``/``math.sin``, the same matrices and the same 3x3
+    products in the same order (numpy's stacked matmul runs the one-matrix kernel on each row),
+    so each row is bit for bit the one-sample function's, at a fraction of its per-call cost."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+    att = np.asarray(attitudes, dtype=float).reshape(-1, 3)
+    off = _vec3(offset, "offset")
+    R = (_rot_stack(att[:, 2], 2) @ _rot_stack(att[:, 1], 1)) @ _rot_stack(att[:, 0], 0)
+    return pos + R @ off - off
+
+
+def _rot_stack(angles: Vector, axis: int) -> Matrix:
+    """(N, 3, 3): :func:`rot_x` (axis 0), :func:`rot_y` (1) or :func:`rot_z` (2) of each angle."""
+    c = np.array([math.cos(a) for a in angles.tolist()])
+    s = np.array([math.sin(a) for a in angles.tolist()])
+    R = np.zeros((c.size, 3, 3))
+    i, j = [k for k in range(3) if k != axis]  # the plane it turns: (y, z), (x, z) or (x, y)
+    R[:, axis, axis] = 1.0
+    R[:, i, i] = c
+    R[:, j, j] = c
+    sign = -1.0 if axis == 1 else 1.0  # rot_y has +s above the diagonal, the others below
+    R[:, i, j] = -sign * s
+    R[:, j, i] = sign * s
+    return R
+
+
 def displacement_from_rotation(position: ArrayLike, R: ArrayLike, offset: ArrayLike) -> Vector:
     """:func:`sheave_displacement` with the attitude given as its rotation matrix ``R``."""
     off = _vec3(offset, "offset")

@@ -38,7 +38,7 @@ from typing import Any
 import numpy as np
 
 from tow_common.health import Health, Level
-from tow_common.sheave_kinematics import sheave_displacement
+from tow_common.sheave_kinematics import sheave_displacements
 from tow_sim import hydrodynamics as hd
 from tow_sim.build_up import build_up_factor
 from tow_sim.cable_dynamics import (
@@ -185,6 +185,8 @@ class TowModel:
         self._steady: SteadyTow | None = None
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
+        #: the last static solution: (its inputs' bytes, node positions, tensions)
+        self._static: tuple[tuple[bytes, ...], np.ndarray, np.ndarray] | None = None
         self.settle()
         self._check_submerged()
 
@@ -215,8 +217,7 @@ class TowModel:
             times = np.arange(0.0, TAUT_CHECK_S + 0.5 * TAUT_CHECK_DT, TAUT_CHECK_DT)
             traj = ShipMotion.from_params(p).trajectory(times)
             offset = np.array(model.cfg.sheave_offset, dtype=float)
-            disp = np.array([sheave_displacement(traj.position[i], traj.attitude[i], offset)
-                             for i in range(times.size)])
+            disp = sheave_displacements(traj.position, traj.attitude, offset)
             if build_up > 0.0:  # the motion as the sim applies it (tow_sim.build_up)
                 r = np.array([build_up_factor(float(t), build_up)[0] for t in times])
                 disp = disp[0] + r[:, None] * (disp - disp[0])
@@ -381,10 +382,18 @@ class TowModel:
     # ---- set-up ------------------------------------------------------------------------------
     def settle(self) -> SteadyTow:
         """Put the cable at its static towed shape for the current sheave and payout."""
-        try:
-            x, T = solve_static(self._sheave, self._L, self._par, self._prof_d, self._prof_f)
-        except StaticSolveError as exc:
-            raise SimulationBlowUp(self._t, f"static solver: {exc}") from exc
+        # solve_static is a pure function of these arrays: the solution of the same bytes is
+        # reused (SimLoop settles the model that __init__ has just settled)
+        key = tuple(a.tobytes() for a in (self._sheave, self._L, self._par, self._prof_d,
+                                          self._prof_f))
+        if self._static is not None and self._static[0] == key:
+            x, T = self._static[1].copy(), self._static[2].copy()
+        else:
+            try:
+                x, T = solve_static(self._sheave, self._L, self._par, self._prof_d, self._prof_f)
+            except StaticSolveError as exc:
+                raise SimulationBlowUp(self._t, f"static solver: {exc}") from exc
+            self._static = (key, x.copy(), T.copy())
         self._x = x
         self._v = np.zeros_like(x)
         self._sheave_vel = np.zeros(3)

@@ -167,3 +167,13 @@ def test_paper_figure7_sheave_path() -> None:
     # the paper's Figure 7 quotes about 1.5 m tall and 0.75 m wide
     assert pp_z == pytest.approx(1.5, rel=0.05)
     assert pp_x == pytest.approx(0.75, rel=0.05)
+
+
+def test_sheave_displacements_are_the_one_sample_function_bit_for_bit():
+    rng = np.random.default_rng(7)
+    positions = rng.standard_normal((500, 3))
+    attitudes = rng.uniform(-1.5, 1.5, (500, 3))
+    attitudes[::7] = 0.0  # signed zeros in the matrices too
+    offset = np.array([-5.5, 0.3, 2.5])
+    one = np.array([sk.sheave_displacement(p, a, offset) for p, a in zip(positions, attitudes, strict=True)])
+    assert sk.sheave_displacements(positions, attitudes, offset).tobytes() == one.tobytes()
