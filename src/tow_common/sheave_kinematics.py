@@ -157,7 +157,7 @@ def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
 
 def quaternion_from_attitude(attitude: ArrayLike) -> Vector:
     """Quaternion (x, y, z, w) of attitude (roll, pitch, yaw) rad, intrinsic Z-Y-X."""
-    roll, pitch, yaw = _vec3(attitude, "attitude") * 0.5
+    roll, pitch, yaw = (0.5 * a for a in _vec3(attitude, "attitude").tolist())  # plain floats
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)

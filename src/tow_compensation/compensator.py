@@ -184,7 +184,7 @@ def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
 
 
 def _fields(vec: np.ndarray) -> dict[str, float]:
-    return {name: float(v) for name, v in zip(VECTOR_FIELDS, vec, strict=True)}
+    return dict(zip(VECTOR_FIELDS, np.asarray(vec, dtype=float).tolist(), strict=True))
 
 
 class Compensator:
