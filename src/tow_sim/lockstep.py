@@ -196,7 +196,8 @@ class SheaveTrack:
     def update(self, stamp: float, position: Vector, quaternion: Vector) -> Health | None:
         """Take a pose (CG displacement m, quaternion x,y,z,w); a Health if it is refused."""
         pos = np.asarray(position, dtype=float)
-        if pos.shape != (3,) or not np.all(np.isfinite(pos)) or not math.isfinite(stamp):
+        if (pos.shape != (3,) or not all(math.isfinite(x) for x in pos.tolist())
+                or not math.isfinite(stamp)):
             return Health(
                 "ship pose",
                 Level.WARN,

@@ -340,7 +340,7 @@ class TowModel:
     @property
     def cable_out(self) -> float:
         """Cable length between the sheave and the body, m."""
-        return float(np.sum(self._L))
+        return float(self._L.sum())  # (np.sum's own reduction, without its dispatch)
 
     @property
     def payout(self) -> float:
