@@ -40,7 +40,12 @@ centred on its mean and rotated so the ellipse's major axis is horizontal, paper
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
+from collections.abc import Iterator
+from contextlib import contextmanager
+from contextvars import ContextVar
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -326,10 +331,63 @@ def _khachiyan(
     return u, p.T @ u, float(up)
 
 
+class _KeptAnswers:
+    """The answers of :func:`_mvee_small` kept while one search runs (:func:`_kept_mvee_answers`),
+    by input (dtype, shape, point bytes, tol, max_iter). A search solves the same point subsets
+    again and again (its concentration and swap steps come back to them: about half the solves
+    of a 60 s metric); the solve is a pure function of its input, so a kept answer is bit for bit
+    the one a new solve gives. At most ``limit`` bytes of points are kept (oldest dropped)."""
+
+    def __init__(self, limit: int = 32 * 2**20) -> None:
+        self.answers: OrderedDict[tuple[Any, ...], tuple[FloatArray, FloatArray, FloatArray, float]]
+        self.answers = OrderedDict()
+        self.size = 0  # bytes of the kept inputs (the weights u are half as many again)
+        self.limit = limit
+
+    def keep(self, key: tuple[Any, ...], answer: tuple[FloatArray, FloatArray, FloatArray, float]) -> None:
+        self.answers[key] = answer
+        self.size += len(key[2])
+        while self.size > self.limit and len(self.answers) > 1:
+            old, _ = self.answers.popitem(last=False)
+            self.size -= len(old[2])
+
+
+#: The kept answers of the search running in this context (None: outside a search, none kept);
+#: a context variable, so one search never answers from another's work.
+_MVEE_KEPT: ContextVar[_KeptAnswers | None] = ContextVar("_MVEE_KEPT", default=None)
+
+
+@contextmanager
+def _kept_mvee_answers() -> Iterator[None]:
+    """Keep :func:`_mvee_small`'s answers for the duration of one search (:class:`_KeptAnswers`)."""
+    token = _MVEE_KEPT.set(_KeptAnswers())
+    try:
+        yield
+    finally:
+        _MVEE_KEPT.reset(token)
+
+
 def _mvee_small(
     p: FloatArray, tol: float, max_iter: int
 ) -> tuple[FloatArray, FloatArray, FloatArray, float]:
-    """Approximate MVEE of a small set by Khachiyan: centre c, shape A, weights u, accuracy."""
+    """Approximate MVEE of a small set by Khachiyan: centre c, shape A, weights u, accuracy
+    (:func:`_mvee_small_solve`, or, within a search, its kept answer for the same input)."""
+    kept = _MVEE_KEPT.get()
+    if kept is None:
+        return _mvee_small_solve(p, tol, max_iter)
+    key = (p.dtype.str, p.shape, p.tobytes(), float(tol), int(max_iter))
+    hit = kept.answers.get(key)
+    if hit is None:
+        hit = _mvee_small_solve(p, tol, max_iter)  # a degenerate set raises, and is not kept
+        kept.keep(key, hit)
+    c, A, u, reached = hit
+    return c.copy(), A.copy(), u.copy(), reached
+
+
+def _mvee_small_solve(
+    p: FloatArray, tol: float, max_iter: int
+) -> tuple[FloatArray, FloatArray, FloatArray, float]:
+    """The solve of :func:`_mvee_small`."""
     u, c, reached = _khachiyan(p, tol, max_iter)
     d = p - c
     S = (d * u[:, None]).T @ d
@@ -342,12 +400,31 @@ def _mvee_small(
 
 def _seed_indices(p: FloatArray, n_dir: int = 16, n_pool: int = 4096) -> NDArray[np.intp]:
     """A first active set: extreme points in ``n_dir`` directions of a random pool of points."""
-    n = len(p)
-    pool = np.arange(n) if n <= n_pool else np.random.default_rng(n).choice(n, n_pool, False)
-    ang = np.linspace(0.0, math.pi, n_dir // 2, endpoint=False)
-    proj = p[pool] @ np.stack([np.cos(ang), np.sin(ang)])
-    idx = np.concatenate([np.argmax(proj, axis=0), np.argmin(proj, axis=0)])
+    pool = _seed_pool(len(p), n_pool)
+    proj = p[pool] @ _seed_directions(n_dir)
+    # per direction (a row of the transposed copy): the first index of the largest and the
+    # smallest projection, the very ones argmax/argmin along axis 0 give, without strided passes
+    rows = np.ascontiguousarray(proj.T)
+    idx = np.concatenate([rows.argmax(axis=1), rows.argmin(axis=1)])
     return np.unique(pool[idx])
+
+
+@lru_cache(maxsize=64)
+def _seed_pool(n: int, n_pool: int) -> NDArray[np.intp]:
+    """The pool of :func:`_seed_indices` for ``n`` points: all of them, or ``n_pool`` drawn by a
+    generator seeded with ``n``. A function of ``n`` alone, so made once per size (read-only)."""
+    pool = np.arange(n) if n <= n_pool else np.random.default_rng(n).choice(n, n_pool, False)
+    pool.flags.writeable = False
+    return pool
+
+
+@lru_cache(maxsize=8)
+def _seed_directions(n_dir: int) -> FloatArray:
+    """(2, n_dir / 2) unit directions over half a turn for :func:`_seed_indices` (read-only)."""
+    ang = np.linspace(0.0, math.pi, n_dir // 2, endpoint=False)
+    directions = np.stack([np.cos(ang), np.sin(ang)])
+    directions.flags.writeable = False
+    return directions
 
 
 def _mvee(
@@ -718,7 +795,8 @@ def min_area_ellipse(
         q = p
     hq = required_inside(len(q), cov_frac)
     try:
-        return _min_area_search(p, p_orig, q, n, h, hq, cov_frac, rng, n_random, m, L)
+        with _kept_mvee_answers():
+            return _min_area_search(p, p_orig, q, n, h, hq, cov_frac, rng, n_random, m, L)
     except EllipseError as exc:
         if str(exc).startswith(f"{h} of the"):
             raise
