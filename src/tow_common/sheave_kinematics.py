@@ -146,7 +146,7 @@ def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
         if arr.shape != (4,):
             raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {np.shape(q)}")
         comps = arr.tolist()
-    if not all(math.isfinite(c) for c in comps):
+    if not all(map(math.isfinite, comps)):
         raise ValueError(f"quaternion has non-finite components: {comps}")
     norm = math.sqrt(sum(c * c for c in comps))
     if norm < 1e-9:

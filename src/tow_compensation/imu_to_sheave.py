@@ -299,9 +299,9 @@ class ImuToSheave:
     def _admit(self, stamp: float, fields: dict[str, float], q: list[float], qname: str,
                extra: list[Health] | None = None) -> list[Health]:
         extra = list(extra or [])
-        if all(math.isfinite(v) for v in q):
+        if all(map(math.isfinite, q)):
             tol = self.config.quaternion_tolerance
-            if max(abs(v) for v in q) > _MAX_QUATERNION_COMPONENT:  # v**2 would raise
+            if max(map(abs, q)) > _MAX_QUATERNION_COMPONENT:  # v**2 would raise
                 norm = f"norm {math.hypot(*q):.9g}"
                 bad_q = [problem(self.config.topic, qname, norm,
                                  f"is not a unit quaternion (tolerance {tol:g})")]
@@ -362,7 +362,7 @@ class ImuToSheave:
         self, stamp: float, d: Vector, v: Vector, position: Vector
     ) -> tuple[SheaveSample | None, list[Health]]:
         self._last_t = stamp
-        if not all(math.isfinite(x) for x in (*d, *v)):  # defensive: never publish NaN
+        if not all(map(math.isfinite, [*d.tolist(), *v.tolist()])):  # defensive: never publish NaN
             msg = "computed; holding the last valid displacement"
             bad = [problem(self.config.topic, "output", "non-finite", msg)]
             return self._reject(stamp, bad)
@@ -389,6 +389,8 @@ def _apply(R: Rows, u: tuple[float, ...] | list[float]) -> tuple[float, float, f
 
 def _floats(values: ArrayLike | Any, size: int) -> list[float]:
     """The first ``size`` values as floats; NaN for what is not a number (or too big for one)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64 and values.shape == (size,):
+        return values.tolist()  # the floats of the loop below, in one call (the common case)
     try:
         items = list(values)[:size]
     except TypeError:  # not a sequence at all
