@@ -551,8 +551,9 @@ class TowModel:
         speed = self._speed.max_speed + 3.0 * self.cfg.turbulence_intensity * self.cfg.flow_speed
         ref = self._steady_tension
         if accel > 0.0:
-            mass = self.cfg.mass_per_length * self.cable_out + self._par[hd.BODY_M] + max(
-                self._par[hd.BODY_CA_AX], self._par[hd.BODY_CA_CR])
+            par = self._par.tolist()  # (plain floats: the same arithmetic as numpy scalars)
+            mass = self.cfg.mass_per_length * self.cable_out + par[hd.BODY_M] + max(
+                par[hd.BODY_CA_AX], par[hd.BODY_CA_CR])
             ref = np.maximum(np.abs(self._tension), np.abs(ref)) + mass * accel
         return stability_limit(self._L, self._tension, ref, self._v, self._par, speed)
 
@@ -603,8 +604,8 @@ class TowModel:
         restore = min(self._pending, RESTORE_RATE * span)
         Q_rows = _hermite_floats([0.0], [payout - self._payout], [span * self._payout_rate_dq],
                                  [span * payout_rate_dq])
-        Q = np.array([row[0] for row in Q_rows])
-        Q[1] += restore  # the merge's pay-back, linear (at most RESTORE_RATE)
+        # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
+        Q = np.array((Q_rows[0][0], Q_rows[1][0] + restore, Q_rows[2][0], Q_rows[3][0]))
         # stability: the tensions now plus the inertia the step's input accelerations add
         accel = (_peak_from_rows(S_rows[2], S_rows[3], span)
                  + _peak_from_rows(Q_rows[2], Q_rows[3], span))
@@ -625,7 +626,7 @@ class TowModel:
         ou_a, ou_b = self._turb.coefficients(dt)
         saved = self._snapshot()
         try:
-            self._advance(nsteps, dt, span, S, np.ravel(Q), noise, ou_a, ou_b)
+            self._advance(nsteps, dt, span, S, Q, noise, ou_a, ou_b)
         except SimulationBlowUp:
             self._restore(saved)
             raise
