@@ -83,6 +83,11 @@ def check_stamp_offset(topic: str, stamp: float, now: float | None, tolerance: f
 
 def check_finite(topic: str, fields: Mapping[str, float]) -> list[Health]:
     """One ERROR per field that is NaN or infinite (or not a number at all)."""
+    try:  # every field a finite number (the case of nearly every sample): nothing to build
+        if all(map(math.isfinite, fields.values())):
+            return []
+    except TypeError:  # a value math.isfinite does not take (a string, None): named below
+        pass
     out: list[Health] = []
     for name, value in fields.items():
         try:

@@ -72,7 +72,6 @@ from tow_common.sheave_kinematics import (
     FRD_TO_FLU,
     NED_TO_ENU,
     Rows,
-    displacement_from_rotation,
     heading_of,
     rot_z,
     rotation_from_quaternion,
@@ -212,7 +211,7 @@ class ImuToSheave:
         Rh = self._rh_fixed if self._rh_fixed is not None else rot_z(-ref)
         R = Rh @ R_in
         p = Rh @ np.asarray(pos)
-        d = displacement_from_rotation(p, R, self._s)
+        d = p + R @ self._s - self._s  # displacement_from_rotation's expression (shapes known)
         if self._last_t is not None and stamp - self._last_t > self.config.timeout:
             self._history.clear()
         self._history.append((stamp, d))
