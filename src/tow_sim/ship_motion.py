@@ -173,9 +173,10 @@ class ShipMotion:
         carry (``tow batch`` runs it every step)."""
         if self.omega.size == 0:
             return np.zeros(3), np.zeros(3)
-        phasor = np.exp(1j * np.outer(np.array([float(t)]), self.omega))  # (1, M)
-        q = np.real(phasor @ self.coeff.T)[0]
-        return q[:3].copy(), q[3:].copy()
+        # (1, M): np.outer's elementwise products t * omega_i, without its reshaping calls
+        phasor = np.exp(1j * (float(t) * self.omega)[None, :])
+        q = np.real(phasor @ self.coeff.T)[0]  # a new array: its halves are handed out as views
+        return q[:3], q[3:]
 
 
 def _sinusoid_params(p: Params) -> dict[str, np.ndarray]:

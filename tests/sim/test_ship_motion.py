@@ -175,3 +175,13 @@ def test_publish_schedule_one_sample_per_tick() -> None:
     assert coarse.on_clock(0.02) == 0.02  # clock went back (sim restarted): schedule restarts
     with pytest.raises(ValueError, match=r"motion\.rate"):
         PublishSchedule(0.0)
+
+
+@pytest.mark.parametrize("scenario", ["preliminary", "preliminary_irregular", "flume_stationary"])
+def test_pose_is_the_position_and_attitude_of_state_bit_for_bit(scenario):
+    motion = ShipMotion.from_params(load_scenario(scenario).params("ship_motion"))
+    for t in (0.0, 0.01, 1.37, 12.345, 59.99):
+        state = motion.state(t)
+        position, attitude = motion.pose(t)
+        assert position.tobytes() == state.position.tobytes()
+        assert attitude.tobytes() == state.attitude.tobytes()
