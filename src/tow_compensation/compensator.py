@@ -343,7 +343,7 @@ class Compensator:
         vel, vel_problems = self._velocity_for(t, velocity)
         problems += vel_problems
         problems += self._angle_problems(t)
-        if any(h.level >= Level.ERROR for h in problems):
+        if problems and any(h.level >= Level.ERROR for h in problems):
             return self._hold(t, problems)
         assert vel is not None
         angle = self._theta if self.needs_angle else None
@@ -480,15 +480,15 @@ class Compensator:
 
     def _statuses(self, problems: list[Health]) -> list[Health]:
         """One Health per input stream: its problem in this call or OK."""
-        topics = [DISPLACEMENT_TOPIC, VELOCITY_TOPIC] + ([ANGLE_TOPIC] if self.needs_angle else [])
+        topics = _INPUTS_WITH_ANGLE if self.needs_angle else _INPUTS
         by_name: dict[str, Health] = {}
         for h in problems:
             by_name.setdefault(h.name, h)
         if self.needs_angle and self._angle_status is not None:
-            by_name.setdefault(health_name(ANGLE_TOPIC), self._angle_status)
+            by_name.setdefault(_HEALTH_NAME[ANGLE_TOPIC], self._angle_status)
         if self._vel_status is not None:
-            by_name.setdefault(health_name(VELOCITY_TOPIC), self._vel_status)
-        out = [by_name.pop(health_name(topic), None) or _OK[topic] for topic in topics]
+            by_name.setdefault(_HEALTH_NAME[VELOCITY_TOPIC], self._vel_status)
+        out = [by_name.pop(_HEALTH_NAME[topic], None) or _OK[topic] for topic in topics]
         predictor = self._predictor.status(self._last_t if self._last_t is not None else 0.0)
         return out + list(by_name.values()) + ([predictor] if predictor is not None else [])
 
@@ -538,6 +538,11 @@ class Compensator:
 
 #: The OK status of each input stream, made once (a Health is immutable).
 _OK = {topic: ok(topic) for topic in (DISPLACEMENT_TOPIC, VELOCITY_TOPIC, ANGLE_TOPIC)}
+#: The Health name of each input stream (tow_common.input_guard.health_name), made once.
+_HEALTH_NAME = {topic: health_name(topic) for topic in _OK}
+#: The input streams a status lists, in order, without and with the tow-line angle.
+_INPUTS = (DISPLACEMENT_TOPIC, VELOCITY_TOPIC)
+_INPUTS_WITH_ANGLE = (*_INPUTS, ANGLE_TOPIC)
 
 
 def _worse(current: Health | None, new: Health) -> Health:
