@@ -62,10 +62,17 @@ def _link_share(
     xa: np.ndarray, xb: np.ndarray, rest: float, par: np.ndarray, prof: tuple[np.ndarray, ...]
 ) -> tuple[np.ndarray, np.ndarray]:
     """Loads (N) of one link at rest on its upper (``a``) and lower (``b``) node."""
-    x = np.stack((xa, xb))
+    x = np.empty((2, 3))  # np.stack((xa, xb)) without its generic checks (runs ~2000 times)
+    x[0] = xa
+    x[1] = xb
     F = np.zeros((2, 3))
-    link_loads(x, np.zeros((2, 3)), 0, rest, par, prof[0], prof[1], np.zeros(3), F)
+    link_loads(x, _AT_REST, 0, rest, par, prof[0], prof[1], _NO_TURBULENCE, F)
     return F[0], F[1]
+
+
+#: Node velocities and turbulence of a link at rest: read (never written) by link_loads.
+_AT_REST = np.zeros((2, 3))
+_NO_TURBULENCE = np.zeros(3)
 
 
 def _wrap(a: float) -> float:
