@@ -192,7 +192,7 @@ class WinchDriverNode(Node):
                     f"no /tow/angle tension sample due by t = {t:.3f} s after {now - arrived:.1f} s "
                     "wall: going ahead with the previous tension")
             self.pending.popleft()
-            self.winch.advance(t, *self.tension_at(t))
+            self.winch.run_to(t, *self.tension_at(t))  # advance, without a state nobody reads
             self.winch.command(position, rate, t)
             self.publish_state(self.winch.state(), stamp_ns)  # stamped exactly as the setpoint
 
@@ -216,7 +216,7 @@ class WinchDriverNode(Node):
             self.release_setpoints()
         else:
             t = self.now_ns() * 1e-9
-            self.winch.advance(t, self.tension, self.tension_stamp)
+            self.winch.run_to(t, self.tension, self.tension_stamp)  # advance; its state unread
             self.winch.command(position, rate, t)
 
     def on_timer(self) -> None:
