@@ -320,15 +320,15 @@ class TowModel:
         half the first link's weight, buoyancy and drag). ``T_0`` is the mean over the last
         :meth:`step` (its constraint impulse / duration), so the inertia of the line and body
         under the tow point's motion is in it; it refers to mid-step."""
-        x0, x1, f0 = self._x[0].tolist(), self._x[1].tolist(), self._F[0].tolist()
+        (x0, x1), f0 = self._x[:2].tolist(), self._F[0].tolist()
         d = [b - a for a, b in zip(x0, x1, strict=True)]
         k = self._top_mean / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-        return math.sqrt(sum((k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)))
+        return math.sqrt(sum([(k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)]))
 
     @property
     def top_angle(self) -> float:
         """Tow-line angle at the sheave below horizontal, going aft, rad (x-z plane)."""
-        x0, x1 = self._x[0].tolist(), self._x[1].tolist()
+        x0, x1 = self._x[:2].tolist()
         return math.atan2(x0[2] - x1[2], x0[0] - x1[0])
 
     @property
