@@ -123,7 +123,8 @@ def rotation_from_quaternion(q: ArrayLike) -> Matrix:
 
     Raises ValueError for a quaternion of (near) zero norm or with non-finite components.
     """
-    return np.array(rotation_rows_from_quaternion(q))
+    r0, r1, r2 = rotation_rows_from_quaternion(q)
+    return np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
 
 
 def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:
@@ -148,11 +149,11 @@ def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
         comps = arr.tolist()
     if not all(map(math.isfinite, comps)):
         raise ValueError(f"quaternion has non-finite components: {comps}")
-    norm = math.sqrt(sum(c * c for c in comps))
+    norm = math.sqrt(sum([c * c for c in comps]))
     if norm < 1e-9:
         raise ValueError("quaternion has zero norm")
-    x, y, z, w = (c / norm for c in comps)
-    return x, y, z, w
+    x, y, z, w = comps
+    return x / norm, y / norm, z / norm, w / norm
 
 
 def quaternion_from_attitude(attitude: ArrayLike) -> Vector:

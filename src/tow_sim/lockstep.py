@@ -233,7 +233,7 @@ class SheaveTrack:
 
         ``fresh=False`` (the pose is stale) holds the sheave: zero velocity.
         """
-        position = self.offset + self.displacement()
+        position = self.offset + (self._disp[-1] if self._disp else np.zeros(3))  # a new array
         if not fresh or len(self._stamps) < 2:
             return position, np.zeros(3)
         dt = self._stamps[1] - self._stamps[0]
@@ -301,7 +301,7 @@ class PayoutGuard:
 def tow_line_marker_points(node_positions: Any) -> list[tuple[float, float, float]]:
     """Cable node positions (N+1, 3) m as a list of finite (x, y, z) tuples for a LINE_STRIP."""
     arr = np.asarray(node_positions, dtype=float).reshape(-1, 3)
-    return [(float(x), float(y), float(z)) for x, y, z in arr]
+    return [(x, y, z) for x, y, z in arr.tolist()]  # tolist: the floats, in one call
 
 
 def steady_health(steady: Any) -> Health:
