@@ -347,3 +347,38 @@ def test_catches_up_with_a_wave_accelerating_faster_than_the_hold_limit(model: s
         if tracked_at is None and w.mode == Mode.TRACK:
             tracked_at = t
     assert tracked_at is not None and tracked_at < 1.0, f"still catching up after 3 s ({tracked_at})"
+
+
+@pytest.mark.parametrize("feedforward", ["none", "velocity"])
+def test_ideal_winch_that_runs_only_the_last_tick_matches_every_tick(feedforward):
+    """The ideal winch's shortcut (Winch._ticks_repeat: only the last 1 kHz tick due) gives the
+    states, health included, of running every tick: through setpoint gaps shorter and longer
+    than winch.setpoint_timeout (stale hold), a jump (hold and catch-up) and partial steps."""
+
+    shortcuts: list[bool] = []
+
+    def run(every_tick: bool) -> list[object]:
+        w = Winch.from_params({"winch.model": "ideal", "cable.length": 40.0,
+                               "winch.feedforward": feedforward})
+        if every_tick:
+            w._ticks_repeat = lambda: False  # type: ignore[method-assign]
+        else:
+            repeats = w._ticks_repeat
+            w._ticks_repeat = lambda: shortcuts.append(repeats()) or shortcuts[-1]  # type: ignore[method-assign]
+        out: list[object] = []
+        for k in range(2500):
+            if 800 < k < 820 or 1200 < k < 1290:
+                continue
+            t = k * 0.01
+            out.append(w.advance(t, 100.0, t))
+            jump = 0.3 if k == 2000 else 0.0
+            w.command(0.5 * math.sin(0.7 * t) + jump, 0.35 * math.cos(0.7 * t), t)
+            out += [w.state(), w.reading(), w.t]
+            if k % 97 == 0:
+                w.run_to(t + 0.0043)
+                out.append(w.state())
+        return out
+
+    assert run(every_tick=False) == run(every_tick=True)
+    # the shortcut ran (tracking) unless the reference moves along the setpoint's rate
+    assert (sum(shortcuts) > 2000) == (feedforward == "none")
