@@ -120,30 +120,31 @@ def simulate(
     tension = 0.0  # line tension the winch knows, N: none until the first /tow/angle
     for k in range(steps + 1):
         t = loop.t
-        ship = motion.state(t)  # /ship/pose(t_k)
-        quaternion = quaternion_from_attitude(ship.attitude)
-        sample, problems = to_sheave.on_pose(t, ship.position, quaternion)
+        position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
+        quaternion = quaternion_from_attitude(attitude)
+        sample, problems = to_sheave.on_pose(t, position, quaternion)
         if sample is None:
             raise ScenarioError(f"ship motion at t = {t:.3f} s refused: {problems[0].message}")
         disp, vel = sample.displacement, sample.velocity
-        loop.on_pose(t, ship.position, quaternion)
+        loop.on_pose(t, position, quaternion)
         out = loop.outputs()  # /towfish/pose(t_k), /tow/angle(t_k) (angle, top tension as effort)
         trace.note(out.events)
         if out.angle is not None:
             angle, angle_stamp, tension = out.angle, t, float(out.tension or 0.0)
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
-        winch.advance(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver);
-        # the tension's stamp is the load cell's for the tension feed-forward
+        winch.run_to(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver's
+        # advance); the tension's stamp is the load cell's for the tension feed-forward
         winch.command(setpoint.payout, setpoint.rate, t)
-        state = winch.state()  # what winch_driver publishes as /winch/state(t_k)
-        loop.on_winch(t, state.payout, state.rate)
+        payout, rate = winch.reading()  # what winch_driver publishes as /winch/state(t_k)
+        loop.on_winch(t, payout, rate)
         trace.t.append(t)
         trace.body.append(np.asarray(out.body_position, dtype=float))
         trace.sheave.append(disp)
-        trace.payout.append(state.payout)
+        trace.payout.append(payout)
         trace.setpoint.append(setpoint.payout)
         trace.angle.append(float(loop.model.top_angle))
-        trace.tension.append(float(loop.model.top_tension))
+        assert out.tension is not None  # set while the model runs (a failed step raised above)
+        trace.tension.append(out.tension)  # the model's top tension at t_k, as outputs() read it
         if k == steps:
             break
         if not loop.step():

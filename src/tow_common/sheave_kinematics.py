@@ -123,7 +123,8 @@ def rotation_from_quaternion(q: ArrayLike) -> Matrix:
 
     Raises ValueError for a quaternion of (near) zero norm or with non-finite components.
     """
-    return np.array(rotation_rows_from_quaternion(q))
+    r0, r1, r2 = rotation_rows_from_quaternion(q)
+    return np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
 
 
 def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:
@@ -146,18 +147,18 @@ def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
         if arr.shape != (4,):
             raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {np.shape(q)}")
         comps = arr.tolist()
-    if not all(math.isfinite(c) for c in comps):
+    if not all(map(math.isfinite, comps)):
         raise ValueError(f"quaternion has non-finite components: {comps}")
-    norm = math.sqrt(sum(c * c for c in comps))
+    norm = math.sqrt(sum([c * c for c in comps]))
     if norm < 1e-9:
         raise ValueError("quaternion has zero norm")
-    x, y, z, w = (c / norm for c in comps)
-    return x, y, z, w
+    x, y, z, w = comps
+    return x / norm, y / norm, z / norm, w / norm
 
 
 def quaternion_from_attitude(attitude: ArrayLike) -> Vector:
     """Quaternion (x, y, z, w) of attitude (roll, pitch, yaw) rad, intrinsic Z-Y-X."""
-    roll, pitch, yaw = _vec3(attitude, "attitude") * 0.5
+    roll, pitch, yaw = (0.5 * a for a in _vec3(attitude, "attitude").tolist())  # plain floats
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
@@ -230,6 +231,33 @@ def sheave_displacement(position: ArrayLike, attitude: ArrayLike, offset: ArrayL
     (positive pitch = bow down), ``offset`` the tow point in base_link, m.
     """
     return displacement_from_rotation(position, rotation(attitude), offset)
+
+
+def sheave_displacements(positions: ArrayLike, attitudes: ArrayLike, offset: ArrayLike) -> Matrix:
+    """:func:`sheave_displacement` of each row of ``positions`` (N, 3) m and ``attitudes`` (N, 3)
+    rad: (N, 3) m. The same ``math.cos``/``math.sin``, the same matrices and the same 3x3
+    products in the same order (numpy's stacked matmul runs the one-matrix kernel on each row),
+    so each row is bit for bit the one-sample function's, at a fraction of its per-call cost."""
+    pos = np.asarray(positions, dtype=float).reshape(-1, 3)
+    att = np.asarray(attitudes, dtype=float).reshape(-1, 3)
+    off = _vec3(offset, "offset")
+    R = (_rot_stack(att[:, 2], 2) @ _rot_stack(att[:, 1], 1)) @ _rot_stack(att[:, 0], 0)
+    return pos + R @ off - off
+
+
+def _rot_stack(angles: Vector, axis: int) -> Matrix:
+    """(N, 3, 3): :func:`rot_x` (axis 0), :func:`rot_y` (1) or :func:`rot_z` (2) of each angle."""
+    c = np.array([math.cos(a) for a in angles.tolist()])
+    s = np.array([math.sin(a) for a in angles.tolist()])
+    R = np.zeros((c.size, 3, 3))
+    i, j = [k for k in range(3) if k != axis]  # the plane it turns: (y, z), (x, z) or (x, y)
+    R[:, axis, axis] = 1.0
+    R[:, i, i] = c
+    R[:, j, j] = c
+    sign = -1.0 if axis == 1 else 1.0  # rot_y has +s above the diagonal, the others below
+    R[:, i, j] = -sign * s
+    R[:, j, i] = sign * s
+    return R
 
 
 def displacement_from_rotation(position: ArrayLike, R: ArrayLike, offset: ArrayLike) -> Vector:

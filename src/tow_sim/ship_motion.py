@@ -166,6 +166,18 @@ class ShipMotion:
         """Motion at time ``t`` s."""
         return self.trajectory(np.array([float(t)])).state(0)
 
+    def pose(self, t: float) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """``(position, attitude)`` at time ``t`` s: :meth:`state`'s ``position`` (m) and
+        ``attitude`` (rad) alone, bit for bit (the same operations on the same one-sample phasor
+        as :meth:`trajectory`), without the derivatives and body rates a ``/ship/pose`` does not
+        carry (``tow batch`` runs it every step)."""
+        if self.omega.size == 0:
+            return np.zeros(3), np.zeros(3)
+        # (1, M): np.outer's elementwise products t * omega_i, without its reshaping calls
+        phasor = np.exp(1j * (float(t) * self.omega)[None, :])
+        q = np.real(phasor @ self.coeff.T)[0]  # a new array: its halves are handed out as views
+        return q[:3], q[3:]
+
 
 def _sinusoid_params(p: Params) -> dict[str, np.ndarray]:
     amp = np.zeros(6)
