@@ -149,13 +149,13 @@ def check_unit_quaternion(
     topic: str, field: str, q: Sequence[float], *, tolerance: float = 1e-3
 ) -> list[Health]:
     """ERROR if quaternion ``q`` (any order of 4 components) has non-finite parts or ``| |q| - 1 | > tol``."""
-    try:
-        finite = all(math.isfinite(v) for v in q)
+    try:  # (map and a list, not generators: the same calls and sum, in the same order, cheaper)
+        finite = all(map(math.isfinite, q))
     except TypeError:
         finite = False
     if not finite:  # the report is built only when there is something to report
         return check_finite(topic, {f"{field}[{i}]": v for i, v in enumerate(q)})
-    norm = math.sqrt(sum(float(v) ** 2 for v in q))
+    norm = math.sqrt(sum([float(v) ** 2 for v in q]))
     if abs(norm - 1.0) > tolerance:
         return [
             problem(topic, field, f"norm {norm:.9g}", f"is not a unit quaternion (tolerance {tolerance:g})")

@@ -25,6 +25,7 @@ No small-angle approximation is made anywhere.
 from __future__ import annotations
 
 import math
+import struct
 from collections.abc import Sequence
 
 import numpy as np
@@ -118,13 +119,44 @@ def quaternion_from_rotation(R: ArrayLike) -> Vector:
     return -q if q[3] < 0.0 else q
 
 
+#: Native-order bytes of four doubles: the bit pattern of a quaternion, as a memo key.
+_QUATERNION_BYTES = struct.Struct("=4d").pack
+#: The last quaternion :func:`rotation_from_quaternion` turned into a matrix, as (bytes, matrix).
+_last_rotation: tuple[bytes, Matrix] | None = None
+
+
+def _quaternion_key(q: ArrayLike) -> bytes | None:
+    """The bit pattern of ``q`` when it is a float64 4-vector or four Python floats (the forms
+    the per-sample callers pass), else None (no memo). Bytes, not a tuple of floats: ``0.0 ==
+    -0.0``, but the two can give matrices differing in the sign of a zero."""
+    if type(q) is np.ndarray:
+        return q.tobytes() if q.dtype == np.float64 and q.shape == (4,) else None
+    if type(q) in (list, tuple) and len(q) == 4 and all(type(c) is float for c in q):  # type: ignore[arg-type]
+        return _QUATERNION_BYTES(*q)  # type: ignore[misc]
+    return None
+
+
 def rotation_from_quaternion(q: ArrayLike) -> Matrix:
     """Rotation matrix of a quaternion (x, y, z, w); the quaternion is normalised first.
 
     Raises ValueError for a quaternion of (near) zero norm or with non-finite components.
+
+    The last valid quaternion's matrix is kept: one ``/ship/pose`` goes through this twice per
+    step in ``tow batch`` (``ImuToSheave`` and the sim's ``SheaveTrack``). The memo is exact: the
+    key is the quaternion's bit pattern and the function is pure, so a hit returns (a copy of)
+    the very matrix a recomputation would give; invalid input is never memoised, so it raises
+    every time.
     """
+    global _last_rotation
+    key = _quaternion_key(q)
+    last = _last_rotation  # (one read: another thread may replace it; each tuple is consistent)
+    if key is not None and last is not None and last[0] == key:
+        return last[1].copy()  # a copy, as each call returns a matrix of its own
     r0, r1, r2 = rotation_rows_from_quaternion(q)
-    return np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
+    R = np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
+    if key is not None:
+        _last_rotation = (key, R.copy())
+    return R
 
 
 def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:

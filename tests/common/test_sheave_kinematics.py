@@ -177,3 +177,31 @@ def test_sheave_displacements_are_the_one_sample_function_bit_for_bit():
     offset = np.array([-5.5, 0.3, 2.5])
     one = np.array([sk.sheave_displacement(p, a, offset) for p, a in zip(positions, attitudes, strict=True)])
     assert sk.sheave_displacements(positions, attitudes, offset).tobytes() == one.tobytes()
+
+
+def _fresh_rotation(q: list[float]) -> np.ndarray:
+    """The matrix of ``q`` computed without the memo of :func:`sk.rotation_from_quaternion`."""
+    r0, r1, r2 = sk.rotation_rows_from_quaternion(q)
+    return np.array((*r0, *r1, *r2)).reshape(3, 3)
+
+
+def test_rotation_memo_is_exact_and_returns_own_matrices() -> None:
+    """The last-quaternion memo gives the bits of a recomputation for every input form, keeps
+    0.0 and -0.0 apart, hands out independent matrices and never memoises a refused quaternion."""
+    q = sk.quaternion_from_attitude([0.1, -0.2, 0.3])
+    first = sk.rotation_from_quaternion(q)
+    again = sk.rotation_from_quaternion(q)  # a hit
+    as_list = sk.rotation_from_quaternion(q.tolist())  # the same bits as Python floats: a hit
+    for R in (first, again, as_list):
+        assert np.array_equal(R, _fresh_rotation(q.tolist()))
+    again[0, 0] = 99.0  # a caller's change does not reach the memo or other callers
+    assert sk.rotation_from_quaternion(q)[0, 0] == first[0, 0]
+    plus, minus = [0.0, 0.0, 0.6, 0.8], [-0.0, 0.0, 0.6, 0.8]
+    for quat in (plus, minus, plus):
+        R = sk.rotation_from_quaternion(quat)
+        ref = _fresh_rotation(quat)
+        assert np.array_equal(np.signbit(R), np.signbit(ref)) and np.array_equal(R, ref)
+    for bad in ([math.nan, 0.0, 0.0, 1.0], [0.0, 0.0, 0.0, 0.0]):
+        for _ in range(2):
+            with pytest.raises(ValueError):
+                sk.rotation_from_quaternion(bad)
