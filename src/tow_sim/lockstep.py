@@ -196,7 +196,7 @@ class SheaveTrack:
     def update(self, stamp: float, position: Vector, quaternion: Vector) -> Health | None:
         """Take a pose (CG displacement m, quaternion x,y,z,w); a Health if it is refused."""
         pos = np.asarray(position, dtype=float)
-        if (pos.shape != (3,) or not all(math.isfinite(x) for x in pos.tolist())
+        if (pos.shape != (3,) or not all(map(math.isfinite, pos.tolist()))
                 or not math.isfinite(stamp)):
             return Health(
                 "ship pose",

@@ -147,11 +147,23 @@ def _hermite_floats(
     return list(p0), list(m0), c2, c3
 
 
+def _three_floats(value: Any) -> tuple[float, float, float]:
+    """``float`` of each of the three components of ``value`` (m or m/s). A float64 3-vector, the
+    usual argument, converts in one ``tolist`` call: the same floats as ``float`` of each element.
+    Anything else goes element by element (and raises as unpacking or ``float`` does)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        x, y, z = value.tolist()
+        return x, y, z
+    x, y, z = value
+    return float(x), float(y), float(z)
+
+
 def _peak_from_rows(c2: list[float], c3: list[float], span: float) -> float:
     """Largest ``|d^2 p/dt^2|`` of the cubic over the step (linear in u: at an end), m/s^2:
     ``2 c2 / span^2`` at the start, ``(2 c2 + 6 c3) / span^2`` at the end (rows as plain floats)."""
-    a0 = math.sqrt(sum(x * x for x in c2))
-    a1 = math.sqrt(sum((2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)))
+    # (sums of lists, not of generators: the same terms added in the same order, cheaper)
+    a0 = math.sqrt(sum([x * x for x in c2]))
+    a1 = math.sqrt(sum([(2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)]))
     return max(2.0 * a0, a1) / (span * span)
 
 
@@ -572,9 +584,8 @@ class TowModel:
         Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
         :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
         """
-        px, py, pz = sheave_position
-        vx, vy, vz = sheave_velocity
-        px, py, pz, vx, vy, vz = float(px), float(py), float(pz), float(vx), float(vy), float(vz)
+        px, py, pz = _three_floats(sheave_position)
+        vx, vy, vz = _three_floats(sheave_velocity)
         t_end = float(t_end)
         payout = float(payout)
         payout_rate = float(payout_rate)
