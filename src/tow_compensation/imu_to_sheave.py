@@ -201,7 +201,9 @@ class ImuToSheave:
     ) -> tuple[SheaveSample | None, list[Health]]:
         """A ``/ship/pose``: CG displacement (m, x y z) and orientation quaternion (x, y, z, w)."""
         pos, q = _floats(position, 3), _floats(orientation, 4)
-        fields = dict(zip(_POSE_FIELDS, (*pos, *q), strict=True))
+        values = (*pos, *q)
+        # the named fields only for a report: the guard's check_finite finds nothing in finite ones
+        fields = None if all(map(math.isfinite, values)) else dict(zip(_POSE_FIELDS, values, strict=True))
         bad = self._admit(stamp, fields, q, "pose.orientation")
         if bad:
             return self._reject(stamp, bad)
@@ -295,8 +297,10 @@ class ImuToSheave:
 
     # --- internals ------------------------------------------------------------------------------
 
-    def _admit(self, stamp: float, fields: dict[str, float], q: list[float], qname: str,
+    def _admit(self, stamp: float, fields: dict[str, float] | None, q: list[float], qname: str,
                extra: list[Health] | None = None) -> list[Health]:
+        """The guard's verdict on a sample: stamp, ``fields`` (None: all known finite) and the
+        orientation ``q`` as a unit quaternion, plus the caller's ``extra`` problems."""
         extra = list(extra or [])
         if all(map(math.isfinite, q)):
             tol = self.config.quaternion_tolerance
