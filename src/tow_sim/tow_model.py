@@ -332,10 +332,13 @@ class TowModel:
         half the first link's weight, buoyancy and drag). ``T_0`` is the mean over the last
         :meth:`step` (its constraint impulse / duration), so the inertia of the line and body
         under the tow point's motion is in it; it refers to mid-step."""
-        (x0, x1), f0 = self._x[:2].tolist(), self._F[0].tolist()
-        d = [b - a for a, b in zip(x0, x1, strict=True)]
-        k = self._top_mean / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-        return math.sqrt(sum([(k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)]))
+        # component by component on plain floats: the same operations, in the same order, as a
+        # loop over the three (and the same sum() of the three squares), without its iterators
+        (ax, ay, az), (bx, by, bz) = self._x[:2].tolist()
+        fx, fy, fz = self._F[0].tolist()
+        dx, dy, dz = bx - ax, by - ay, bz - az
+        k = self._top_mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+        return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
 
     @property
     def top_angle(self) -> float:
