@@ -190,19 +190,17 @@ def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
 
 def quaternion_from_attitude(attitude: ArrayLike) -> Vector:
     """Quaternion (x, y, z, w) of attitude (roll, pitch, yaw) rad, intrinsic Z-Y-X."""
-    roll, pitch, yaw = (0.5 * a for a in _vec3(attitude, "attitude").tolist())  # plain floats
+    if type(attitude) is np.ndarray and attitude.dtype == np.float64 and attitude.shape == (3,):
+        r, p, y = attitude.tolist()  # (the usual argument: _vec3 would give these very floats)
+    else:
+        r, p, y = _vec3(attitude, "attitude").tolist()
+    roll, pitch, yaw = 0.5 * r, 0.5 * p, 0.5 * y  # plain floats
     cr, sr = math.cos(roll), math.sin(roll)
     cp, sp = math.cos(pitch), math.sin(pitch)
     cy, sy = math.cos(yaw), math.sin(yaw)
-    q = np.array(
-        [
-            sr * cp * cy - cr * sp * sy,
-            cr * sp * cy + sr * cp * sy,
-            cr * cp * sy - sr * sp * cy,
-            cr * cp * cy + sr * sp * sy,
-        ]
-    )
-    return -q if q[3] < 0.0 else q
+    w = cr * cp * cy + sr * sp * sy
+    q = np.array([sr * cp * cy - cr * sp * sy, cr * sp * cy + sr * cp * sy, cr * cp * sy - sr * sp * cy, w])
+    return -q if w < 0.0 else q  # (w is q[3], as a float)
 
 
 def attitude_from_quaternion(q: ArrayLike) -> Vector:
