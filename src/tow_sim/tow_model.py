@@ -184,7 +184,6 @@ class TowModel:
         self._payout = 0.0
         self._payout_rate = 0.0
         self._sheave = np.array(cfg.sheave_offset, dtype=float)
-        self._sheave_vel = np.zeros(3)
         self._sheave_rate = np.zeros(3)  # tow-point velocity at the end of the last step, m/s
         self._payout_rate_dq = 0.0  # payout rate at the end of the last step, m/s
         self._t = 0.0
@@ -411,7 +410,6 @@ class TowModel:
             self._static = (key, x.copy(), T.copy())
         self._x = x
         self._v = np.zeros_like(x)
-        self._sheave_vel = np.zeros(3)
         self._sheave_rate = np.zeros(3)
         self._payout_rate_dq = 0.0
         self._tension = T.copy()
@@ -646,7 +644,6 @@ class TowModel:
             raise
         self._t = t_end
         self._sheave = np.array(p1)
-        self._sheave_vel = np.array((vx, vy, vz))
         self._sheave_rate = np.array(rate1)
         self._payout_rate_dq = payout_rate_dq
         self._pending -= restore
