@@ -147,11 +147,23 @@ def _hermite_floats(
     return list(p0), list(m0), c2, c3
 
 
+def _three_floats(value: Any) -> tuple[float, float, float]:
+    """``float`` of each of the three components of ``value`` (m or m/s). A float64 3-vector, the
+    usual argument, converts in one ``tolist`` call: the same floats as ``float`` of each element.
+    Anything else goes element by element (and raises as unpacking or ``float`` does)."""
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        x, y, z = value.tolist()
+        return x, y, z
+    x, y, z = value
+    return float(x), float(y), float(z)
+
+
 def _peak_from_rows(c2: list[float], c3: list[float], span: float) -> float:
     """Largest ``|d^2 p/dt^2|`` of the cubic over the step (linear in u: at an end), m/s^2:
     ``2 c2 / span^2`` at the start, ``(2 c2 + 6 c3) / span^2`` at the end (rows as plain floats)."""
-    a0 = math.sqrt(sum(x * x for x in c2))
-    a1 = math.sqrt(sum((2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)))
+    # (sums of lists, not of generators: the same terms added in the same order, cheaper)
+    a0 = math.sqrt(sum([x * x for x in c2]))
+    a1 = math.sqrt(sum([(2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)]))
     return max(2.0 * a0, a1) / (span * span)
 
 
@@ -172,7 +184,6 @@ class TowModel:
         self._payout = 0.0
         self._payout_rate = 0.0
         self._sheave = np.array(cfg.sheave_offset, dtype=float)
-        self._sheave_vel = np.zeros(3)
         self._sheave_rate = np.zeros(3)  # tow-point velocity at the end of the last step, m/s
         self._payout_rate_dq = 0.0  # payout rate at the end of the last step, m/s
         self._t = 0.0
@@ -320,10 +331,13 @@ class TowModel:
         half the first link's weight, buoyancy and drag). ``T_0`` is the mean over the last
         :meth:`step` (its constraint impulse / duration), so the inertia of the line and body
         under the tow point's motion is in it; it refers to mid-step."""
-        (x0, x1), f0 = self._x[:2].tolist(), self._F[0].tolist()
-        d = [b - a for a, b in zip(x0, x1, strict=True)]
-        k = self._top_mean / math.sqrt(d[0] ** 2 + d[1] ** 2 + d[2] ** 2)
-        return math.sqrt(sum([(k * di + fi) ** 2 for di, fi in zip(d, f0, strict=True)]))
+        # component by component on plain floats: the same operations, in the same order, as a
+        # loop over the three (and the same sum() of the three squares), without its iterators
+        (ax, ay, az), (bx, by, bz) = self._x[:2].tolist()
+        fx, fy, fz = self._F[0].tolist()
+        dx, dy, dz = bx - ax, by - ay, bz - az
+        k = self._top_mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+        return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
 
     @property
     def top_angle(self) -> float:
@@ -396,7 +410,6 @@ class TowModel:
             self._static = (key, x.copy(), T.copy())
         self._x = x
         self._v = np.zeros_like(x)
-        self._sheave_vel = np.zeros(3)
         self._sheave_rate = np.zeros(3)
         self._payout_rate_dq = 0.0
         self._tension = T.copy()
@@ -572,9 +585,8 @@ class TowModel:
         Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
         :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
         """
-        px, py, pz = sheave_position
-        vx, vy, vz = sheave_velocity
-        px, py, pz, vx, vy, vz = float(px), float(py), float(pz), float(vx), float(vy), float(vz)
+        px, py, pz = _three_floats(sheave_position)
+        vx, vy, vz = _three_floats(sheave_velocity)
         t_end = float(t_end)
         payout = float(payout)
         payout_rate = float(payout_rate)
@@ -632,7 +644,6 @@ class TowModel:
             raise
         self._t = t_end
         self._sheave = np.array(p1)
-        self._sheave_vel = np.array((vx, vy, vz))
         self._sheave_rate = np.array(rate1)
         self._payout_rate_dq = payout_rate_dq
         self._pending -= restore
