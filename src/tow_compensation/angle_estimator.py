@@ -53,6 +53,13 @@ period per stage, so a whip of amplitude A leaves a ripple of 0.025 A; a constan
 exactly (gain 1 at 0 Hz). A step of the mean is followed as ``1 - (1 + t/tau) exp(-t/tau)``: 90%
 after 3.89 tau, 95% after 4.74 tau, 99% after 6.64 tau; a ramp lags by ``2 tau`` (the mean delay).
 
+**Dropouts.** The exact step above holds each sample over the whole interval since the previous
+one. Across a gap longer than ``max_gap`` (the compensator's ``compensator.angle_stale_timeout``,
+after which it holds the payout anyway) that would take the first sample after the gap, whip and
+all, as the angle of the whole gap: after a 30 s dropout the estimate would jump to that one
+sample. A gap carries no data, so ``mean`` and ``shift`` hold their state across it (rate 0) and
+go on from the next interval.
+
 ``T_w``, the wave period: ``compensator.wave_period`` if given, else measured online as the mean
 interval between up-crossings of the sheave's vertical displacement ``dz`` (the compensator's own
 input, so no ship-motion keys are needed): an up-crossing is counted when ``dz`` rises through
@@ -82,13 +89,17 @@ PERIOD_CROSSINGS = 8  #: up-crossing intervals averaged into T_w
 class AngleEstimatorConfig:
     """``mode`` (MODES), ``angle_filter`` tau of ``measured`` (s, 0 = off), ``periods`` (stage time
     constant in wave periods, ``mean`` and ``shift``), ``wave_period`` (s, None = measured online),
-    ``dead_band`` delta of ``shift`` (rad)."""
+    ``dead_band`` delta of ``shift`` (rad), ``max_gap`` (s: the compensator's
+    ``compensator.angle_stale_timeout``) beyond which ``mean``/``shift`` do not integrate across a
+    gap between samples."""
 
     mode: str = "measured"
     angle_filter: float = 0.0
     periods: float = 1.0
     wave_period: float | None = None
     dead_band: float = math.radians(1.0)
+    #: s: a longer gap between samples carries no data, and ``mean``/``shift`` hold across it
+    max_gap: float = math.inf
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any]) -> AngleEstimatorConfig:
@@ -243,6 +254,8 @@ class AngleEstimator:
         else:
             tau = self.time_constant
             mean_rate = 0.0
+            if dt > self.config.max_gap:  # a dropout: no data over it, so the low-pass holds
+                tau = None  # (integrating would take this one sample as the angle all along)
             if tau is not None:  # else no wave period yet: hold the first angle
                 a = math.exp(-dt / tau)
                 e1, e2 = self._x1 - measured, self._x2 - measured

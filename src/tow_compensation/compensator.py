@@ -215,7 +215,8 @@ class Compensator:
         self._angle_input: tuple[float, float] | None = None  # last (stamp, value) passed to update
         self._theta: float | None = None  # filtered measured angle, rad
         self._theta_rate = 0.0
-        self._estimator = AngleEstimator(replace(config.angle_estimator, angle_filter=config.angle_filter),
+        self._estimator = AngleEstimator(replace(config.angle_estimator, angle_filter=config.angle_filter,
+                                                 max_gap=config.angle_stale_timeout),
                                          config.geometry.nominal_tow_angle)
         self._reference: float | None = (
             None if config.waterline_reference == "first_angle" else config.geometry.nominal_tow_angle

@@ -10,6 +10,7 @@ step on the sample grid is matched to round-off.
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -303,3 +304,40 @@ def test_shift_lies_between_theta0_and_the_slow_mean_within_the_band(
         assert mean is not None
         assert abs(theta - mean) <= band + 1e-12
         assert min(nominal, mean) - 1e-12 <= theta <= max(nominal, mean) + 1e-12
+
+
+@pytest.mark.parametrize("mode", ["mean", "shift"])
+def test_a_dropout_is_no_data_the_slow_mean_holds_across_it(mode: str) -> None:
+    """30 s without an angle, then a sample 3 deg off with the whip: integrating across the gap
+    would take that one sample as the angle of the whole gap (the estimate jumps 3 deg, beyond
+    the shift band); the estimate holds instead, and a real change during the gap is then
+    followed at the filter's own pace."""
+    config = AngleEstimatorConfig(mode=mode, wave_period=5.0, max_gap=1.0)
+    est = AngleEstimator(config, MEAN)
+    for k in range(int(60 * RATE)):
+        est.update(k / RATE, MEAN)
+    before = est.estimate
+    assert before == pytest.approx(MEAN, abs=1e-12)
+    after_gap = est.update(90.0, MEAN + math.radians(3.0))
+    assert after_gap == before and est.rate == 0.0
+    # without the gap limit the same sample moves the estimate by nearly all of the 3 deg
+    naive = AngleEstimator(replace(config, max_gap=math.inf), MEAN)
+    for k in range(int(60 * RATE)):
+        naive.update(k / RATE, MEAN)
+    jumped = naive.update(90.0, MEAN + math.radians(3.0))
+    assert math.degrees(naive.slow_mean - MEAN) > 2.9 and math.degrees(jumped - MEAN) > 2.6
+    # a mean that really moved by 3 deg during the gap is followed afterwards (tau = 5 s)
+    for k in range(1, int(40 * RATE)):
+        est.update(90.0 + k / RATE, MEAN + math.radians(3.0))
+    s = 40.0 / 5.0  # the step response 1 - (1 + s) e^-s of the mean, 8 time constants on
+    mean_deg = 3.0 * (1.0 - (1.0 + s) * math.exp(-s))
+    assert math.degrees(est.slow_mean - MEAN) == pytest.approx(mean_deg, abs=0.005)
+    expected = mean_deg if mode == "mean" else mean_deg - 1.0 / mean_deg  # shift: bias delta^2 / d
+    assert math.degrees(est.estimate - MEAN) == pytest.approx(expected, abs=0.005)
+
+
+def test_the_compensator_gives_its_estimator_the_angle_stale_timeout_as_the_gap_limit() -> None:
+    comp = Compensator.from_params({"compensator.nominal_tow_angle_deg": 30.0,
+                                    "compensator.angle_estimator": "shift",
+                                    "compensator.angle_stale_timeout": 0.4}, "rigorous_sheave")
+    assert comp._estimator.config.max_gap == 0.4
