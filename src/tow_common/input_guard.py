@@ -81,6 +81,13 @@ def check_stamp_offset(topic: str, stamp: float, now: float | None, tolerance: f
     )
 
 
+def fields_to_check(names: Sequence[str], values: Sequence[float]) -> dict[str, float] | None:
+    """``values`` (floats) named by ``names``, for :func:`check_finite` and
+    :meth:`StreamGuard.accept`; None when every value is finite, as in nearly every sample: then
+    there is nothing to report and no dict is built (the per-sample callers)."""
+    return None if all(map(math.isfinite, values)) else dict(zip(names, values, strict=True))
+
+
 def check_finite(topic: str, fields: Mapping[str, float]) -> list[Health]:
     """One ERROR per field that is NaN or infinite (or not a number at all)."""
     try:  # every field a finite number (the case of nearly every sample): nothing to build

@@ -78,6 +78,7 @@ from tow_common.input_guard import (
     StreamGuard,
     check_finite,
     check_tow_angle,
+    fields_to_check,
     health_name,
     ok,
 )
@@ -189,12 +190,6 @@ def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
 def _fields(vec: np.ndarray) -> dict[str, float]:
     return dict(zip(VECTOR_FIELDS, np.asarray(vec, dtype=float).tolist(), strict=True))
 
-
-def _report_fields(vec: np.ndarray) -> dict[str, float] | None:
-    """:func:`_fields` of a 3-vector from :func:`_vec` when a component is not finite, else None.
-    For the guards' ``check_finite``, which reports nothing for finite fields (and for None), so
-    the per-sample dict is built only when there is something to report."""
-    return None if all(map(math.isfinite, vec.tolist())) else _fields(vec)
 
 
 class Compensator:
@@ -352,7 +347,7 @@ class Compensator:
             return self._hold(self._last_t if self._last_t is not None else t, stamp_bad, publish=False)
         self._last_t = t if self._last_t is None else max(self._last_t, t)
 
-        problems = self._disp.accept(t, _report_fields(disp))
+        problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()))
         if self.needs_angle and not problems:
             self._estimator.observe_displacement(t, float(disp[2]))  # wave period of the angle estimate
         vel, vel_problems = self._velocity_for(t, velocity)
@@ -460,7 +455,7 @@ class Compensator:
         if velocity is not None:
             vec = _vec(velocity)
             assert vec is not None
-            fields = _report_fields(vec)
+            fields = fields_to_check(VECTOR_FIELDS, vec.tolist())
             return vec, [] if fields is None else check_finite(VELOCITY_TOPIC, fields)
         problems: list[Health] = []
         if self._vel_status is not None and self._vel_status.level >= Level.ERROR:

@@ -66,7 +66,14 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from tow_common.health import Health
-from tow_common.input_guard import StreamGuard, check_unit_quaternion, health_name, ok, problem
+from tow_common.input_guard import (
+    StreamGuard,
+    check_unit_quaternion,
+    fields_to_check,
+    health_name,
+    ok,
+    problem,
+)
 from tow_common.scenario import Params, get_float, get_str, get_vector
 from tow_common.sheave_kinematics import (
     FRD_TO_FLU,
@@ -201,9 +208,7 @@ class ImuToSheave:
     ) -> tuple[SheaveSample | None, list[Health]]:
         """A ``/ship/pose``: CG displacement (m, x y z) and orientation quaternion (x, y, z, w)."""
         pos, q = _floats(position, 3), _floats(orientation, 4)
-        values = (*pos, *q)
-        # the named fields only for a report: the guard's check_finite finds nothing in finite ones
-        fields = None if all(map(math.isfinite, values)) else dict(zip(_POSE_FIELDS, values, strict=True))
+        fields = fields_to_check(_POSE_FIELDS, (*pos, *q))  # None: all finite, nothing to report
         bad = self._admit(stamp, fields, q, "pose.orientation")
         if bad:
             return self._reject(stamp, bad)
