@@ -134,12 +134,13 @@ def main(argv: Sequence[str] | None = None) -> int:
           f"{plan.duration:.1f} s", file=sys.stderr)
 
     from tow_common.node_runtime import run_node
+    from tow_common.stop_signal import StopSignal
 
     def make() -> Any:
         player = _Player(plan, args)
         if not args.follow_clock:
             player.play_timed()
-            raise KeyboardInterrupt  # finished: leave run_node cleanly
+            raise StopSignal("finished")  # leave run_node cleanly
         return player.node
 
     try:

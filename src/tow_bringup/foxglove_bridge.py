@@ -29,12 +29,12 @@ import signal
 import socket
 import sys
 from collections.abc import Sequence
-from types import FrameType
 from typing import Any
 
 from tow_common.errors import TowError
 from tow_common.middleware import apply_host_only
 from tow_common.ros_cdr import CdrError, decode_pose_stamped
+from tow_common.stop_signal import raise_stop_signal
 
 #: Default WebSocket port (Foxglove's own default) and host (this machine only).
 DEFAULT_PORT = 8765
@@ -229,9 +229,6 @@ def make_bridge_node() -> Any:
     return node
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow foxglove [--port P] [--host H] [--ros-args ...]``: serve a running graph until Ctrl-C."""
@@ -246,7 +243,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv[:split])
     ros_args = argv[split:]
     apply_host_only()  # before rclpy.init
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    signal.signal(signal.SIGTERM, raise_stop_signal)
     try:
         server = start_server(args.host, args.port)
     except FoxgloveError as exc:

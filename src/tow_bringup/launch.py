@@ -35,7 +35,6 @@ import time
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from types import FrameType
 
 from tow_bringup.process_group import Child, ProcessGroup
 from tow_common.errors import TowError
@@ -43,6 +42,7 @@ from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.middleware import DomainLease, apply_host_only, domain_id
 from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
+from tow_common.stop_signal import raise_stop_signal
 from tow_compensation.imu_to_sheave import ImuToSheaveConfig
 from tow_compensation.winch import Winch
 from tow_sim.tow_model import TowModel
@@ -393,9 +393,6 @@ def _log_dir(record: Path | None, scenario: str, method: str, *, several: bool) 
     return record.with_name(f"{record.name}_logs")
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow launch SCENARIO [--method M|all] [--duration S] [--record PATH] [--live] [--report DIR]
@@ -423,7 +420,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"address the Foxglove server binds (default {DEFAULT_FOXGLOVE_HOST}: "
                              "this machine only)")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, _raise_interrupt)
+    signal.signal(signal.SIGTERM, raise_stop_signal)
     try:
         overrides = parse_overrides(args.param)
         scenario = load_scenario(args.scenario, overrides)

@@ -39,7 +39,6 @@ import sys
 import time
 from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
-from types import FrameType
 from typing import Any
 
 from distributed.diagnostics.plugin import WorkerPlugin
@@ -48,6 +47,7 @@ from tow_bringup.batch import add_override_option, run_batch, simulate
 from tow_bringup.sweep_spec import Cell, SweepSpec, cell_overrides, load_spec
 from tow_common.errors import TowError
 from tow_common.scenario import load_scenario, parse_overrides
+from tow_common.stop_signal import raise_stop_signal
 
 JOURNAL = "cells.jsonl"
 #: The embedded cluster binds here only.
@@ -388,9 +388,6 @@ def format_summary(results: dict[str, Any]) -> str:
 # --- command line -----------------------------------------------------------------------------------
 
 
-def _raise_interrupt(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
 
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow sweep SPEC.yaml -o DIR [--workers N] [--scheduler ADDRESS] [--json]``."""
@@ -412,7 +409,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.workers is not None and args.scheduler:
         print("tow sweep: --workers is for the embedded cluster; not with --scheduler", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, _raise_interrupt)
+    previous = signal.signal(signal.SIGTERM, raise_stop_signal)
     try:
         spec = load_spec(args.spec, parse_overrides(args.param))
         results = run_sweep(spec, args.output, workers=args.workers, scheduler=args.scheduler,

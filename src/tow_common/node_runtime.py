@@ -27,6 +27,7 @@ from tow_common.input_guard import InputCounter, check_stamp_offset, health_name
 from tow_common.middleware import apply_host_only
 from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import ScenarioError, get_float, load_scenario
+from tow_common.stop_signal import StopSignal
 
 apply_host_only()
 
@@ -485,15 +486,16 @@ def _on_stop_signal(signum: int, frame: object) -> None:
     main thread while the EventsExecutor hands a message to a Python callback surfaces as
     pybind11's ``RuntimeError: Unable to convert call argument '0' to Python object`` (seen in CI
     on SIGINT), before rclpy's thread has shut the context down. While the node is still being made
-    (a long settle), a Ctrl-C or SIGTERM raises KeyboardInterrupt, so it stops at once; once it
-    has spun, only a Ctrl-C outside the spin does (a second Ctrl-C while closing, as before).
+    (a long settle), a Ctrl-C or SIGTERM raises :class:`~tow_common.stop_signal.StopSignal` (a
+    KeyboardInterrupt, but not the type itself: see that module for why), so it stops at once; once
+    it has spun, only a Ctrl-C outside the spin does (a second Ctrl-C while closing, as before).
     Either way the stop is bounded by :data:`STOP_WATCHDOG`.
     """
     STOP_REQUESTED.set()
     STOP_WATCHDOG.arm()
     phase = STOP_WATCHDOG.phase
     if phase == "starting" or (signum == signal.SIGINT and phase != "spinning"):
-        raise KeyboardInterrupt
+        raise StopSignal(signal.Signals(signum).name)
 
 
 def _install_stop_handlers() -> None:
