@@ -149,7 +149,8 @@ def simulate(
             break
         if not loop.step():
             failure = loop.failure
-            raise SimulationBlowUp(t, failure.message if failure is not None else "step failed")
+            text = failure.message if failure is not None else "step failed"
+            raise SimulationBlowUp(t, text + yielding_drum(winch, loop.model, rate))
         if progress is not None and k % 500 == 0:
             progress(t / duration)
     trace.problems += undersized(winch, trace)
@@ -160,6 +161,28 @@ def simulate(
         "top_tension_n": steady.top_tension_n,
     }
     return steady_keys, trace
+
+
+def yielding_drum(winch: Winch, model: TowModel, rate: float) -> str:
+    """The cause to add to a blow-up (``"; ..."``) when the line had driven the drum out past the
+    winch's speed limit (``rate`` m/s, the last ``/winch/state``), else ``""``.
+
+    The simulated drum moves on the tension of the last lockstep step (``M a = F_m + F_t``), and
+    the rigid-link line answers a payout acceleration ``a`` at once with ``-m_line a``
+    (:attr:`TowModel.line_inertia`). One step apart, the pair overshoots step against step when
+    ``m_line`` is large against the drum's reflected ``M``, or when a tension spike (the jolt of a
+    motion that starts moving, long lines) drives the drum far past its line pull: seen with the
+    600 kg ``preliminary_winch`` drive on lines of 300 m and more (docs/simulator.md, "Known
+    limits"). A real drum and line move as one; this coupling does not represent it."""
+    limit = winch.speed_limit
+    if not (abs(rate) > limit and math.isfinite(rate)):
+        return ""
+    line, drum = model.line_inertia, winch.reflected_mass
+    return (f"; the line drove the drum out at {rate:.3g} m/s, past the winch's {limit:.3g} m/s: "
+            f"the line's inertia ({line:.4g} kg, cable and body) is {line / drum:.2g}x the drum's "
+            f"reflected {drum:.4g} kg, and the simulated drum and line, coupled one step apart, "
+            "cannot hold that; use winch.model: ideal, a drive sized for this line "
+            "(winch.drive.mass, .line_pull_max) or fade the motion in (sim.build_up_time)")
 
 
 #: Start of the problem line :func:`undersized` adds (``tow batch`` also prints it as a warning).

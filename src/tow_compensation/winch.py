@@ -289,6 +289,28 @@ class Winch:
             return self.config.drive.line_pull_max
         return self.motor.stall_line_pull(self.config.current_max)
 
+    @property
+    def reflected_mass(self) -> float:
+        """The drum's inertia reflected to the line, kg (``inf`` for ``ideal``, which the line
+        cannot move): ``winch.drive.mass``, or the DC motor's ``J / (r / G)^2``."""
+        if self.ideal:
+            return math.inf
+        if self.is_drive:
+            return self.config.drive.mass
+        return self.motor.inertia / self.motor.metres_per_motor_rad ** 2
+
+    @property
+    def speed_limit(self) -> float:
+        """Fastest payout the drum is built for, m/s (``inf`` for ``ideal``):
+        ``winch.drive.speed_max``, or the DC motor's no-load speed at the supply,
+        ``V / Ke`` through the gear."""
+        if self.ideal:
+            return math.inf
+        if self.is_drive:
+            return self.config.drive.speed_max
+        m = self.motor
+        return m.supply_voltage / m.back_emf_constant * m.metres_per_motor_rad
+
     def check_holds(self, tension: float) -> None:
         """ScenarioError (one line, key ``winch.model``) if the drum cannot hold ``tension`` N, the
         settled tow's top tension: the line would drag the drum out at once."""

@@ -357,6 +357,18 @@ class TowModel:
         return float(self._L.sum())  # (np.sum's own reduction, without its dispatch)
 
     @property
+    def line_inertia(self) -> float:
+        """Mass that the payout moves along the line, kg: the cable out (``mass_per_length`` x
+        :attr:`cable_out`) plus the body with its added mass along the sheave-to-body chord
+        (``m_a,ax e_x^2 + m_a,cr (e_y^2 + e_z^2)``). The rigid links carry a payout acceleration
+        ``a`` to all of it at once, so the top tension answers ``-line_inertia * a`` (a first
+        estimate: the line's curvature adds normal added mass)."""
+        chord = self._x[-1] - self._x[0]
+        e = chord / float(np.linalg.norm(chord))
+        ca = np.array((self._par[hd.BODY_CA_AX], self._par[hd.BODY_CA_CR], self._par[hd.BODY_CA_CR]))
+        return self.cfg.mass_per_length * self.cable_out + self.cfg.body_mass + float(ca @ (e * e))
+
+    @property
     def payout(self) -> float:
         """Current payout relative to nominal, m."""
         return self._payout

@@ -50,3 +50,42 @@ def test_a_winch_that_cannot_hold_the_line_is_refused_in_one_line(command: str, 
     last = run.stderr.strip().splitlines()[-1]
     assert "winch.model" in last and "stall pull" in last and "settled tension 955.9 N" in last, last
     assert "graph up" not in run.stderr  # no node was started
+
+
+def test_reflected_mass_and_speed_limit_of_each_winch_model():
+    drive = Winch.from_params(load_scenario("preliminary_winch").params("winch_driver"))
+    assert (drive.reflected_mass, drive.speed_limit) == (600.0, 3.7)  # the scenario's drive keys
+    motor = Winch.from_params(load_scenario("flume_46cm").params("winch_driver"))
+    m = motor.motor
+    # J (motor side) over (r / G)^2; the no-load speed V / Ke at the motor, r / G at the drum
+    assert motor.reflected_mass == pytest.approx(m.inertia * (m.gear_ratio / m.drum_radius) ** 2)
+    assert motor.speed_limit == pytest.approx(m.supply_voltage / m.back_emf_constant
+                                              * m.drum_radius / m.gear_ratio)
+    ideal = Winch.from_params({"winch.model": "ideal"})
+    assert ideal.reflected_mass == math.inf and ideal.speed_limit == math.inf
+
+
+def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line():
+    """A 1500 m line on the 600 kg drive of preliminary_winch: the start's jolt and the line's
+    inertia (2.6x the drum's) drive the one-step winch-cable coupling into oscillation (a known
+    limit, docs/simulator.md). The run fails in one line that names the cause and the ways out."""
+    done = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method", "none",
+         "--duration", "4", "--settle", "1", "-p", "cable.length:=1500"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 2
+    assert "Traceback" not in done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.startswith("tow")]  # (not progress)
+    assert len(lines) == 1, done.stderr
+    assert "simulation blew up" in lines[0]
+    assert "the line drove the drum out at" in lines[0]
+    assert "past the winch's 3.7 m/s" in lines[0]
+    assert "winch.model: ideal" in lines[0] and "sim.build_up_time" in lines[0]
+    # the same line on the ideal winch (the drum holds whatever the line does) runs
+    ok = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method", "none",
+         "--duration", "4", "--settle", "1", "-p", "cable.length:=1500", "-p", "winch.model:=ideal"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert ok.returncode == 0, ok.stderr[-500:]
