@@ -36,6 +36,7 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
+from tow_bringup.preflight import check_graph
 from tow_bringup.process_group import Child, ProcessGroup
 from tow_common.errors import TowError
 from tow_common.methods import METHODS, expand_methods, node_for
@@ -44,8 +45,6 @@ from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.stop_signal import raise_stop_signal
 from tow_compensation.imu_to_sheave import ImuToSheaveConfig
-from tow_compensation.winch import Winch
-from tow_sim.tow_model import TowModel
 
 #: ``--foxglove`` without a port, and the address the server binds by default (this machine only).
 DEFAULT_FOXGLOVE_PORT = 8765
@@ -441,9 +440,9 @@ def main(argv: Sequence[str] | None = None) -> int:
                 check_port(foxglove.host, foxglove.port)
             except FoxgloveError as exc:
                 raise ScenarioError(str(exc)) from exc
-        if not args.live:  # refuse a tow the simulated winch cannot hold before starting a node
-            steady = TowModel.from_params(scenario.params("tow_sim")).settle()
-            Winch.from_params(scenario.params("winch_driver")).check_holds(steady.top_tension_n)
+        # every node's configuration (and a tow the simulated winch cannot hold) is refused
+        # here, in one line, before a node starts
+        check_graph(scenario, methods, live=args.live)
         recordings: list[Path] = []
         for method in methods:
             record = None

@@ -100,3 +100,25 @@ def test_a_closed_pipe_is_a_quiet_exit() -> None:
     )
     assert proc.stdout.strip() == "{"
     assert "Traceback" not in proc.stderr and "BrokenPipe" not in proc.stderr, proc.stderr
+
+
+#: A key only one node of the graph reads (ship_motion, its IMU model, the compensator, the drive),
+#: with the message its core gives, and whether a live graph (no simulator) starts that node.
+NODE_KEYS = [
+    ("motion.type:=bogus", "motion.type: must be one of", False),
+    ("imu.gyro_noise:=-1", "imu.gyro_noise: must not be negative", False),
+    ("compensator.angle_estimator:=nope", "compensator.angle_estimator: must be one of", True),
+    ("winch.drive.kp:=-3", "winch.drive.kp: must not be negative", True),
+]
+
+
+@pytest.mark.parametrize(("override", "message", "live"), NODE_KEYS, ids=[k for k, _, _ in NODE_KEYS])
+def test_launch_refuses_a_key_a_node_would_refuse_before_any_node_starts(
+        override: str, message: str, live: bool, ros_domain: int) -> None:
+    """As tow batch does: one line naming the key, no node started (tow_bringup.preflight)."""
+    args = [sys.executable, "-m", "tow_bringup.cli", "launch", "preliminary_winch", "--method",
+            "rigorous_sheave", "--duration", "2", "-p", override] + (["--live"] if live else [])
+    done = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=REPO)
+    assert done.returncode == 1
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert lines == [lines[0]] and lines[0].startswith(f"tow launch: {message}"), done.stderr
