@@ -128,17 +128,16 @@ def test_composed_graph_gives_the_same_result(
 
 
 def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
-    bad = tmp_path / "bad.yaml"
-    text = Path(__file__).resolve().parents[2].joinpath(
-        "src/tow_common/scenarios/preliminary.yaml").read_text()
-    # a key only the tow_sim node reads: the launcher's pre-flight check (model and winch) passes
-    # it, so the node itself must fail at start-up and be named
-    bad.write_text(text + "\ntow_sim:\n  ros__parameters:\n    lockstep_timeout: -1.0\n")
-    cmd = [sys.executable, "-m", "tow_bringup.cli", "launch", str(bad), "--method", METHOD,
-           "--duration", "5"]
+    """A node that fails while the graph runs (a key a node refuses is refused before any node
+    starts: tow_bringup.preflight, test_cli_bad_input). Here tow_sim's simulation blows up at
+    0.05 s: a 1500 m line on preliminary_winch's 600 kg drive (docs/simulator.md, "Known
+    limits"), which passes the preflight."""
+    cmd = [sys.executable, "-m", "tow_bringup.cli", "launch", "preliminary_winch", "--method", "none",
+           "--duration", "5", "-p", "cable.length:=1500"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert proc.returncode != 0
-    assert "tow_sim" in proc.stderr and "lockstep_timeout" in proc.stderr, proc.stderr[-2000:]
+    assert "node tow_sim exited" in proc.stderr, proc.stderr[-2000:]
+    assert "simulation stopped: node speed above 500 m/s" in proc.stderr, proc.stderr[-2000:]
 
 
 def test_live_graph_follows_a_bag_played_as_the_ship(ros_domain: int, tmp_path: Path) -> None:
