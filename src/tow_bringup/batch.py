@@ -34,7 +34,7 @@ from tow_common.health import Level
 from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
-from tow_compensation.compensator import Compensator
+from tow_compensation.compensator import Compensator, CompensatorConfig
 from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
@@ -153,6 +153,7 @@ def simulate(
             raise SimulationBlowUp(t, text + yielding_drum(winch, loop.model, rate))
         if progress is not None and k % 500 == 0:
             progress(t / duration)
+    trace.problems += nominal_angle_off(compensator.config, steady.top_angle_deg)
     trace.problems += undersized(winch, trace)
     steady_keys = {
         "trail_m": steady.trail_m,
@@ -183,6 +184,35 @@ def yielding_drum(winch: Winch, model: TowModel, rate: float) -> str:
             f"reflected {drum:.4g} kg, and the simulated drum and line, coupled one step apart, "
             "cannot hold that; use winch.model: ideal, a drive sized for this line "
             "(winch.drive.mass, .line_pull_max) or fade the motion in (sim.build_up_time)")
+
+
+#: How far (deg) ``compensator.nominal_tow_angle_deg`` may sit from the settled top angle before
+#: a run says so: the default band of the ``shift`` estimate, inside which the slow mean angle of
+#: a steady tow wanders (docs/compensation-laws.md).
+NOMINAL_ANGLE_TOLERANCE_DEG = 1.0
+
+#: Start of the problem line :func:`nominal_angle_off` adds (``tow batch`` prints it as a warning).
+NOMINAL_OFF = "the law's nominal tow angle"
+
+
+def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str]:
+    """``[line]`` when the law rests on theta0 (:attr:`CompensatorConfig.uses_nominal_angle`) and
+    ``compensator.nominal_tow_angle_deg`` is more than :data:`NOMINAL_ANGLE_TOLERANCE_DEG` from
+    this tow's settled top angle ``settled_deg``; ``[]`` otherwise. A scenario's theta0 is the
+    settled angle of *its* tow: an override of the tow (``cable.length``, ``flow.speed``, the body)
+    moves the settled angle, and the law then pays out for a line that is not there. Said, not
+    corrected: a wrong theta0 is also what a study of it sets on purpose
+    (``preliminary_speed_change``)."""
+    if not config.uses_nominal_angle:
+        return []
+    theta0 = math.degrees(config.geometry.nominal_tow_angle)
+    off = theta0 - settled_deg
+    if abs(off) <= NOMINAL_ANGLE_TOLERANCE_DEG:
+        return []
+    return [f"{NOMINAL_OFF} compensator.nominal_tow_angle_deg = {theta0:.4g} deg is {abs(off):.1f} deg "
+            f"{'above' if off > 0 else 'below'} this tow's settled top angle {settled_deg:.1f} deg "
+            f"(tow batch: steady); the law compensates for a line at the wrong angle: set "
+            f"-p compensator.nominal_tow_angle_deg:={settled_deg:.1f} if the tow is meant to be steady"]
 
 
 #: Start of the problem line :func:`undersized` adds (``tow batch`` also prints it as a warning).
@@ -283,7 +313,7 @@ def run_batch(
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
             for line in runs[-1]["problems"]:
-                if line.startswith(UNDERSIZED):
+                if line.startswith((UNDERSIZED, NOMINAL_OFF)):
                     print(f"\rtow batch: warning: {method}: {line}", file=sys.stderr)
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)

@@ -176,6 +176,17 @@ class CompensatorConfig:
             predictor=PredictorConfig.from_params(p),
         )
 
+    @property
+    def uses_nominal_angle(self) -> bool:
+        """True when the law's payout in a steady tow rests on ``nominal_tow_angle`` (theta0):
+        the simplified laws; Rigorous Waterline with ``waterline_reference: nominal`` (theta_ref);
+        Rigorous Sheave on the ``shift`` estimate (theta0 until the slow mean leaves its band)."""
+        if self.method in ("simplified_waterline", "simplified_sheave"):
+            return True
+        if self.method == "rigorous_waterline":
+            return self.waterline_reference == "nominal"
+        return self.method == "rigorous_sheave" and self.angle_estimator.mode == "shift"
+
 
 def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
     if value is None:

@@ -8,6 +8,7 @@ import math
 import pytest
 
 from tow_bringup.batch import main, run_batch
+from tow_common.scenario import load_scenario
 
 RUN_KEYS = {
     "method", "ellipse_area_m2", "coverage", "towfish_pp_x_m", "towfish_pp_z_m", "sheave_pp_x_m",
@@ -72,3 +73,55 @@ def test_cli_prints_json(capsys: pytest.CaptureFixture[str]) -> None:
 def test_cli_rejects_bad_input(argv: list[str], message: str, capsys: pytest.CaptureFixture[str]) -> None:
     assert main(argv) == 2
     assert message in capsys.readouterr().err
+
+
+def test_a_nominal_angle_the_tow_no_longer_has_is_said_for_the_laws_that_use_it() -> None:
+    """deep_tow's theta0 (62 deg) is its 2000 m line's settled angle; on 4000 m of line the tow
+    settles at 54.1 deg. The laws resting on theta0 say so in ``problems`` (tow batch prints it);
+    Rigorous Sheave on the measured angle does not rest on it."""
+    from tow_bringup.batch import NOMINAL_OFF
+
+    result = run_batch("deep_tow", ["simplified_sheave", "rigorous_sheave"], 4.0, settle_s=1.0,
+                       overrides={"cable.length": 4000.0})
+    runs = {r["method"]: r for r in result["runs"]}
+    said = [p for p in runs["simplified_sheave"]["problems"] if p.startswith(NOMINAL_OFF)]
+    assert len(said) == 1
+    assert "= 62 deg is 7.9 deg above this tow's settled top angle 54.1 deg" in said[0]
+    assert "compensator.nominal_tow_angle_deg:=54.1" in said[0]
+    assert not [p for p in runs["rigorous_sheave"]["problems"] if p.startswith(NOMINAL_OFF)]
+
+
+@pytest.mark.parametrize("method", ["simplified_waterline", "rigorous_waterline", "simplified_sheave",
+                                    "rigorous_sheave"])
+def test_which_laws_rest_on_the_nominal_angle(method: str) -> None:
+    from tow_bringup.batch import nominal_angle_off
+    from tow_compensation.compensator import CompensatorConfig
+
+    base = {"compensator.nominal_tow_angle_deg": 30.0, "sheave.height_above_waterline": 2.0}
+    plain = CompensatorConfig.from_params(base, method)
+    ref = {**base, "compensator.waterline_reference": "nominal"}
+    nominal_ref = CompensatorConfig.from_params(ref, method)
+    shift = CompensatorConfig.from_params({**base, "compensator.angle_estimator": "shift"}, method)
+    uses = {"simplified_waterline": (True, True, True), "simplified_sheave": (True, True, True),
+            "rigorous_waterline": (False, True, False), "rigorous_sheave": (False, False, True)}[method]
+    assert (plain.uses_nominal_angle, nominal_ref.uses_nominal_angle, shift.uses_nominal_angle) == uses
+    # within the tolerance (1 deg) nothing is said; beyond it, a line when the law uses theta0
+    assert nominal_angle_off(shift, 30.9) == []
+    assert bool(nominal_angle_off(shift, 31.1)) == shift.uses_nominal_angle
+
+
+def test_every_shipped_scenario_s_nominal_angle_is_its_settled_tow_s() -> None:
+    """No shipped scenario warns about its own theta0 (each comment says 'the settled top angle
+    of this tow'): the settled angle of each, against each law's theta0 there."""
+    from tow_bringup.batch import nominal_angle_off
+    from tow_common.methods import node_for
+    from tow_common.scenario import shipped_scenarios
+    from tow_compensation.compensator import CompensatorConfig
+    from tow_sim.tow_model import TowModel
+
+    for name in shipped_scenarios():
+        scenario = load_scenario(name)
+        settled = TowModel.from_params(scenario.params("tow_sim")).settle().top_angle_deg
+        for method in ("simplified_waterline", "simplified_sheave", "rigorous_sheave"):
+            config = CompensatorConfig.from_params(scenario.params(node_for(method)), method)
+            assert nominal_angle_off(config, settled) == [], name
