@@ -442,7 +442,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ScenarioError(str(exc)) from exc
         # every node's configuration (and a tow the simulated winch cannot hold) is refused
         # here, in one line, before a node starts
-        check_graph(scenario, methods, live=args.live)
+        for warning in check_graph(scenario, methods, live=args.live):
+            print(f"tow launch: warning: {warning}", file=sys.stderr)
         recordings: list[Path] = []
         for method in methods:
             record = None

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 
+from tow_bringup.batch import nominal_angle_off
 from tow_common.methods import node_for
 from tow_common.scenario import Scenario
 from tow_compensation.compensator import Compensator
@@ -28,16 +29,17 @@ from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import TowModel
 
 
-def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> None:
+def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> list[str]:
     """Raise ScenarioError (one line, the key and value) if a node of the graph of ``methods`` on
     ``scenario`` would refuse its configuration; for a simulated graph (``live`` False) also if
-    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`)."""
+    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`). Returns the
+    warnings to print: a law whose nominal tow angle is not the settled tow's
+    (:func:`tow_bringup.batch.nominal_angle_off`), each prefixed with its method."""
     winch = Winch.from_params(scenario.params("winch_driver"))
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
-    for method in methods:
-        Compensator.from_params(scenario.params(node_for(method)), method)
+    laws = [Compensator.from_params(scenario.params(node_for(method)), method) for method in methods]
     if live:  # the ship's sensors drive a live graph: no simulator, no ship_motion
-        return
+        return []
     motion = scenario.params("ship_motion")
     if motion.get("motion.type") == "bag":
         RecordedMotion.from_params(motion, base=scenario.source)
@@ -49,3 +51,5 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> No
     AngleSensor.from_params(sim)
     steady = TowModel.from_params(sim).settle()
     winch.check_holds(steady.top_tension_n)
+    return [f"{law.method}: {line}" for law in laws
+            for line in nominal_angle_off(law.config, steady.top_angle_deg)]
