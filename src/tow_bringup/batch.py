@@ -210,7 +210,7 @@ def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str
     if abs(off) <= NOMINAL_ANGLE_TOLERANCE_DEG:
         return []
     return [f"{NOMINAL_OFF} compensator.nominal_tow_angle_deg = {theta0:.4g} deg is {abs(off):.1f} deg "
-            f"{'above' if off > 0 else 'below'} this tow's settled top angle {settled_deg:.1f} deg "
+            f"{'above' if off > 0 else 'below'} this tow's settled top angle {settled_deg:.1f} deg"
             f"; the law compensates for a line at the wrong angle: set "
             f"-p compensator.nominal_tow_angle_deg:={settled_deg:.1f} if the tow is meant to be steady"]
 
