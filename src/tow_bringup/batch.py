@@ -34,7 +34,7 @@ from tow_common.health import Level
 from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
-from tow_compensation.compensator import Compensator, CompensatorConfig
+from tow_compensation.compensator import AUTO_ANGLE, Compensator, CompensatorConfig
 from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
@@ -107,10 +107,11 @@ def simulate(
     motion = _motion_for(scenario)
     loop = SimLoop(TowModel.from_params(sim_params), AngleSensor.from_params(sim_params), config,
                    SimulationBlowUp)
-    compensator = Compensator.from_params(scenario.params(node_for(method)), method)
+    steady = loop.steady
+    compensator = Compensator.from_params(
+        with_settled_angle(scenario.params(node_for(method)), steady.top_angle_deg), method)
     to_sheave = ImuToSheave.from_params(scenario.params("imu_to_sheave"))  # what the compensator sees
     winch = Winch.from_params(scenario.params("winch_driver"))
-    steady = loop.steady
     winch.check_holds(steady.top_tension_n)  # refused before the run, not dragged out in it
 
     trace = RunTrace()
@@ -185,6 +186,18 @@ def yielding_drum(winch: Winch, model: TowModel, rate: float) -> str:
             "cannot hold that; use winch.model: ideal, a drive sized for this line "
             "(winch.drive.mass, .line_pull_max) or fade the motion in (sim.build_up_time)")
 
+
+def with_settled_angle(params: Params, settled_deg: float) -> Params:
+    """``params`` with ``compensator.nominal_tow_angle_deg: auto`` replaced by ``settled_deg``,
+    the settled top angle of the scenario's tow (deg, ``TowModel.settle``); unchanged otherwise.
+    The same float goes to the nodes of ``tow launch`` (as ``-p``), so graph and batch agree."""
+    if params.get(NOMINAL_KEY) != AUTO_ANGLE:
+        return params
+    return {**params, NOMINAL_KEY: float(settled_deg)}
+
+
+#: The scenario key of theta0.
+NOMINAL_KEY = "compensator.nominal_tow_angle_deg"
 
 #: How far (deg) ``compensator.nominal_tow_angle_deg`` may sit from the settled top angle before
 #: a run says so: the default band of the ``shift`` estimate, inside which the slow mean angle of

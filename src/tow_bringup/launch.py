@@ -442,8 +442,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ScenarioError(str(exc)) from exc
         # every node's configuration (and a tow the simulated winch cannot hold) is refused
         # here, in one line, before a node starts
-        for warning in check_graph(scenario, methods, live=args.live):
+        preflight = check_graph(scenario, methods, live=args.live)
+        for warning in preflight.warnings:
             print(f"tow launch: warning: {warning}", file=sys.stderr)
+        overrides = preflight.overrides(overrides)  # compensator.nominal_tow_angle_deg: auto
         recordings: list[Path] = []
         for method in methods:
             record = None

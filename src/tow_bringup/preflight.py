@@ -14,11 +14,12 @@ where ``tow batch`` refuses it at once.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
-from tow_bringup.batch import nominal_angle_off
+from tow_bringup.batch import NOMINAL_KEY, nominal_angle_off, with_settled_angle
 from tow_common.methods import node_for
-from tow_common.scenario import Scenario
-from tow_compensation.compensator import Compensator
+from tow_common.scenario import Params, Scenario
+from tow_compensation.compensator import AUTO_ANGLE, Compensator
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
@@ -29,17 +30,40 @@ from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import TowModel
 
 
-def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> list[str]:
+@dataclass(frozen=True)
+class Preflight:
+    """What the preflight found: the warnings to print (each prefixed with its method) and the
+    settled top angle of the scenario's tow (deg; None when it was not solved: a live graph
+    whose laws do not ask for ``compensator.nominal_tow_angle_deg: auto``)."""
+
+    warnings: list[str]
+    settled_angle_deg: float | None
+
+    def overrides(self, overrides: Params) -> Params:
+        """``overrides`` (``tow launch -p``) with ``auto`` resolved to the settled angle, so that
+        every node gets the float ``tow batch`` uses."""
+        if self.settled_angle_deg is None:
+            return overrides
+        return {**overrides, NOMINAL_KEY: self.settled_angle_deg}
+
+
+def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> Preflight:
     """Raise ScenarioError (one line, the key and value) if a node of the graph of ``methods`` on
     ``scenario`` would refuse its configuration; for a simulated graph (``live`` False) also if
-    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`). Returns the
-    warnings to print: a law whose nominal tow angle is not the settled tow's
-    (:func:`tow_bringup.batch.nominal_angle_off`), each prefixed with its method."""
+    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`). The warnings are
+    those of a law whose nominal tow angle is not the settled tow's
+    (:func:`tow_bringup.batch.nominal_angle_off`)."""
     winch = Winch.from_params(scenario.params("winch_driver"))
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
-    laws = [Compensator.from_params(scenario.params(node_for(method)), method) for method in methods]
+    auto = any(scenario.params(node_for(m)).get(NOMINAL_KEY) == AUTO_ANGLE for m in methods)
+    steady = TowModel.from_params(scenario.params("tow_sim")).settle() if auto or not live else None
+    settled = None if steady is None else steady.top_angle_deg
+    laws = [Compensator.from_params(with_settled_angle(scenario.params(node_for(m)), settled)
+                                    if settled is not None else scenario.params(node_for(m)), m)
+            for m in methods]
+    resolved = settled if auto else None
     if live:  # the ship's sensors drive a live graph: no simulator, no ship_motion
-        return []
+        return Preflight([], resolved)
     motion = scenario.params("ship_motion")
     if motion.get("motion.type") == "bag":
         RecordedMotion.from_params(motion, base=scenario.source)
@@ -49,7 +73,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> li
     sim = scenario.params("tow_sim")
     SimNodeConfig.from_params(sim)
     AngleSensor.from_params(sim)
-    steady = TowModel.from_params(sim).settle()
+    assert steady is not None and settled is not None
     winch.check_holds(steady.top_tension_n)
-    return [f"{law.method}: {line}" for law in laws
-            for line in nominal_angle_off(law.config, steady.top_angle_deg)]
+    warnings = [f"{law.method}: {line}" for law in laws
+                for line in nominal_angle_off(law.config, settled)]
+    return Preflight(warnings, resolved)

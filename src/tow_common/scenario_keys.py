@@ -216,8 +216,10 @@ _SPECS: list[KeySpec] = [
     _k("heave.max_horizontal", "float", "m", 30.0, "largest plausible horizontal displacement",
        **_POS),
     # --- compensator --------------------------------------------------------------------------------
-    _k("compensator.nominal_tow_angle_deg", "float", "deg", REQUIRED,
-       "theta0 of the simplified laws", high=90.0, default_note="20 for method none", **_POS),
+    _k("compensator.nominal_tow_angle_deg", "float_or_auto", "deg", REQUIRED,
+       "theta0 of the simplified laws; auto = the settled top angle of the scenario's tow, which "
+       "tow batch, tow launch and tow sweep solve and pass on", high=90.0,
+       default_note="20 for method none", **_POS),
     _k("compensator.stale_timeout", "float", "s", 0.5, "hold after this long without valid sheave "
        "input", **_POS),
     _k("compensator.angle_stale_timeout", "float", "s", 1.0, "hold after this long without a valid "

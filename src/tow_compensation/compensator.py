@@ -116,6 +116,11 @@ class Setpoint:
     publish: bool = True
 
 
+#: ``compensator.nominal_tow_angle_deg: auto``: the settled top angle of the scenario's tow,
+#: put in by the bring-up (:func:`tow_bringup.batch.with_settled_angle`) before a core is built.
+AUTO_ANGLE = "auto"
+
+
 @dataclass(frozen=True)
 class CompensatorConfig:
     """Configuration of :class:`Compensator` (see the module docstring for the keys)."""
@@ -149,7 +154,13 @@ class CompensatorConfig:
                 key="sheave.height_above_waterline",
             )
         key = "compensator.nominal_tow_angle_deg"
-        theta0_deg = get_float(p, key, 20.0 if method == "none" else None, high=90.0)
+        if p.get(key) == AUTO_ANGLE and method != "none":
+            raise ScenarioError(
+                "auto is the settled top angle of the scenario's tow, which tow batch, tow launch and "
+                "tow sweep solve and pass on; a compensator started on its own needs the angle in deg "
+                "(tow batch SCENARIO prints it as the steady tow's top angle)", key=key)
+        theta0_deg = (20.0 if p.get(key) == AUTO_ANGLE
+                      else get_float(p, key, 20.0 if method == "none" else None, high=90.0))
         if not theta0_deg > 0.0:
             raise ScenarioError(f"must be in (0, 90] deg, got {theta0_deg}", key=key)
         max_payout: float | None = None

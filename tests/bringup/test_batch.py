@@ -125,3 +125,36 @@ def test_every_shipped_scenario_s_nominal_angle_is_its_settled_tow_s() -> None:
         for method in ("simplified_waterline", "simplified_sheave", "rigorous_sheave"):
             config = CompensatorConfig.from_params(scenario.params(node_for(method)), method)
             assert nominal_angle_off(config, settled) == [], name
+
+
+def test_nominal_angle_auto_is_the_settled_top_angle_to_the_last_digit() -> None:
+    """``compensator.nominal_tow_angle_deg: auto`` on a tow the scenario's theta0 is not for:
+    the run equals the one given the settled angle as a number, bit for bit, and says nothing."""
+    from tow_bringup.batch import NOMINAL_OFF
+    from tow_sim.tow_model import TowModel
+
+    tow = {"cable.length": 4000.0}
+    settled = TowModel.from_params(load_scenario("deep_tow", tow).params("tow_sim")).settle().top_angle_deg
+    auto = run_batch("deep_tow", ["simplified_sheave"], 3.0, settle_s=1.0,
+                     overrides={**tow, "compensator.nominal_tow_angle_deg": "auto"})["runs"][0]
+    given = run_batch("deep_tow", ["simplified_sheave"], 3.0, settle_s=1.0,
+                      overrides={**tow, "compensator.nominal_tow_angle_deg": settled})["runs"][0]
+    assert auto["ellipse_area_m2"] == given["ellipse_area_m2"]
+    assert auto["towfish_pp_z_m"] == given["towfish_pp_z_m"]
+    assert not [p for p in auto["problems"] if p.startswith(NOMINAL_OFF)]
+
+
+def test_launch_preflight_hands_the_nodes_the_settled_angle_for_auto() -> None:
+    from tow_bringup.preflight import check_graph
+    from tow_sim.tow_model import TowModel
+
+    scenario = load_scenario("deep_tow", {"cable.length": 4000.0,
+                                          "compensator.nominal_tow_angle_deg": "auto"})
+    settled = TowModel.from_params(scenario.params("tow_sim")).settle().top_angle_deg
+    for live in (False, True):
+        found = check_graph(scenario, ["simplified_sheave"], live=live)
+        assert found.warnings == []
+        assert found.overrides({"cable.length": 4000.0}) == {
+            "cable.length": 4000.0, "compensator.nominal_tow_angle_deg": settled}
+    plain = check_graph(load_scenario("deep_tow"), ["simplified_sheave"], live=True)
+    assert plain.overrides({}) == {}  # nothing solved or handed on without auto

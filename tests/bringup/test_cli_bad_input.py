@@ -122,3 +122,15 @@ def test_launch_refuses_a_key_a_node_would_refuse_before_any_node_starts(
     assert done.returncode == 1
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert lines == [lines[0]] and lines[0].startswith(f"tow launch: {message}"), done.stderr
+
+
+@pytest.mark.ros
+def test_a_compensator_node_alone_refuses_nominal_angle_auto(ros_domain: int) -> None:
+    """auto needs the settled tow, which only the bring-up solves: one line naming the key."""
+    done = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "node", "simplified_sheave", "--ros-args",
+         "-p", "scenario:=deep_tow", "-p", "compensator.nominal_tow_angle_deg:=auto"],
+        capture_output=True, text=True, timeout=60)
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and "compensator.nominal_tow_angle_deg: auto is the settled top angle" in lines[0]
