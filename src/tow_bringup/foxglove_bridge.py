@@ -25,7 +25,6 @@ from __future__ import annotations
 import argparse
 import errno
 import math
-import signal
 import socket
 import sys
 from collections.abc import Sequence
@@ -34,7 +33,7 @@ from typing import Any
 from tow_common.errors import TowError
 from tow_common.middleware import apply_host_only
 from tow_common.ros_cdr import CdrError, decode_pose_stamped
-from tow_common.stop_signal import raise_stop_signal
+from tow_common.stop_signal import install_stop_signal_handlers
 
 #: Default WebSocket port (Foxglove's own default) and host (this machine only).
 DEFAULT_PORT = 8765
@@ -243,7 +242,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv[:split])
     ros_args = argv[split:]
     apply_host_only()  # before rclpy.init
-    signal.signal(signal.SIGTERM, raise_stop_signal)
+    install_stop_signal_handlers()  # Ctrl-C and SIGTERM: StopSignal (tow_common.stop_signal)
     try:
         server = start_server(args.host, args.port)
     except FoxgloveError as exc:

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import signal
 import sys
 import time
 from collections.abc import Sequence
@@ -43,7 +42,7 @@ from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.middleware import DomainLease, apply_host_only, domain_id
 from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
-from tow_common.stop_signal import raise_stop_signal
+from tow_common.stop_signal import install_stop_signal_handlers
 from tow_compensation.imu_to_sheave import ImuToSheaveConfig
 
 #: ``--foxglove`` without a port, and the address the server binds by default (this machine only).
@@ -419,7 +418,7 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"address the Foxglove server binds (default {DEFAULT_FOXGLOVE_HOST}: "
                              "this machine only)")
     args = parser.parse_args(argv)
-    signal.signal(signal.SIGTERM, raise_stop_signal)
+    install_stop_signal_handlers()  # Ctrl-C and SIGTERM: StopSignal (tow_common.stop_signal)
     try:
         overrides = parse_overrides(args.param)
         scenario = load_scenario(args.scenario, overrides)

@@ -47,7 +47,7 @@ from tow_bringup.batch import add_override_option, run_batch, simulate
 from tow_bringup.sweep_spec import Cell, SweepSpec, cell_overrides, load_spec
 from tow_common.errors import TowError
 from tow_common.scenario import load_scenario, parse_overrides
-from tow_common.stop_signal import raise_stop_signal
+from tow_common.stop_signal import install_stop_signal_handlers, restore_handlers
 
 JOURNAL = "cells.jsonl"
 #: The embedded cluster binds here only.
@@ -409,7 +409,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.workers is not None and args.scheduler:
         print("tow sweep: --workers is for the embedded cluster; not with --scheduler", file=sys.stderr)
         return 2
-    previous = signal.signal(signal.SIGTERM, raise_stop_signal)
+    previous = install_stop_signal_handlers()  # Ctrl-C and SIGTERM: StopSignal
     try:
         spec = load_spec(args.spec, parse_overrides(args.param))
         results = run_sweep(spec, args.output, workers=args.workers, scheduler=args.scheduler,
@@ -421,7 +421,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("tow sweep: interrupted", file=sys.stderr)
         return 130
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        restore_handlers(previous)
     if args.json:
         print(json.dumps(results, indent=2))
     else:
