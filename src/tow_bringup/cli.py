@@ -16,6 +16,7 @@ from collections.abc import Callable, Sequence
 from tow_common.errors import TowError
 from tow_common.methods import METHODS, node_for
 from tow_common.middleware import apply_host_only
+from tow_common.stop_signal import install_stop_signal_handlers
 
 #: Node name -> "module:function" running that node with rclpy arguments.
 NODES: dict[str, str] = {
@@ -80,12 +81,23 @@ def _load(target: str, what: str) -> Callable[[list[str]], int] | None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``tow`` console script: a :class:`TowError` becomes one line and exit 2,
-    a closed output pipe (``tow ... | head``) a quiet exit."""
+    a closed output pipe (``tow ... | head``) a quiet exit, a Ctrl-C or SIGTERM that a sub-command
+    does not handle itself (``tow batch``, ``tow report``) the line ``tow: interrupted`` and exit
+    130, not a traceback (the nodes, launch, sweep and foxglove install their own handlers)."""
+    install_stop_signal_handlers()
     try:
         return _dispatch(list(sys.argv[1:] if argv is None else argv))
     except TowError as exc:
         print(f"tow: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("\ntow: interrupted", file=sys.stderr)
+        return 130
+    except SystemError as exc:  # a Ctrl-C inside numba code arrives wrapped in SystemError
+        if not isinstance(exc.__cause__, KeyboardInterrupt):
+            raise
+        print("\ntow: interrupted", file=sys.stderr)
+        return 130
     except BrokenPipeError:
         # the reader went away: stop writing (and keep Python from complaining at exit)
         devnull = os.open(os.devnull, os.O_WRONLY)

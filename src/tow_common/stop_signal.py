@@ -34,9 +34,12 @@ def raise_stop_signal(signum: int, frame: FrameType | None) -> NoReturn:
 
 def install_stop_signal_handlers(*signals: signal.Signals) -> dict[signal.Signals, object]:
     """Make each of ``signals`` (default SIGINT and SIGTERM) raise :class:`StopSignal`; the
-    handlers they had before, to restore with :func:`restore_handlers`."""
+    handlers they had before, to restore with :func:`restore_handlers`. A signal this process was
+    started with ignored stays ignored (``nohup``, a shell's background job), as Python leaves it."""
     previous = {}
     for sig in signals or (signal.SIGINT, signal.SIGTERM):
+        if signal.getsignal(sig) is signal.SIG_IGN:
+            continue
         previous[sig] = signal.signal(sig, raise_stop_signal)
     return previous
 

@@ -3,6 +3,7 @@ exits non-zero: never a traceback, never an empty result written as if it were o
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 from pathlib import Path
@@ -134,3 +135,22 @@ def test_a_compensator_node_alone_refuses_nominal_angle_auto(ros_domain: int) ->
     assert done.returncode == 2
     lines = [line for line in done.stderr.splitlines() if line.strip()]
     assert len(lines) == 1 and "compensator.nominal_tow_angle_deg: auto is the settled top angle" in lines[0]
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_tow_batch_interrupted_says_so_in_one_line_and_exits_130(sig: signal.Signals) -> None:
+    """Ctrl-C (or SIGTERM) in a long `tow batch`: `tow: interrupted`, status 130, no traceback
+    (it was KeyboardInterrupt's traceback from inside the simulator, and death by SIGINT)."""
+    proc = subprocess.Popen([sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary",
+                             "--method", "all", "--duration", "600"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    assert proc.stderr is not None
+    line = ""
+    while "%" not in line and proc.poll() is None:  # the first progress line: the run has started
+        line = proc.stderr.readline()
+    assert "%" in line, line
+    proc.send_signal(sig)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err[-2000:]
+    assert "Traceback" not in err
+    assert err.strip().splitlines()[-1] == "tow: interrupted"
