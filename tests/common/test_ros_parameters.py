@@ -52,7 +52,7 @@ def test_descriptor_carries_unit_default_bounds_and_read_only() -> None:
     angle = descriptor(KEYS["compensator.nominal_tow_angle_deg"])
     assert angle.read_only and "read-only" in angle.description
     assert (angle.floating_point_range[0].from_value, angle.floating_point_range[0].to_value) == (0.0, 90.0)
-    assert angle.additional_constraints == "float, > 0, <= 90"  # the open bound in words
+    assert angle.additional_constraints == "float or 'auto', > 0, <= 90"  # the open bound in words
     order = descriptor(KEYS["heave.order"])
     assert (order.integer_range[0].from_value, order.integer_range[0].to_value) == (2, 8)
     assert not order.floating_point_range
