@@ -233,11 +233,26 @@ class SheaveTrack:
 
         ``fresh=False`` (the pose is stale) holds the sheave: zero velocity.
         """
-        position = self.offset + (self._disp[-1] if self._disp else np.zeros(3))  # a new array
+        position, velocity = self.state_floats(fresh)
+        return np.array(position), np.array(velocity)
+
+    def state_floats(self, fresh: bool = True) -> tuple[tuple[float, float, float],
+                                                        tuple[float, float, float]]:
+        """:meth:`state` as plain floats, for the step that runs every lockstep period: the
+        elementwise ``offset + d`` and ``(d1 - d0) / dt`` of the numpy form, component by
+        component (each element of a numpy add, subtract or divide is the one IEEE operation on
+        those two floats, so these are its very values)."""
+        ox, oy, oz = self.offset.tolist()
+        if self._disp:
+            dx, dy, dz = self._disp[-1].tolist()
+            position = (ox + dx, oy + dy, oz + dz)
+        else:  # offset + zeros(3): x + 0.0 is x but for -0.0, whose sum is +0.0 (as numpy's)
+            position = (ox + 0.0, oy + 0.0, oz + 0.0)
         if not fresh or len(self._stamps) < 2:
-            return position, np.zeros(3)
+            return position, (0.0, 0.0, 0.0)
         dt = self._stamps[1] - self._stamps[0]
-        return position, (self._disp[1] - self._disp[0]) / dt
+        (ax, ay, az), (bx, by, bz) = self._disp[0].tolist(), self._disp[1].tolist()
+        return position, ((bx - ax) / dt, (by - ay) / dt, (bz - az) / dt)
 
 
 @dataclass
@@ -475,10 +490,14 @@ class SimLoop:
         if stale:
             self.stale_steps += 1
             self._events.append(stale_health(self.t, stale, waited))
-        position, velocity = self.track.state(fresh=SHIP_POSE not in stale)
+        (px, py, pz), vel = self.track.state_floats(fresh=SHIP_POSE not in stale)
         t_next = step_time(self.k + 1, self.config.step_period)
         span = t_next - self.t
-        target = position + velocity * span  # tow point at t_{k+1}
+        vx, vy, vz = vel
+        # tow point at t_{k+1}: position + velocity * span, elementwise (state_floats: the same
+        # IEEE operations as on the arrays)
+        target = np.array((px + vx * span, py + vy * span, pz + vz * span))
+        velocity = np.array(vel)
         if self.config.build_up_time > 0.0:  # the motion faded in (tow_sim.build_up)
             target, velocity = built_up(t_next, self.config.build_up_time, self._start, target,
                                         velocity)

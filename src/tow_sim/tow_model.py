@@ -136,9 +136,10 @@ def _hermite_floats(
     """Monomial coefficients, rows ``c0..c3`` (plain floats, one per component), of the cubic with
     ``c(0) = p0``, ``c(1) = p1``, ``c'(0) = m0``, ``c'(1) = m1`` (``m`` = velocity x span):
     ``p(u) = c0 + c1 u + c2 u^2 + c3 u^3``, i.e. ``c2 = 3 (p1 - p0) - 2 m0 - m1``,
-    ``c3 = 2 (p0 - p1) + m0 + m1``. Runs twice per lockstep step, on 3-vectors and scalars, so it
-    avoids numpy's per-call overhead; each element is the same IEEE operations, in the same order,
-    as the elementwise numpy expressions it replaced, so the coefficients are bit for bit theirs."""
+    ``c3 = 2 (p0 - p1) + m0 + m1``. Each element is the same IEEE operations, in the same order,
+    as the elementwise numpy expressions it replaced, so the coefficients are bit for bit theirs.
+    The step runs it unrolled (:func:`_sheave_cubic`, :func:`_payout_cubic`); this general form is
+    what those are tested against."""
     c2, c3 = [], []
     for a, b, u, w in zip(p0, p1, m0, m1, strict=True):
         d = b - a
@@ -165,6 +166,49 @@ def _peak_from_rows(c2: list[float], c3: list[float], span: float) -> float:
     a0 = math.sqrt(sum([x * x for x in c2]))
     a1 = math.sqrt(sum([(2.0 * x + 6.0 * y) ** 2 for x, y in zip(c2, c3, strict=True)]))
     return max(2.0 * a0, a1) / (span * span)
+
+
+def _sheave_cubic(
+    s0: list[float], r0: list[float], p1: list[float], span: float
+) -> tuple[tuple[float, ...], list[float], float]:
+    """The tow point's cubic over one step, unrolled for the 3-vector it always is: the rows
+    ``c0..c3`` flattened (12 floats, for a (4, 3) array), the end rate ``(p1 - s0) / span`` and
+    the peak acceleration. ``s0`` the start position, ``r0`` its rate, ``p1`` the target (m, m/s).
+
+    Bit for bit ``_hermite_floats(s0, p1, [span * r for r in r0], [span * q for q in rate1])``
+    with ``rate1 = [(b - a) / span ...]`` and ``_peak_from_rows(c2, c3, span)``: each component
+    is the very expression of those loops, the same IEEE operations in the same order, and the
+    norms are ``sum`` of the same lists (tests/sim/test_sim_tow_model.py checks it on random
+    inputs). Written out because it runs every lockstep step and the loops, ``zip`` and list
+    building cost more than the arithmetic."""
+    a0, a1, a2 = s0
+    b0, b1, b2 = p1
+    q0, q1, q2 = (b0 - a0) / span, (b1 - a1) / span, (b2 - a2) / span  # the end rate
+    u0, u1, u2 = span * r0[0], span * r0[1], span * r0[2]  # m0 = start velocity x span
+    w0, w1, w2 = span * q0, span * q1, span * q2  # m1 = end velocity x span
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    e0, e1, e2 = 3.0 * d0 - 2.0 * u0 - w0, 3.0 * d1 - 2.0 * u1 - w1, 3.0 * d2 - 2.0 * u2 - w2
+    f0, f1, f2 = -2.0 * d0 + u0 + w0, -2.0 * d1 + u1 + w1, -2.0 * d2 + u2 + w2
+    start = math.sqrt(sum([e0 * e0, e1 * e1, e2 * e2]))
+    end = math.sqrt(sum([(2.0 * e0 + 6.0 * f0) ** 2, (2.0 * e1 + 6.0 * f1) ** 2,
+                         (2.0 * e2 + 6.0 * f2) ** 2]))
+    peak = max(2.0 * start, end) / (span * span)
+    return (a0, a1, a2, u0, u1, u2, e0, e1, e2, f0, f1, f2), [q0, q1, q2], peak
+
+
+def _payout_cubic(delta: float, rate0: float, span: float) -> tuple[float, float, float, float]:
+    """The payout's cubic over one step, relative to its start, unrolled for the scalar it is:
+    ``(c1, c2, c3, peak)`` (``c0`` is 0) for a payout moving by ``delta`` (m) from rate ``rate0``
+    (m/s) to the difference quotient ``delta / span``. Bit for bit ``_hermite_floats([0.0],
+    [delta], [span * rate0], [span * (delta / span)])`` and ``_peak_from_rows`` of its rows: the
+    same expressions (``delta - 0.0`` is ``delta`` for every float, so that subtraction is left
+    out), and the norms ``sum`` of the same one-element lists."""
+    u = span * rate0
+    w = span * (delta / span)
+    c2 = 3.0 * delta - 2.0 * u - w
+    c3 = -2.0 * delta + u + w
+    peak = max(2.0 * math.sqrt(sum([c2 * c2])), math.sqrt(sum([(2.0 * c2 + 6.0 * c3) ** 2]))) / (span * span)
+    return u, c2, c3, peak
 
 
 class TowModel:
@@ -194,6 +238,8 @@ class TowModel:
         self._lam = np.zeros(n)
         self._tension = np.zeros(n)
         self._steady: SteadyTow | None = None
+        #: (the settled tensions, their np.abs): _abs_steady_tension's
+        self._abs_steady: tuple[np.ndarray, np.ndarray] | None = None
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
         #: the last static solution: (its inputs' bytes, node positions, tensions)
@@ -561,14 +607,26 @@ class TowModel:
         over the coming step: the line must follow it, so every link may carry up to
         ``(m_line + m_body + m_added,body) * accel`` (N) more than now, which lowers the
         transverse (zig-zag) limit ``2/sqrt(2 (T_a/L_a + T_b/L_b)/m_j)``."""
-        speed = self._speed.max_speed + 3.0 * self.cfg.turbulence_intensity * self.cfg.flow_speed
+        cfg, par = self.cfg, self._par
+        speed = self._speed.max_speed + 3.0 * cfg.turbulence_intensity * cfg.flow_speed
         ref = self._steady_tension
         if accel > 0.0:
-            par = self._par.tolist()  # (plain floats: the same arithmetic as numpy scalars)
-            mass = self.cfg.mass_per_length * self.cable_out + par[hd.BODY_M] + max(
-                par[hd.BODY_CA_AX], par[hd.BODY_CA_CR])
-            ref = np.maximum(np.abs(self._tension), np.abs(ref)) + mass * accel
-        return stability_limit(self._L, self._tension, ref, self._v, self._par, speed)
+            # plain floats (item: the float of one element, as tolist gives; the same arithmetic
+            # as numpy scalars), and the cable out as the cable_out property reads it
+            mass = cfg.mass_per_length * float(self._L.sum()) + par.item(hd.BODY_M) + max(
+                par.item(hd.BODY_CA_AX), par.item(hd.BODY_CA_CR))
+            ref = np.maximum(np.abs(self._tension), self._abs_steady_tension()) + mass * accel
+        return stability_limit(self._L, self._tension, ref, self._v, par, speed)
+
+    def _abs_steady_tension(self) -> np.ndarray:
+        """``np.abs`` of the settled tensions, made once per array: ``_steady_tension`` is only
+        ever replaced (settle, re-mesh, restore, set_node_positions), never changed in place, and
+        the array kept here is held, so a new array is never taken for the old one."""
+        steady = self._steady_tension
+        kept = self._abs_steady
+        if kept is None or kept[0] is not steady:
+            kept = self._abs_steady = (steady, np.abs(steady))
+        return kept[1]
 
     def step(
         self,
@@ -603,24 +661,21 @@ class TowModel:
             raise ValueError(f"t_end {t_end} s is before the model time {self._t} s")
         if span <= 1e-12:
             return
-        s0 = self._sheave.tolist()
         p1 = [px, py, pz]
         # C1 inputs over the step: cubic Hermite from (position, velocity) at the start to the
         # target with the step's difference quotient as the end velocity (module docstring);
-        # on plain floats (this runs every step; _hermite_floats says why it is the same)
-        rate1 = [(b - a) / span for a, b in zip(s0, p1, strict=True)]
-        S_rows = _hermite_floats(s0, p1, [span * r for r in self._sheave_rate.tolist()],
-                                 [span * r for r in rate1])
-        S = np.array(S_rows)
-        payout_rate_dq = (payout - self._payout) / span
+        # on plain floats (this runs every step; _sheave_cubic says why it is the same as the
+        # elementwise numpy expressions, _hermite_floats and _peak_from_rows)
+        S_flat, rate1, peak_s = _sheave_cubic(self._sheave.tolist(), self._sheave_rate.tolist(), p1, span)
+        S = np.array(S_flat).reshape(4, 3)  # (a flat tuple converts faster than rows)
+        delta = payout - self._payout
+        payout_rate_dq = delta / span
         restore = min(self._pending, RESTORE_RATE * span)
-        Q_rows = _hermite_floats([0.0], [payout - self._payout], [span * self._payout_rate_dq],
-                                 [span * payout_rate_dq])
+        q1, q2, q3, peak_q = _payout_cubic(delta, self._payout_rate_dq, span)
         # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
-        Q = np.array((Q_rows[0][0], Q_rows[1][0] + restore, Q_rows[2][0], Q_rows[3][0]))
+        Q = np.array((0.0, q1 + restore, q2, q3))
         # stability: the tensions now plus the inertia the step's input accelerations add
-        accel = (_peak_from_rows(S_rows[2], S_rows[3], span)
-                 + _peak_from_rows(Q_rows[2], Q_rows[3], span))
+        accel = peak_s + peak_q
         dt_max = min(self.cfg.dt, self.cfg.stability_safety * self.stability_step(accel))
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         if nsteps > MAX_SUBSTEPS:
@@ -647,7 +702,7 @@ class TowModel:
         self._sheave_rate = np.array(rate1)
         self._payout_rate_dq = payout_rate_dq
         self._pending -= restore
-        self._l0_base = float(self._L[0]) - payout + self._pending
+        self._l0_base = self._L.item(0) - payout + self._pending  # (item: float() of it)
         self._payout = payout
         self._payout_rate = payout_rate
 
