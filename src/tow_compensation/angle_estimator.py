@@ -209,21 +209,17 @@ class AngleEstimator:
 
     def describe(self) -> tuple[str, dict[str, str]]:
         """What the estimate is, for ``/diagnostics``: a phrase and key values (deg)."""
+        return describe_estimate(self.description())
+
+    def description(self) -> tuple[Any, ...] | None:
+        """The figures :meth:`describe` formats, as they are now (None: nothing to describe, as
+        in ``measured``): immutable, so they can be formatted later (:func:`describe_estimate`)."""
         mean = self.slow_mean
         if mean is None:
-            return "", {}
-        values = {"angle_estimator": self.config.mode, "slow_mean_deg": f"{math.degrees(mean):.3f}"}
+            return None
         if self.config.mode == "mean":
-            return f" (slow mean, tau {self.time_constant or 0.0:.3g} s)", values
-        assert self.nominal is not None
-        off = math.degrees(mean - self.nominal)
-        band = math.degrees(self.config.dead_band)
-        values |= {"nominal_deg": f"{math.degrees(self.nominal):.3f}", "shift_deg": f"{off:.3f}"}
-        if abs(off) <= band:
-            return f" (nominal; the line's slow mean is {off:+.2f} deg off it, within {band:g} deg)", values
-        return (f" (shifted: the line's slow mean is {off:+.2f} deg off the nominal "
-                f"{math.degrees(self.nominal):.2f} deg; compensator.nominal_tow_angle_deg is out of date)",
-                values)
+            return ("mean", mean, self.time_constant)
+        return (self.config.mode, mean, self.nominal, self.config.dead_band)
 
     @property
     def rate(self) -> float:
@@ -279,3 +275,23 @@ class AngleEstimator:
         ratio = (delta / d) ** 2
         self._rate = (1.0 + ratio) * mean_rate
         return self.nominal + d * (1.0 - ratio)
+
+
+def describe_estimate(description: tuple[Any, ...] | None) -> tuple[str, dict[str, str]]:
+    """:meth:`AngleEstimator.describe` of the figures :meth:`AngleEstimator.description` took."""
+    if description is None:
+        return "", {}
+    mode, mean = description[0], description[1]
+    values = {"angle_estimator": mode, "slow_mean_deg": f"{math.degrees(mean):.3f}"}
+    if mode == "mean":
+        return f" (slow mean, tau {description[2] or 0.0:.3g} s)", values
+    nominal, dead_band = description[2], description[3]
+    assert nominal is not None
+    off = math.degrees(mean - nominal)
+    band = math.degrees(dead_band)
+    values |= {"nominal_deg": f"{math.degrees(nominal):.3f}", "shift_deg": f"{off:.3f}"}
+    if abs(off) <= band:
+        return f" (nominal; the line's slow mean is {off:+.2f} deg off it, within {band:g} deg)", values
+    return (f" (shifted: the line's slow mean is {off:+.2f} deg off the nominal "
+            f"{math.degrees(nominal):.2f} deg; compensator.nominal_tow_angle_deg is out of date)",
+            values)

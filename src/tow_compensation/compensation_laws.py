@@ -102,6 +102,9 @@ class LawGeometry:
 
 
 def _dxz(vec: Vector) -> tuple[float, float]:
+    if type(vec) is np.ndarray and vec.dtype == np.float64 and vec.shape == (3,):
+        x, _, z = vec.tolist()  # (the usual argument: the floats float(arr[i]) gives, in one call)
+        return x, z
     arr = np.asarray(vec, dtype=float).reshape(-1)
     if arr.shape != (3,):
         raise ValueError(f"expected a 3-vector (x, y, z), got shape {arr.shape}")

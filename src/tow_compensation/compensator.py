@@ -73,7 +73,7 @@ from typing import Any
 
 import numpy as np
 
-from tow_common.health import Health, Level
+from tow_common.health import Health, LazyHealth, Level
 from tow_common.input_guard import (
     StreamGuard,
     check_finite,
@@ -84,7 +84,7 @@ from tow_common.input_guard import (
 )
 from tow_common.methods import METHODS, NEEDS_ANGLE, NEEDS_WATERLINE
 from tow_common.scenario import ScenarioError, get_bool, get_float, get_str
-from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig
+from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig, describe_estimate
 from tow_compensation.compensation_laws import LawGeometry, law_for
 from tow_compensation.motion_predictor import MotionPredictor, PredictorConfig
 from tow_compensation.winch import ENVELOPE_KEYS, payout_limits
@@ -180,6 +180,8 @@ class CompensatorConfig:
 def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
     if value is None:
         return None
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        return value  # (the usual argument: what the reshape below would view, itself)
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -264,8 +266,10 @@ class Compensator:
     def observe_angle(self, stamp: float, angle: float, *, field_name: str = "position[0]") -> list[Health]:
         """Take one tow-line angle sample (rad, stamp s); its problems (empty = accepted)."""
         value = float(angle)
-        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if math.isfinite(value) else []
-        bad = self._angle.accept(stamp, {field_name: value}, extra)
+        finite = math.isfinite(value)
+        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if finite else []
+        # (a finite value has nothing for check_finite to name: no fields to check)
+        bad = self._angle.accept(stamp, None if finite else {field_name: value}, extra)
         if bad:
             # A dropped sample (stamp: WARN) keeps the previous angle in use; a bad value (ERROR)
             # makes the angle unusable until the next valid sample, so the compensator holds.
@@ -276,9 +280,9 @@ class Compensator:
         self._theta = theta
         if self._reference is None:
             self._reference = theta
-        phrase, values = self._estimator.describe()
-        self._angle_status = ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg{phrase}",
-                                {"angle_rad": f"{theta:.9g}", **values})
+        # formatted when read (/diagnostics), from the figures of now (_angle_text)
+        self._angle_status = LazyHealth.of(_HEALTH_NAME[ANGLE_TOPIC], Level.OK, _angle_text, theta,
+                                           self._estimator.description())
         return []
 
     def observe_velocity(self, stamp: float, velocity: Sequence[float] | np.ndarray) -> list[Health]:
@@ -400,14 +404,8 @@ class Compensator:
                     {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}", "ramp_left_s": f"{left:.3g}"},
                 )
             )
-        status = notes or [
-            Health(
-                SETPOINT_NAME,
-                Level.OK,
-                f"tracking ({self.method}): payout {payout:.4g} m, rate {rate:.4g} m/s",
-                {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"},
-            )
-        ]
+        # OK: formatted when read (/diagnostics), not for every sample (_tracking_text)
+        status = notes or [LazyHealth.of(SETPOINT_NAME, Level.OK, _tracking_text, self.method, payout, rate)]
         return Setpoint(payout, rate, self._statuses(problems) + status, t, holding=False)
 
     def tick(self, t: float) -> Setpoint | None:
@@ -554,6 +552,21 @@ _HEALTH_NAME = {topic: health_name(topic) for topic in _OK}
 #: The input streams a status lists, in order, without and with the tow-line angle.
 _INPUTS = (DISPLACEMENT_TOPIC, VELOCITY_TOPIC)
 _INPUTS_WITH_ANGLE = (*_INPUTS, ANGLE_TOPIC)
+
+
+def _tracking_text(method: str, payout: float, rate: float) -> tuple[str, dict[str, str]]:
+    """Message and values of the OK ``setpoint`` status (a :class:`LazyHealth`'s render)."""
+    return (f"tracking ({method}): payout {payout:.4g} m, rate {rate:.4g} m/s",
+            {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"})
+
+
+def _angle_text(theta: float, description: tuple[Any, ...] | None) -> tuple[str, dict[str, str]]:
+    """Message and values of the OK ``/tow/angle`` status for the angle in use ``theta`` (rad) and
+    the estimator's figures (:meth:`AngleEstimator.description`): what
+    ``ok(ANGLE_TOPIC, ...)`` made of them (a :class:`LazyHealth`'s render)."""
+    phrase, values = describe_estimate(description)
+    return (f"{ANGLE_TOPIC}: {math.degrees(theta):.3f} deg{phrase}",
+            {"angle_rad": f"{theta:.9g}", **values})
 
 
 def _worse(current: Health | None, new: Health) -> Health:
