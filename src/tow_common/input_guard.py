@@ -202,9 +202,10 @@ class StreamGuard:
         the guard)."""
         if not math.isfinite(stamp):
             return [problem(self.topic, "header.stamp", stamp, "is not finite; sample dropped")]
-        far = check_stamp_offset(self.topic, stamp, now, self.max_stamp_offset)
-        if far is not None:
-            return [far]
+        if now is not None and self.max_stamp_offset is not None:  # (else check_stamp_offset: None)
+            far = check_stamp_offset(self.topic, stamp, now, self.max_stamp_offset)
+            if far is not None:
+                return [far]
         if self.last_stamp is not None:
             if stamp == self.last_stamp:
                 return [
@@ -242,7 +243,8 @@ class StreamGuard:
         if self._since is None:
             self._since = stamp
         self.last_stamp = stamp
-        bad = check_finite(self.topic, fields or {}) + list(extra)
+        # (no fields and no extra: check_finite of nothing, [] + [], as a new list)
+        bad = check_finite(self.topic, fields or {}) + list(extra) if fields or extra else []
         if not bad:
             self.last_valid_stamp = stamp
         return bad

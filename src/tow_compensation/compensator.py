@@ -406,7 +406,7 @@ class Compensator:
             )
         # OK: formatted when read (/diagnostics), not for every sample (_tracking_text)
         status = notes or [LazyHealth.of(SETPOINT_NAME, Level.OK, _tracking_text, self.method, payout, rate)]
-        return Setpoint(payout, rate, self._statuses(problems) + status, t, holding=False)
+        return _setpoint(payout, rate, self._statuses(problems) + status, t)
 
     def tick(self, t: float) -> Setpoint | None:
         """Staleness check at clock time ``t`` (s) without new input.
@@ -552,6 +552,21 @@ _HEALTH_NAME = {topic: health_name(topic) for topic in _OK}
 #: The input streams a status lists, in order, without and with the tow-line angle.
 _INPUTS = (DISPLACEMENT_TOPIC, VELOCITY_TOPIC)
 _INPUTS_WITH_ANGLE = (*_INPUTS, ANGLE_TOPIC)
+
+
+def _setpoint(payout: float, rate: float, health: list[Health], t: float) -> Setpoint:
+    """``Setpoint(payout, rate, health, t, holding=False, publish=True)``, the setpoint of every
+    good sample: the same instance (every field, set in field order) without the frozen
+    dataclass's ``__init__``, which sets each through ``object.__setattr__`` (its only work: no
+    ``__post_init__``; tests/compensation/test_lazy_status.py compares the two)."""
+    setpoint = _new(Setpoint)
+    state = setpoint.__dict__
+    state["payout"], state["rate"], state["health"], state["t"] = payout, rate, health, t
+    state["holding"], state["publish"] = False, True
+    return setpoint
+
+
+_new = object.__new__
 
 
 def _tracking_text(method: str, payout: float, rate: float) -> tuple[str, dict[str, str]]:

@@ -169,6 +169,23 @@ class SheaveSample:
     position: Vector | None = None
 
 
+def _sample(stamp: float, displacement: Vector, velocity: Vector, held: bool,
+            position: Vector | None) -> SheaveSample:
+    """``SheaveSample(stamp, displacement, velocity, held, position)`` for every valid sample:
+    the same instance (the same fields, set in the same order) without the frozen dataclass's
+    ``__init__``, which sets each one through ``object.__setattr__`` (its only work: the class
+    has no ``__post_init__`` and these are all its fields; tests/compensation/test_imu_to_sheave.py
+    compares the two)."""
+    sample = _new(SheaveSample)
+    state = sample.__dict__
+    state["stamp"], state["displacement"], state["velocity"] = stamp, displacement, velocity
+    state["held"], state["position"] = held, position
+    return sample
+
+
+_new = object.__new__
+
+
 def _wrap(angle: float) -> float:
     return (angle + math.pi) % (2.0 * math.pi) - math.pi
 
@@ -305,10 +322,22 @@ class ImuToSheave:
     def _admit(self, stamp: float, fields: dict[str, float] | None, q: list[float], qname: str,
                extra: list[Health] | None = None) -> list[Health]:
         """The guard's verdict on a sample: stamp, ``fields`` (None: all known finite) and the
-        orientation ``q`` as a unit quaternion, plus the caller's ``extra`` problems."""
+        orientation ``q`` (floats) as a unit quaternion, plus the caller's ``extra`` problems."""
+        tol = self.config.quaternion_tolerance
+        if not extra:
+            # The usual sample: a finite unit quaternion and nothing else to report. Its norm is
+            # check_unit_quaternion's (the same squares of the same floats, summed as there), so
+            # within the tolerance that check finds nothing, and no component is anywhere near
+            # _MAX_QUATERNION_COMPONENT; anything else (a square overflowing included) goes the
+            # full way below, which reaches the same verdict on its own.
+            try:
+                fine = all(map(math.isfinite, q)) and abs(math.sqrt(sum([v ** 2 for v in q])) - 1.0) <= tol
+            except OverflowError:
+                fine = False
+            if fine:
+                return self.guard.accept(float(stamp), fields)
         extra = list(extra or [])
         if all(map(math.isfinite, q)):
-            tol = self.config.quaternion_tolerance
             if max(map(abs, q)) > _MAX_QUATERNION_COMPONENT:  # v**2 would raise
                 norm = f"norm {math.hypot(*q):.9g}"
                 bad_q = [problem(self.config.topic, qname, norm,
@@ -375,7 +404,7 @@ class ImuToSheave:
             bad = [problem(self.config.topic, "output", "non-finite", msg)]
             return self._reject(stamp, bad)
         self.accepted += 1
-        self._last = SheaveSample(stamp, d, v, position=position)
+        self._last = _sample(stamp, d, v, False, position)
         self._status = None
         return self._last, []
 

@@ -442,8 +442,8 @@ class SimLoop:
         events, self._events = self._events, []
         if self.failure is not None:
             return StepOutputs(t, None, None, None, None, events)
-        body = np.asarray(self.model.body_position, dtype=float).copy()
-        vel = np.asarray(self.model.body_velocity, dtype=float).copy()
+        body = np.array(self.model.body_position, dtype=float)  # (np.array: always a copy)
+        vel = np.array(self.model.body_velocity, dtype=float)
         angle = self.sensor.measure(t, float(self.model.top_angle))
         cable = None
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:

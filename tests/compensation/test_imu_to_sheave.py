@@ -8,6 +8,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tow_common import sheave_kinematics as sk
 from tow_common.health import Level
@@ -522,3 +524,60 @@ def test_imu_path_equals_the_documented_formulas(frame: str, heading: str) -> No
         p = est.displacement - (R @ r - r)
         np.testing.assert_allclose(out.displacement, p + R @ s - s, rtol=0, atol=1e-12)
         np.testing.assert_allclose(out.velocity, est.velocity + R @ np.cross(w, s - r), rtol=0, atol=1e-12)
+
+
+# --- the fast paths of the pose sample ----------------------------------------------------------
+
+def _old_admit(its: ImuToSheave, stamp: float, fields, q: list[float], qname: str) -> list:
+    """``ImuToSheave._admit`` as it was before its fast path (no extra problems)."""
+    from tow_common.health import Health
+    from tow_common.input_guard import check_unit_quaternion, problem
+    from tow_compensation.imu_to_sheave import _MAX_QUATERNION_COMPONENT
+
+    extra: list = []
+    if all(map(math.isfinite, q)):
+        tol = its.config.quaternion_tolerance
+        if max(map(abs, q)) > _MAX_QUATERNION_COMPONENT:
+            bad_q = [problem(its.config.topic, qname, f"norm {math.hypot(*q):.9g}",
+                             f"is not a unit quaternion (tolerance {tol:g})")]
+        else:
+            bad_q = check_unit_quaternion(its.config.topic, qname, q, tolerance=tol)
+        extra += bad_q
+    if extra:
+        extra = [Health(h.name, h.level, h.message + "; holding the last valid displacement", h.values)
+                 for h in extra]
+    return its.guard.accept(float(stamp), fields, extra)
+
+
+QUATERNION_PARTS = st.one_of(
+    st.floats(min_value=-1.0, max_value=1.0), st.floats(allow_nan=True, allow_infinity=True),
+    st.sampled_from([0.0, -0.0, 1e-160, 1e151, 1e155, 1e200, 0.5, 0.70710678]))
+
+
+@settings(max_examples=400, deadline=None)
+@given(q=st.lists(QUATERNION_PARTS, min_size=4, max_size=4), scale=st.floats(min_value=0.98, max_value=1.02),
+       stamp=st.sampled_from([1.0, 1.0, 0.5, math.nan]))
+def test_pose_admit_fast_path_gives_the_full_verdict(q, scale, stamp) -> None:
+    params = {"sheave.offset": [1.0, 0.0, 2.0]}
+    q = [float(v) for v in q]
+    n = math.sqrt(sum(v * v for v in q)) if all(map(math.isfinite, q)) else 0.0
+    if 0.0 < n < 1e100 and scale != 1.0:  # near-unit quaternions, around the tolerance too
+        q = [v / n * scale for v in q]
+    fast, slow = ImuToSheave.from_params(params), ImuToSheave.from_params(params)
+    for its in (fast, slow):
+        its.guard.accept(1.0)  # a previous sample stamped 1.0: a duplicate or an older stamp is refused
+    got = fast._admit(stamp, None, q, "pose.orientation")
+    want = _old_admit(slow, stamp, None, q, "pose.orientation")
+    assert [(h.name, h.level, h.message, h.values) for h in got] == \
+        [(h.name, h.level, h.message, h.values) for h in want]
+    assert (fast.guard.last_stamp, fast.guard.last_valid_stamp) == (slow.guard.last_stamp,
+                                                                    slow.guard.last_valid_stamp)
+
+
+def test_fast_sample_is_the_dataclass_instance() -> None:
+    from tow_compensation.imu_to_sheave import SheaveSample, _sample
+
+    d, v, p = np.array([1.0, 2.0, 3.0]), np.zeros(3), np.ones(3)
+    fast, plain = _sample(0.5, d, v, False, p), SheaveSample(0.5, d, v, position=p)
+    assert type(fast) is SheaveSample and repr(fast) == repr(plain)
+    assert list(vars(fast).items()) == list(vars(plain).items())

@@ -74,3 +74,12 @@ def test_statuses_read_late_are_the_eager_ones_of_their_sample(dz, mode, wobble)
         health = {h.name: h for h in sp.health}
         assert health[SETPOINT_NAME] == tracking and repr(health[SETPOINT_NAME]) == repr(tracking)
         assert health[angle.name] == angle and repr(health[angle.name]) == repr(angle)
+
+
+def test_fast_setpoint_is_the_dataclass_instance() -> None:
+    from tow_compensation.compensator import Setpoint, _setpoint
+
+    health = [eager_tracking("none", 0.0, 0.0)]
+    fast, plain = _setpoint(0.25, -0.5, health, 3.0), Setpoint(0.25, -0.5, health, 3.0)
+    assert type(fast) is Setpoint and fast == plain and repr(fast) == repr(plain)
+    assert list(vars(fast).items()) == list(vars(plain).items())
