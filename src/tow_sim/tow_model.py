@@ -211,6 +211,64 @@ def _payout_cubic(delta: float, rate0: float, span: float) -> tuple[float, float
     return u, c2, c3, peak
 
 
+#: The last static solution in this process: (its inputs' shapes and bytes, node positions,
+#: tensions); see :func:`_static_solution`.
+_last_static: tuple[tuple[Any, ...], np.ndarray, np.ndarray] | None = None
+
+
+def _static_solution(sheave: np.ndarray, L: np.ndarray, par: np.ndarray, prof_d: np.ndarray,
+                     prof_f: np.ndarray, t: float) -> tuple[np.ndarray, np.ndarray]:
+    """``solve_static(sheave, L, par, prof_d, prof_f)`` (copies; SimulationBlowUp at ``t`` if it
+    fails), the last solution in this process reused for the same input bytes.
+
+    ``solve_static`` is a pure function of these arrays, so the kept solution of the same bytes
+    is bit for bit the one a new solve gives: SimLoop settles the model ``__init__`` has just
+    settled, and every cell of a sweep with the same tow (the methods at one set of keys, a
+    warm worker running the same cell again) settles the same line. Kept process-wide like
+    ``sheave_kinematics``' rotation memo (one tuple, read once: each is consistent)."""
+    global _last_static
+    arrays = (sheave, L, par, prof_d, prof_f)
+    key = tuple((a.dtype.str, a.shape, a.tobytes()) for a in arrays)
+    last = _last_static
+    if last is not None and last[0] == key:
+        return last[1].copy(), last[2].copy()
+    try:
+        x, T = solve_static(*arrays)
+    except StaticSolveError as exc:
+        raise SimulationBlowUp(t, f"static solver: {exc}") from exc
+    _last_static = (key, x.copy(), T.copy())
+    return x, T
+
+
+#: The last tow-point track of :func:`_check_track`: (its inputs, the track).
+_last_track: tuple[tuple[Any, ...], np.ndarray] | None = None
+
+
+def _check_track(motion: Any, offset: np.ndarray, build_up: float) -> np.ndarray:
+    """The tow-point displacements (K, 3) m that :meth:`TowModel.check_taut_under_motion` checks:
+    ``motion`` (a ``ShipMotion``) sampled every ``TAUT_CHECK_DT`` s over ``TAUT_CHECK_S`` s at the
+    sheave ``offset``, faded in over ``build_up`` s as the sim applies it (tow_sim.build_up).
+
+    A pure function of the motion's harmonics (``kind``, ``omega``, ``coeff``: all a
+    ``ShipMotion`` is), the offset and ``build_up``, so the last track is reused, bit for bit, for
+    the same inputs (every cell of a sweep with the same motion); the caller never changes it."""
+    global _last_track
+    key = (motion.kind, motion.omega.dtype.str, motion.omega.tobytes(), motion.coeff.dtype.str,
+           motion.coeff.shape, motion.coeff.tobytes(), offset.tobytes(), float(build_up))
+    last = _last_track
+    if last is not None and last[0] == key:
+        return last[1]
+    times = np.arange(0.0, TAUT_CHECK_S + 0.5 * TAUT_CHECK_DT, TAUT_CHECK_DT)
+    traj = motion.trajectory(times)
+    disp = sheave_displacements(traj.position, traj.attitude, offset)
+    if build_up > 0.0:  # the motion as the sim applies it (tow_sim.build_up)
+        r = np.array([build_up_factor(float(t), build_up)[0] for t in times])
+        disp = disp[0] + r[:, None] * (disp - disp[0])
+    disp.flags.writeable = False  # (kept: nobody may change it)
+    _last_track = (key, disp)
+    return disp
+
+
 class TowModel:
     """Lumped-mass cable from the sheave to the towed body; see the module docstring."""
 
@@ -242,8 +300,6 @@ class TowModel:
         self._abs_steady: tuple[np.ndarray, np.ndarray] | None = None
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
-        #: the last static solution: (its inputs' bytes, node positions, tensions)
-        self._static: tuple[tuple[bytes, ...], np.ndarray, np.ndarray] | None = None
         self.settle()
         self._check_submerged()
 
@@ -271,13 +327,8 @@ class TowModel:
         if p.get("motion.type") in ("sinusoid", "spectrum"):
             from tow_sim.ship_motion import ShipMotion
 
-            times = np.arange(0.0, TAUT_CHECK_S + 0.5 * TAUT_CHECK_DT, TAUT_CHECK_DT)
-            traj = ShipMotion.from_params(p).trajectory(times)
             offset = np.array(model.cfg.sheave_offset, dtype=float)
-            disp = sheave_displacements(traj.position, traj.attitude, offset)
-            if build_up > 0.0:  # the motion as the sim applies it (tow_sim.build_up)
-                r = np.array([build_up_factor(float(t), build_up)[0] for t in times])
-                disp = disp[0] + r[:, None] * (disp - disp[0])
+            disp = _check_track(ShipMotion.from_params(p), offset, build_up)
             model.check_taut_under_motion(disp, TAUT_CHECK_DT)
         return model
 
@@ -442,18 +493,7 @@ class TowModel:
     # ---- set-up ------------------------------------------------------------------------------
     def settle(self) -> SteadyTow:
         """Put the cable at its static towed shape for the current sheave and payout."""
-        # solve_static is a pure function of these arrays: the solution of the same bytes is
-        # reused (SimLoop settles the model that __init__ has just settled)
-        key = tuple(a.tobytes() for a in (self._sheave, self._L, self._par, self._prof_d,
-                                          self._prof_f))
-        if self._static is not None and self._static[0] == key:
-            x, T = self._static[1].copy(), self._static[2].copy()
-        else:
-            try:
-                x, T = solve_static(self._sheave, self._L, self._par, self._prof_d, self._prof_f)
-            except StaticSolveError as exc:
-                raise SimulationBlowUp(self._t, f"static solver: {exc}") from exc
-            self._static = (key, x.copy(), T.copy())
+        x, T = _static_solution(self._sheave, self._L, self._par, self._prof_d, self._prof_f, self._t)
         self._x = x
         self._v = np.zeros_like(x)
         self._sheave_rate = np.zeros(3)
