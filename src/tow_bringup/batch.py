@@ -142,8 +142,9 @@ def simulate(
         trace.sheave.append(disp)
         trace.payout.append(payout)
         trace.setpoint.append(setpoint.payout)
-        trace.angle.append(float(loop.model.top_angle))
-        assert out.tension is not None  # set while the model runs (a failed step raised above)
+        # set while the model runs (a failed step raised above)
+        assert out.tension is not None and out.top_angle is not None
+        trace.angle.append(out.top_angle)  # the model's, as outputs() read it (not stepped since)
         trace.tension.append(out.tension)  # the model's top tension at t_k, as outputs() read it
         if k == steps:
             break

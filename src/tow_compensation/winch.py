@@ -437,10 +437,11 @@ class Winch:
                 # and there is no plant to integrate; only the stale check depends on the tick's
                 # time, and it is monotonic in it. So when the last tick due is not stale, the
                 # ticks before it change nothing that it does not set again: run only that one.
-                n, last, upcoming = 0, None, next_tick
-                while upcoming <= t_end + 1e-9:
-                    n, last = n + 1, upcoming
-                    upcoming = t0 + (self._ticks + n + 1) * dt  # as the loop below steps it
+                # the n ticks due, t0 + (ticks + k) dt <= t_end + 1e-9 for k = 1..n, as the loop
+                # below steps them (_ticks_due), the last of them and the one after
+                n = _ticks_due(t0, dt, self._ticks, t_end + 1e-9)
+                last = t0 + (self._ticks + n) * dt if n else None
+                upcoming = t0 + (self._ticks + n + 1) * dt
                 if last is not None and (self._last_valid_t is None or
                                          last - self._last_valid_t <= self.config.setpoint_timeout + 1e-9):
                     self._ticks += n
@@ -821,3 +822,19 @@ class Winch:
             else:
                 out.append(Health("drive", Level.OK, "ok", drive_values))
         return out
+
+
+def _ticks_due(t0: float, dt: float, ticks: int, limit: float) -> int:
+    """How many ticks ``k = 1, 2, ...`` have ``t0 + (ticks + k) * dt <= limit``: the count of
+    ``Winch._run``'s stepping loop (``dt > 0``, all finite), without stepping through them.
+
+    That time is non-decreasing in ``k`` (an exact integer, times ``dt > 0`` and plus ``t0``, each
+    rounded monotonically), so the ticks due are a prefix ``1..n``: an estimate from the division
+    is moved down while its tick is past ``limit`` and up while the next one is not, each time
+    by the loop's own expression, so ``n`` is the loop's count exactly."""
+    n = max(0, int((limit - t0) / dt) - ticks)
+    while n > 0 and t0 + (ticks + n) * dt > limit:
+        n -= 1
+    while t0 + (ticks + n + 1) * dt <= limit:
+        n += 1
+    return n

@@ -361,6 +361,8 @@ class StepOutputs:
     events: list[Health]
     #: Top tension N at ``t`` (the force of the line on the sheave), sent with each angle sample.
     tension: float | None = None
+    #: The model's true top angle at ``t``, rad (what the sensor sampled; None once blown up).
+    top_angle: float | None = None
 
 
 class SimLoop:
@@ -444,12 +446,13 @@ class SimLoop:
             return StepOutputs(t, None, None, None, None, events)
         body = np.array(self.model.body_position, dtype=float)  # (np.array: always a copy)
         vel = np.array(self.model.body_velocity, dtype=float)
-        angle = self.sensor.measure(t, float(self.model.top_angle))
+        top_angle = float(self.model.top_angle)
+        angle = self.sensor.measure(t, top_angle)
         cable = None
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:
             cable = tow_line_marker_points(self.model.node_positions)
             self._next_cable_t = t + self.config.cable_period
-        return StepOutputs(t, body, vel, angle, cable, events, float(self.model.top_tension))
+        return StepOutputs(t, body, vel, angle, cable, events, float(self.model.top_tension), top_angle)
 
     def pending_events(self) -> list[Health]:
         """Diagnostics raised since the last :meth:`outputs` (and clears them)."""

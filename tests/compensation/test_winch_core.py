@@ -6,6 +6,8 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from tow_common.health import Level
 from tow_common.scenario import ScenarioError
@@ -382,3 +384,21 @@ def test_ideal_winch_that_runs_only_the_last_tick_matches_every_tick(feedforward
     assert run(every_tick=False) == run(every_tick=True)
     # the shortcut ran (tracking) unless the reference moves along the setpoint's rate
     assert (sum(shortcuts) > 2000) == (feedforward == "none")
+
+
+# --- the count of the ticks due (Winch._run's shortcut) -----------------------------------------
+
+@settings(max_examples=500, deadline=None)
+@given(t0=st.one_of(st.floats(min_value=-1e4, max_value=1e4), st.sampled_from([0.0, 0.1, 1e-3])),
+       dt=st.one_of(st.sampled_from([1e-3, 1e-4, 0.01, 1.0 / 3.0]), st.floats(min_value=1e-6, max_value=1.0)),
+       ticks=st.integers(min_value=0, max_value=10**6),
+       ahead=st.one_of(st.floats(min_value=-1.0, max_value=50.0), st.sampled_from([0.0, 1.0, 10.0, 9.9999])))
+def test_ticks_due_counts_as_the_stepping_loop(t0, dt, ticks, ahead) -> None:
+    from tow_compensation.winch import _ticks_due
+
+    limit = t0 + ticks * dt + ahead * dt + 1e-9
+    n, upcoming = 0, t0 + (ticks + 1) * dt  # the loop _ticks_due stands for
+    while upcoming <= limit:
+        n += 1
+        upcoming = t0 + (ticks + n + 1) * dt
+    assert _ticks_due(t0, dt, ticks, limit) == n
