@@ -373,7 +373,8 @@ class Compensator:
             return self._hold(t, [*problems, Health(SETPOINT_NAME, Level.ERROR, detail)])
         # the rate feed-forward ahead by the loop delay; the payout stays the law's (motion_predictor)
         rate = self._predictor.update(t, payout, rate)[1]
-        payout, rate = self._after_hold(t, payout, rate)
+        if self._hold_start is not None or self._ramp is not None:  # (else _after_hold: as they are)
+            payout, rate = self._after_hold(t, payout, rate)
         notes: list[Health] = []
         lo, hi = self.config.payout_min, self.config.payout_max
         if not lo <= payout <= hi:
@@ -489,6 +490,12 @@ class Compensator:
 
     def _statuses(self, problems: list[Health]) -> list[Health]:
         """One Health per input stream: its problem in this call or OK."""
+        if not problems and self._vel_status is None and not self._predictor.enabled:
+            # every sample of a good run: the loop below would pop nothing but the angle's status
+            # (or find none: OK), and there is no predictor status to add
+            if not self.needs_angle:
+                return [_OK[DISPLACEMENT_TOPIC], _OK[VELOCITY_TOPIC]]
+            return [_OK[DISPLACEMENT_TOPIC], _OK[VELOCITY_TOPIC], self._angle_status or _OK[ANGLE_TOPIC]]
         topics = _INPUTS_WITH_ANGLE if self.needs_angle else _INPUTS
         by_name: dict[str, Health] = {}
         for h in problems:
