@@ -129,10 +129,14 @@ def _quaternion_key(q: ArrayLike) -> bytes | None:
     """The bit pattern of ``q`` when it is a float64 4-vector or four Python floats (the forms
     the per-sample callers pass), else None (no memo). Bytes, not a tuple of floats: ``0.0 ==
     -0.0``, but the two can give matrices differing in the sign of a zero."""
-    if type(q) is np.ndarray:
-        return q.tobytes() if q.dtype == np.float64 and q.shape == (4,) else None
-    if type(q) in (list, tuple) and len(q) == 4 and all(type(c) is float for c in q):  # type: ignore[arg-type]
-        return _QUATERNION_BYTES(*q)  # type: ignore[misc]
+    kind = type(q)
+    if kind is np.ndarray:
+        return q.tobytes() if q.dtype == np.float64 and q.shape == (4,) else None  # type: ignore[union-attr]
+    if (kind is list or kind is tuple) and len(q) == 4:  # type: ignore[arg-type]
+        # (four type tests written out: a generator over them cost more than the key)
+        x, y, z, w = q  # type: ignore[misc]
+        if type(x) is float and type(y) is float and type(z) is float and type(w) is float:
+            return _QUATERNION_BYTES(x, y, z, w)
     return None
 
 

@@ -485,5 +485,10 @@ def _derivative_floats(history: deque[tuple[float, Vector]]) -> list[float]:
     w2, v2 = (2 * h1 + h0), (h1 * (h1 + h0))
     w1, v1 = (h1 + h0), (h1 * h0)
     v0 = (h0 * (h1 + h0))
-    return [x2 * w2 / v2 - x1 * w1 / v1 + x0 * h1 / v0
-            for x0, x1, x2 in zip(d0.tolist(), d1.tolist(), d2.tolist(), strict=True)]
+    # the three components written out (the usual, 3-sample case: a zip and a comprehension
+    # cost more than the arithmetic); the same expression for each as above
+    ax, ay, az = d0.tolist()
+    bx, by, bz = d1.tolist()
+    cx, cy, cz = d2.tolist()
+    return [cx * w2 / v2 - bx * w1 / v1 + ax * h1 / v0, cy * w2 / v2 - by * w1 / v1 + ay * h1 / v0,
+            cz * w2 / v2 - bz * w1 / v1 + az * h1 / v0]

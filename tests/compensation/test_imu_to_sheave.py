@@ -581,3 +581,26 @@ def test_fast_sample_is_the_dataclass_instance() -> None:
     fast, plain = _sample(0.5, d, v, False, p), SheaveSample(0.5, d, v, position=p)
     assert type(fast) is SheaveSample and repr(fast) == repr(plain)
     assert list(vars(fast).items()) == list(vars(plain).items())
+
+
+@settings(max_examples=400, deadline=None)
+@given(d=st.lists(st.lists(st.floats(min_value=-1e3, max_value=1e3), min_size=3, max_size=3), min_size=3,
+                  max_size=3),
+       h=st.lists(st.one_of(st.floats(min_value=1e-6, max_value=1.0), st.sampled_from([0.01, 0.02])),
+                  min_size=2, max_size=2), n=st.sampled_from([2, 3]))
+def test_derivative_floats_are_the_numpy_expression(d, h, n) -> None:
+    from collections import deque
+
+    from tow_compensation.imu_to_sheave import _derivative_floats
+
+    stamps = [0.0, h[0], h[0] + h[1]]
+    history = deque([(stamps[k], np.array(d[k])) for k in range(3)][3 - n:], maxlen=3)
+    if n == 2:
+        (t0, d0), (t1, d1) = history
+        want = (d1 - d0) / (t1 - t0)
+    else:
+        (t0, d0), (t1, d1), (t2, d2) = history
+        h0, h1 = t1 - t0, t2 - t1
+        want = (d2 * (2 * h1 + h0) / (h1 * (h1 + h0)) - d1 * (h1 + h0) / (h1 * h0)
+                + d0 * h1 / (h0 * (h1 + h0)))
+    assert np.array(_derivative_floats(history)).tobytes() == want.tobytes()
