@@ -118,6 +118,10 @@ def simulate(
     angle: float | None = None
     angle_stamp: float | None = None
     tension = 0.0  # line tension the winch knows, N: none until the first /tow/angle
+    # (the trace's appends bound once: the loop runs every step)
+    add_t, add_body, add_sheave = trace.t.append, trace.body.append, trace.sheave.append
+    add_payout, add_setpoint = trace.payout.append, trace.setpoint.append
+    add_angle, add_tension = trace.angle.append, trace.tension.append
     for k in range(steps + 1):
         t = loop.t
         position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
@@ -128,7 +132,8 @@ def simulate(
         disp, vel = sample.displacement, sample.velocity
         loop.on_pose(t, position, quaternion)
         out = loop.outputs()  # /towfish/pose(t_k), /tow/angle(t_k) (angle, top tension as effort)
-        trace.note(out.events)
+        if out.events:  # (nearly always none)
+            trace.note(out.events)
         if out.angle is not None:
             angle, angle_stamp, tension = out.angle, t, float(out.tension or 0.0)
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
@@ -137,15 +142,15 @@ def simulate(
         winch.command(setpoint.payout, setpoint.rate, t)
         payout, rate = winch.reading()  # what winch_driver publishes as /winch/state(t_k)
         loop.on_winch(t, payout, rate)
-        trace.t.append(t)
-        trace.body.append(np.asarray(out.body_position, dtype=float))
-        trace.sheave.append(disp)
-        trace.payout.append(payout)
-        trace.setpoint.append(setpoint.payout)
+        add_t(t)
+        add_body(np.asarray(out.body_position, dtype=float))
+        add_sheave(disp)
+        add_payout(payout)
+        add_setpoint(setpoint.payout)
         # set while the model runs (a failed step raised above)
         assert out.tension is not None and out.top_angle is not None
-        trace.angle.append(out.top_angle)  # the model's, as outputs() read it (not stepped since)
-        trace.tension.append(out.tension)  # the model's top tension at t_k, as outputs() read it
+        add_angle(out.top_angle)  # the model's, as outputs() read it (not stepped since)
+        add_tension(out.tension)  # the model's top tension at t_k, as outputs() read it
         if k == steps:
             break
         if not loop.step():
