@@ -401,8 +401,9 @@ class SimLoop:
     # --- time ----------------------------------------------------------------------------------
     @property
     def t(self) -> float:
-        """Current simulated time t_k, s."""
-        return step_time(self.k, self.config.step_period)
+        """Current simulated time t_k, s (step_time's ``k * step_period``, written out: read
+        several times a step)."""
+        return self.k * self.config.step_period
 
     @property
     def finished(self) -> bool:

@@ -175,7 +175,8 @@ class ShipMotion:
             return np.zeros(3), np.zeros(3)
         # (1, M): np.outer's elementwise products t * omega_i, without its reshaping calls
         phasor = np.exp(1j * (float(t) * self.omega)[None, :])
-        q = np.real(phasor @ self.coeff.T)[0]  # a new array: its halves are handed out as views
+        # a new array (np.real of it: its .real view, taken directly), its halves handed out as views
+        q = (phasor @ self.coeff.T).real[0]
         return q[:3], q[3:]
 
 

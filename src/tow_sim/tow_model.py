@@ -296,6 +296,7 @@ class TowModel:
         self._lam = np.zeros(n)
         self._tension = np.zeros(n)
         self._steady: SteadyTow | None = None
+        self._zeros: dict[int, np.ndarray] = {}  # _zero_noise's
         #: (the settled tensions, their np.abs): _abs_steady_tension's
         self._abs_steady: tuple[np.ndarray, np.ndarray] | None = None
         self._steady_tension = np.zeros(n)
@@ -729,8 +730,11 @@ class TowModel:
         dt = span / nsteps
         if not self._speed.constant:  # U at the step's middle, held over the step (tow_sim.flow)
             self._par[hd.SPEED] = self._speed.at(self._t + 0.5 * span)
-        noise = self._turb.deviates(nsteps)
-        ou_a, ou_b = self._turb.coefficients(dt)
+        turb = self._turb
+        # without turbulence the deviates are zeros, which the kernel only reads: one array of
+        # them per step count is kept (_zero_noise), not a new one each step
+        noise = turb.deviates(nsteps) if turb.enabled else self._zero_noise(nsteps)
+        ou_a, ou_b = turb.coefficients(dt)
         saved = self._snapshot()
         try:
             self._advance(nsteps, dt, span, S, Q, noise, ou_a, ou_b)
@@ -745,6 +749,17 @@ class TowModel:
         self._l0_base = self._L.item(0) - payout + self._pending  # (item: float() of it)
         self._payout = payout
         self._payout_rate = payout_rate
+
+    def _zero_noise(self, nsteps: int) -> np.ndarray:
+        """``np.zeros((nsteps, 3))``, what ``Turbulence.deviates`` gives with the turbulence
+        off, kept per ``nsteps`` (up to 256 substeps: the usual few): the integrator reads the
+        deviates and never writes them."""
+        kept = self._zeros.get(nsteps)
+        if kept is None:
+            kept = np.zeros((nsteps, 3))
+            if nsteps <= 256:
+                self._zeros[nsteps] = kept
+        return kept
 
     def _advance(
         self,
