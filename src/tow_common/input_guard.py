@@ -232,14 +232,17 @@ class StreamGuard:
 
     def accept(
         self, stamp: float, fields: Mapping[str, float] | None = None, extra: Sequence[Health] = (),
-        now: float | None = None,
+        now: float | None = None, *, stamp_checked: bool = False,
     ) -> list[Health]:
         """Check one sample (against clock reading ``now`` if given); record it when valid.
-        Returns its problems (empty = valid)."""
+        Returns its problems (empty = valid). ``stamp_checked``: the caller has just had
+        :meth:`check_stamp` pass this stamp (and ``now``) with nothing in between, so it is not
+        checked again (it would pass again: the check does not change the guard)."""
         stamp = float(stamp)
-        bad = self.check_stamp(stamp, now)
-        if bad:
-            return bad
+        if not stamp_checked:
+            bad = self.check_stamp(stamp, now)
+            if bad:
+                return bad
         if self._since is None:
             self._since = stamp
         self.last_stamp = stamp

@@ -351,7 +351,7 @@ class Compensator:
             return self._hold(self._last_t if self._last_t is not None else t, stamp_bad, publish=False)
         self._last_t = t if self._last_t is None else max(self._last_t, t)
 
-        problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()))
+        problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()), stamp_checked=True)
         if self.needs_angle and not problems:
             self._estimator.observe_displacement(t, float(disp[2]))  # wave period of the angle estimate
         vel, vel_problems = self._velocity_for(t, velocity)
