@@ -41,8 +41,10 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
+from tow_analysis.ellipse import metric_ellipse
 from tow_bringup.batch import add_override_option, run_batch, simulate
 from tow_bringup.sweep_spec import Cell, SweepSpec, cell_overrides, load_spec
 from tow_common.errors import TowError
@@ -79,9 +81,14 @@ def run_cell(scenario: str, overrides: dict[str, Any], method: str, duration: fl
 
 
 def warm_up() -> float:
-    """Load the cores and their compiled kernels in this process; the seconds it took."""
+    """Load the cores and their compiled kernels in this process; the seconds it took.
+
+    The metric's too (a small cloud through ``metric_ellipse``): a 0.05 s run has too few
+    samples for it, and its kernels would otherwise be loaded by the first cell. Nothing here
+    changes what a cell computes (the metric's caches are of pure functions)."""
     start = time.perf_counter()
     simulate(load_scenario("preliminary"), "rigorous_sheave", 0.05)
+    metric_ellipse(np.random.default_rng(0).standard_normal((64, 2)), coverage=0.95)
     return time.perf_counter() - start
 
 
