@@ -123,6 +123,11 @@ class Mode(Enum):
     HOLD = "hold"  # braking at hold_deceleration, then holding position
 
 
+#: The members as module names: the control tick reads them several times per step, and an
+#: attribute of the enum class costs a few times a global (the same objects).
+_TRACK, _CATCH_UP, _HOLD = Mode.TRACK, Mode.CATCH_UP, Mode.HOLD
+
+
 @dataclass(frozen=True)
 class WinchConfig:
     """All ``winch.*`` keys. Units: m, m/s, m/s^2, A, s, Hz; gains as in the module docstring."""
@@ -259,7 +264,7 @@ class Winch:
         self._t = 0.0
         self._ticks = 0
         # reference generator
-        self._mode = Mode.HOLD
+        self._mode = _HOLD
         self._hold_reason = "waiting"
         self._ref = 0.0
         self._ref_rate = 0.0
@@ -364,15 +369,15 @@ class Winch:
         self._target_t = t if t is not None else self._t
         self._take_acceleration(rate_c, t, refused=clamped != sp)
         if t is None:  # direct command: a step, unless it ends a hold for a fault (then catch up)
-            fault_hold = self._mode == Mode.HOLD and self._hold_reason != "waiting"
-            self._mode = Mode.CATCH_UP if fault_hold else Mode.TRACK
-        if self._mode == Mode.TRACK:
+            fault_hold = self._mode == _HOLD and self._hold_reason != "waiting"
+            self._mode = _CATCH_UP if fault_hold else _TRACK
+        if self._mode == _TRACK:
             self._ref, self._ref_rate = clamped, rate_c
         if t is not None:
             self._accepted = (clamped, t)
             self._last_valid_t = t
-            if self._mode == Mode.HOLD:
-                self._mode = Mode.CATCH_UP
+            if self._mode == _HOLD:
+                self._mode = _CATCH_UP
                 self._catch_up_gap = None
         return True
 
@@ -462,7 +467,7 @@ class Winch:
         """True when a control tick's effect does not depend on the ticks before it (all but the
         stale check): an ``ideal`` winch (no plant, no encoder) in TRACK mode whose reference does
         not move along the setpoint's rate (no feed-forward) and reads no tension samples."""
-        return (self.ideal and self._mode == Mode.TRACK and not self._extrapolate
+        return (self.ideal and self._mode == _TRACK and not self._extrapolate
                 and not self.config.tension_feedforward)
 
     # --- read-out --------------------------------------------------------------------------
@@ -529,12 +534,12 @@ class Winch:
         return (self._counts[-1] - self._counts[0]) * self._q / (window * self._dt) if window else 0.0
 
     def _enter_hold(self, reason: str) -> None:
-        if self._mode != Mode.HOLD:
+        if self._mode != _HOLD:
             payout, rate = self._measured()
             rmax = self.config.rate_max
             self._ref = payout
             self._ref_rate = min(max(rate, -rmax), rmax)
-            self._mode = Mode.HOLD
+            self._mode = _HOLD
         self._hold_reason = reason
 
     def _plant(self, dt: float, tension: float) -> None:
@@ -553,7 +558,7 @@ class Winch:
             tau = cfg.derivative_filter
             self._speed = raw if tau <= 0.0 else self._speed + dt / (tau + dt) * (raw - self._speed)
         if (
-            self._mode != Mode.HOLD
+            self._mode != _HOLD
             and self._last_valid_t is not None
             and t - self._last_valid_t > cfg.setpoint_timeout + 1e-9
         ):
@@ -561,7 +566,7 @@ class Winch:
             self._enter_hold("stale")
         rate_before = self._ref_rate
         self._update_reference(t, dt)
-        self._ref_accel = (self._target_accel if self._mode == Mode.TRACK
+        self._ref_accel = (self._target_accel if self._mode == _TRACK
                            else (self._ref_rate - rate_before) / dt)
         if self.config.tension_feedforward:
             self._measure_tension(t)
@@ -597,7 +602,7 @@ class Winch:
     def _update_reference(self, t: float, dt: float) -> None:
         cfg = self.config
         a, rmax = cfg.hold_deceleration, cfg.rate_max
-        if self._mode == Mode.TRACK:
+        if self._mode == _TRACK:
             self._ref, self._ref_rate = self._target, self._target_rate
             if self._extrapolate:  # along the setpoint's rate since its stamp (one period at most)
                 tau = min(max(t - self._target_t, 0.0), cfg.setpoint_timeout)
@@ -609,7 +614,7 @@ class Winch:
                     self._ref += 0.5 * self._target_accel * tau_a * tau_a + self._target_accel * tau_a * (
                         tau - tau_a)
                     self._ref_rate += self._target_accel * tau_a
-        elif self._mode == Mode.HOLD:
+        elif self._mode == _HOLD:
             v = self._ref_rate
             v -= math.copysign(min(abs(v), a * dt), v)
             self._ref_rate = v
@@ -624,7 +629,7 @@ class Winch:
             crossed = self._catch_up_gap is not None and d * self._catch_up_gap < 0.0
             self._catch_up_gap = d
             if abs(d) <= tol or crossed:
-                self._mode = Mode.TRACK
+                self._mode = _TRACK
                 self._catch_up_gap = None
                 self._ref, self._ref_rate = self._target, self._target_rate
                 return
@@ -748,9 +753,9 @@ class Winch:
             "payout_m": f"{payout:.5f}",
             **counts,
         }
-        if self._mode == Mode.TRACK:
+        if self._mode == _TRACK:
             sp = Health("setpoint", Level.OK, "tracking the setpoint", values)
-        elif self._mode == Mode.CATCH_UP:
+        elif self._mode == _CATCH_UP:
             sp = Health(
                 "setpoint",
                 Level.WARN,
