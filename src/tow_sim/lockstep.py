@@ -499,12 +499,13 @@ class SimLoop:
         span = t_next - self.t
         vx, vy, vz = vel
         # tow point at t_{k+1}: position + velocity * span, elementwise (state_floats: the same
-        # IEEE operations as on the arrays)
-        target = np.array((px + vx * span, py + vy * span, pz + vz * span))
-        velocity = np.array(vel)
+        # IEEE operations as on the arrays); handed to the model as three floats each (it takes
+        # any 3-sequence: TowModel.step converts them to the very floats again)
+        target: Any = (px + vx * span, py + vy * span, pz + vz * span)
+        velocity: Any = vel
         if self.config.build_up_time > 0.0:  # the motion faded in (tow_sim.build_up)
-            target, velocity = built_up(t_next, self.config.build_up_time, self._start, target,
-                                        velocity)
+            target, velocity = built_up(t_next, self.config.build_up_time, self._start,
+                                        np.array(target), np.array(velocity))
         rate = 0.0 if WINCH_STATE in stale else self.guard.rate
         payout = self.guard.extrapolate(rate * span)  # payout at t_{k+1}, within the limits
         try:
