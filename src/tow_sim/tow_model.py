@@ -31,7 +31,7 @@ whipped the light top nodes of fine meshes); ``sheave_velocity`` is recorded onl
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
@@ -672,14 +672,14 @@ class TowModel:
     def step(
         self,
         t_end: float,
-        sheave_position: np.ndarray,
-        sheave_velocity: np.ndarray,
+        sheave_position: np.ndarray | Sequence[float],
+        sheave_velocity: np.ndarray | Sequence[float],
         payout: float,
         payout_rate: float,
     ) -> None:
         """Integrate to ``t_end`` (s) with the tow point moving to ``sheave_position`` (absolute,
         m, seakeeping) and the payout to ``payout`` (m), both on the C1 cubic of the module
-        docstring.
+        docstring. The position and velocity: float64 3-vectors or any three numbers.
 
         Raises ValueError for non-finite inputs, ``t_end`` before ``t`` or a payout outside
         :attr:`payout_limits`; :class:`SimulationBlowUp` if the integration fails.
