@@ -73,7 +73,7 @@ from typing import Any
 
 import numpy as np
 
-from tow_common.health import Health, Level
+from tow_common.health import Health, LazyHealth, Level
 from tow_common.input_guard import (
     StreamGuard,
     check_finite,
@@ -84,7 +84,7 @@ from tow_common.input_guard import (
 )
 from tow_common.methods import METHODS, NEEDS_ANGLE, NEEDS_WATERLINE
 from tow_common.scenario import ScenarioError, get_bool, get_float, get_str
-from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig
+from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig, describe_estimate
 from tow_compensation.compensation_laws import LawGeometry, law_for
 from tow_compensation.motion_predictor import MotionPredictor, PredictorConfig
 from tow_compensation.winch import ENVELOPE_KEYS, payout_limits
@@ -202,6 +202,8 @@ class CompensatorConfig:
 def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
     if value is None:
         return None
+    if type(value) is np.ndarray and value.dtype == np.float64 and value.shape == (3,):
+        return value  # (the usual argument: what the reshape below would view, itself)
     try:
         arr = np.asarray(value, dtype=float).reshape(-1)
     except (TypeError, ValueError):
@@ -286,8 +288,10 @@ class Compensator:
     def observe_angle(self, stamp: float, angle: float, *, field_name: str = "position[0]") -> list[Health]:
         """Take one tow-line angle sample (rad, stamp s); its problems (empty = accepted)."""
         value = float(angle)
-        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if math.isfinite(value) else []
-        bad = self._angle.accept(stamp, {field_name: value}, extra)
+        finite = math.isfinite(value)
+        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if finite else []
+        # (a finite value has nothing for check_finite to name: no fields to check)
+        bad = self._angle.accept(stamp, None if finite else {field_name: value}, extra)
         if bad:
             # A dropped sample (stamp: WARN) keeps the previous angle in use; a bad value (ERROR)
             # makes the angle unusable until the next valid sample, so the compensator holds.
@@ -298,9 +302,9 @@ class Compensator:
         self._theta = theta
         if self._reference is None:
             self._reference = theta
-        phrase, values = self._estimator.describe()
-        self._angle_status = ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg{phrase}",
-                                {"angle_rad": f"{theta:.9g}", **values})
+        # formatted when read (/diagnostics), from the figures of now (_angle_text)
+        self._angle_status = LazyHealth.of(_HEALTH_NAME[ANGLE_TOPIC], Level.OK, _angle_text, theta,
+                                           self._estimator.description())
         return []
 
     def observe_velocity(self, stamp: float, velocity: Sequence[float] | np.ndarray) -> list[Health]:
@@ -369,7 +373,7 @@ class Compensator:
             return self._hold(self._last_t if self._last_t is not None else t, stamp_bad, publish=False)
         self._last_t = t if self._last_t is None else max(self._last_t, t)
 
-        problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()))
+        problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()), stamp_checked=True)
         if self.needs_angle and not problems:
             self._estimator.observe_displacement(t, float(disp[2]))  # wave period of the angle estimate
         vel, vel_problems = self._velocity_for(t, velocity)
@@ -391,7 +395,8 @@ class Compensator:
             return self._hold(t, [*problems, Health(SETPOINT_NAME, Level.ERROR, detail)])
         # the rate feed-forward ahead by the loop delay; the payout stays the law's (motion_predictor)
         rate = self._predictor.update(t, payout, rate)[1]
-        payout, rate = self._after_hold(t, payout, rate)
+        if self._hold_start is not None or self._ramp is not None:  # (else _after_hold: as they are)
+            payout, rate = self._after_hold(t, payout, rate)
         notes: list[Health] = []
         lo, hi = self.config.payout_min, self.config.payout_max
         if not lo <= payout <= hi:
@@ -422,15 +427,9 @@ class Compensator:
                     {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}", "ramp_left_s": f"{left:.3g}"},
                 )
             )
-        status = notes or [
-            Health(
-                SETPOINT_NAME,
-                Level.OK,
-                f"tracking ({self.method}): payout {payout:.4g} m, rate {rate:.4g} m/s",
-                {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"},
-            )
-        ]
-        return Setpoint(payout, rate, self._statuses(problems) + status, t, holding=False)
+        # OK: formatted when read (/diagnostics), not for every sample (_tracking_text)
+        status = notes or [LazyHealth.of(SETPOINT_NAME, Level.OK, _tracking_text, self.method, payout, rate)]
+        return _setpoint(payout, rate, self._statuses(problems) + status, t)
 
     def tick(self, t: float) -> Setpoint | None:
         """Staleness check at clock time ``t`` (s) without new input.
@@ -513,6 +512,12 @@ class Compensator:
 
     def _statuses(self, problems: list[Health]) -> list[Health]:
         """One Health per input stream: its problem in this call or OK."""
+        if not problems and self._vel_status is None and not self._predictor.enabled:
+            # every sample of a good run: the loop below would pop nothing but the angle's status
+            # (or find none: OK), and there is no predictor status to add
+            if not self.needs_angle:
+                return [_OK[DISPLACEMENT_TOPIC], _OK[VELOCITY_TOPIC]]
+            return [_OK[DISPLACEMENT_TOPIC], _OK[VELOCITY_TOPIC], self._angle_status or _OK[ANGLE_TOPIC]]
         topics = _INPUTS_WITH_ANGLE if self.needs_angle else _INPUTS
         by_name: dict[str, Health] = {}
         for h in problems:
@@ -576,6 +581,36 @@ _HEALTH_NAME = {topic: health_name(topic) for topic in _OK}
 #: The input streams a status lists, in order, without and with the tow-line angle.
 _INPUTS = (DISPLACEMENT_TOPIC, VELOCITY_TOPIC)
 _INPUTS_WITH_ANGLE = (*_INPUTS, ANGLE_TOPIC)
+
+
+def _setpoint(payout: float, rate: float, health: list[Health], t: float) -> Setpoint:
+    """``Setpoint(payout, rate, health, t, holding=False, publish=True)``, the setpoint of every
+    good sample: the same instance (every field, set in field order) without the frozen
+    dataclass's ``__init__``, which sets each through ``object.__setattr__`` (its only work: no
+    ``__post_init__``; tests/compensation/test_lazy_status.py compares the two)."""
+    setpoint = _new(Setpoint)
+    state = setpoint.__dict__
+    state["payout"], state["rate"], state["health"], state["t"] = payout, rate, health, t
+    state["holding"], state["publish"] = False, True
+    return setpoint
+
+
+_new = object.__new__
+
+
+def _tracking_text(method: str, payout: float, rate: float) -> tuple[str, dict[str, str]]:
+    """Message and values of the OK ``setpoint`` status (a :class:`LazyHealth`'s render)."""
+    return (f"tracking ({method}): payout {payout:.4g} m, rate {rate:.4g} m/s",
+            {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"})
+
+
+def _angle_text(theta: float, description: tuple[Any, ...] | None) -> tuple[str, dict[str, str]]:
+    """Message and values of the OK ``/tow/angle`` status for the angle in use ``theta`` (rad) and
+    the estimator's figures (:meth:`AngleEstimator.description`): what
+    ``ok(ANGLE_TOPIC, ...)`` made of them (a :class:`LazyHealth`'s render)."""
+    phrase, values = describe_estimate(description)
+    return (f"{ANGLE_TOPIC}: {math.degrees(theta):.3f} deg{phrase}",
+            {"angle_rad": f"{theta:.9g}", **values})
 
 
 def _worse(current: Health | None, new: Health) -> Health:
