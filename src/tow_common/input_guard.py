@@ -163,6 +163,10 @@ def check_unit_quaternion(
     if not finite:  # the report is built only when there is something to report
         return check_finite(topic, {f"{field}[{i}]": v for i, v in enumerate(q)})
     norm = math.sqrt(sum([float(v) ** 2 for v in q]))
+    if norm == 0.0:  # REP-145: an IMU without an orientation estimate sends zeros (covariance -1)
+        return [problem(topic, field, "(0, 0, 0, 0)",
+                        "is all zeros: the sensor gives no orientation (REP-145: "
+                        "orientation_covariance[0] = -1), and one is needed (an AHRS, MRU or INS)")]
     if abs(norm - 1.0) > tolerance:
         return [
             problem(topic, field, f"norm {norm:.9g}", f"is not a unit quaternion (tolerance {tolerance:g})")

@@ -106,3 +106,16 @@ def test_stream_guard_staleness():
 def test_stream_guard_timeout_must_be_positive():
     with pytest.raises(ValueError, match="stale_timeout"):
         StreamGuard(TOPIC, 0.0)
+
+
+def test_an_all_zero_quaternion_is_named_as_a_sensor_without_orientation() -> None:
+    """REP-145: an IMU without an orientation estimate sends zeros (covariance[0] = -1); the
+    error says so, instead of only "norm 0 is not a unit quaternion"."""
+    from tow_common.input_guard import check_unit_quaternion
+
+    (health,) = check_unit_quaternion("/ship/imu", "orientation", (0.0, 0.0, 0.0, 0.0))
+    assert health.level == Level.ERROR
+    assert "/ship/imu: orientation = (0, 0, 0, 0) is all zeros" in health.message
+    assert "orientation_covariance[0] = -1" in health.message
+    (short,) = check_unit_quaternion("/ship/imu", "orientation", (0.0, 0.0, 0.0, 0.5))
+    assert "norm 0.5 is not a unit quaternion" in short.message

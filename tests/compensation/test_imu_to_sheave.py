@@ -109,7 +109,7 @@ def test_quaternion_norm_checked_and_small_errors_normalised() -> None:
     assert out is not None and out.held and bad[0].level == Level.ERROR
     assert "unit quaternion" in bad[0].message and "pose.orientation" in bad[0].message
     out, bad = core.on_pose(0.02, [0, 0, 0.2], [0, 0, 0, 0])
-    assert out is not None and out.held and "norm 0" in bad[0].message
+    assert out is not None and out.held and "(0, 0, 0, 0) is all zeros" in bad[0].message
 
 
 def test_duplicated_and_out_of_order_stamps_are_dropped() -> None:
