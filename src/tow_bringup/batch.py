@@ -34,7 +34,7 @@ from tow_common.health import Level
 from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
-from tow_compensation.compensator import AUTO_ANGLE, Compensator, CompensatorConfig
+from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator, CompensatorConfig
 from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
@@ -202,9 +202,6 @@ def with_settled_angle(params: Params, settled_deg: float) -> Params:
     return {**params, NOMINAL_KEY: float(settled_deg)}
 
 
-#: The scenario key of theta0.
-NOMINAL_KEY = "compensator.nominal_tow_angle_deg"
-
 #: How far (deg) ``compensator.nominal_tow_angle_deg`` may sit from the settled top angle before
 #: a run says so: the default band of the ``shift`` estimate, inside which the slow mean angle of
 #: a steady tow wanders (docs/compensation-laws.md).
@@ -228,10 +225,10 @@ def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str
     off = theta0 - settled_deg
     if abs(off) <= NOMINAL_ANGLE_TOLERANCE_DEG:
         return []
-    return [f"{NOMINAL_OFF} compensator.nominal_tow_angle_deg = {theta0:.4g} deg is {abs(off):.1f} deg "
+    return [f"{NOMINAL_OFF} {NOMINAL_KEY} = {theta0:.4g} deg is {abs(off):.1f} deg "
             f"{'above' if off > 0 else 'below'} this tow's settled top angle {settled_deg:.1f} deg"
             f"; the law compensates for a line at the wrong angle: set "
-            f"-p compensator.nominal_tow_angle_deg:={settled_deg:.1f} if the tow is meant to be steady"]
+            f"-p {NOMINAL_KEY}:={settled_deg:.1f} if the tow is meant to be steady"]
 
 
 #: Start of the problem line :func:`undersized` adds (``tow batch`` also prints it as a warning).

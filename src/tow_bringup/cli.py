@@ -90,11 +90,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     except TowError as exc:
         print(f"tow: {exc}", file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print("\ntow: interrupted", file=sys.stderr)
-        return 130
-    except SystemError as exc:  # a Ctrl-C inside numba code arrives wrapped in SystemError
-        if not isinstance(exc.__cause__, KeyboardInterrupt):
+    except (KeyboardInterrupt, SystemError) as exc:
+        # (a Ctrl-C inside numba code arrives wrapped in SystemError; any other SystemError is a bug)
+        if isinstance(exc, SystemError) and not isinstance(exc.__cause__, KeyboardInterrupt):
             raise
         print("\ntow: interrupted", file=sys.stderr)
         return 130

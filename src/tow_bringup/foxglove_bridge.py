@@ -228,7 +228,6 @@ def make_bridge_node() -> Any:
     return node
 
 
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow foxglove [--port P] [--host H] [--ros-args ...]``: serve a running graph until Ctrl-C."""
     parser = argparse.ArgumentParser(prog="tow foxglove", description=__doc__.splitlines()[0],

@@ -391,7 +391,6 @@ def _log_dir(record: Path | None, scenario: str, method: str, *, several: bool) 
     return record.with_name(f"{record.name}_logs")
 
 
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow launch SCENARIO [--method M|all] [--duration S] [--record PATH] [--live] [--report DIR]
     [-p KEY:=VALUE ...] [--foxglove [PORT]] [--foxglove-host HOST]``."""

@@ -16,10 +16,10 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from tow_bringup.batch import NOMINAL_KEY, nominal_angle_off, with_settled_angle
+from tow_bringup.batch import nominal_angle_off, with_settled_angle
 from tow_common.methods import node_for
 from tow_common.scenario import Params, Scenario
-from tow_compensation.compensator import AUTO_ANGLE, Compensator
+from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
@@ -55,12 +55,13 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> Pr
     (:func:`tow_bringup.batch.nominal_angle_off`)."""
     winch = Winch.from_params(scenario.params("winch_driver"))
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
-    auto = any(scenario.params(node_for(m)).get(NOMINAL_KEY) == AUTO_ANGLE for m in methods)
+    law_params = {m: scenario.params(node_for(m)) for m in methods}
+    auto = any(p.get(NOMINAL_KEY) == AUTO_ANGLE for p in law_params.values())
     steady = TowModel.from_params(scenario.params("tow_sim")).settle() if auto or not live else None
     settled = None if steady is None else steady.top_angle_deg
-    laws = [Compensator.from_params(with_settled_angle(scenario.params(node_for(m)), settled)
-                                    if settled is not None else scenario.params(node_for(m)), m)
-            for m in methods]
+    # (without a settled tow no law asks for auto: its parameters are used as they are)
+    laws = [Compensator.from_params(p if settled is None else with_settled_angle(p, settled), m)
+            for m, p in law_params.items()]
     resolved = settled if auto else None
     if live:  # the ship's sensors drive a live graph: no simulator, no ship_motion
         return Preflight([], resolved)

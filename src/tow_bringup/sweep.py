@@ -395,7 +395,6 @@ def format_summary(results: dict[str, Any]) -> str:
 # --- command line -----------------------------------------------------------------------------------
 
 
-
 def main(argv: Sequence[str] | None = None) -> int:
     """``tow sweep SPEC.yaml -o DIR [--workers N] [--scheduler ADDRESS] [--json]``."""
     parser = argparse.ArgumentParser(prog="tow sweep", description=__doc__.splitlines()[0])

@@ -116,6 +116,8 @@ class Setpoint:
     publish: bool = True
 
 
+#: The scenario key of theta0, the nominal tow angle (deg).
+NOMINAL_KEY = "compensator.nominal_tow_angle_deg"
 #: ``compensator.nominal_tow_angle_deg: auto``: the settled top angle of the scenario's tow,
 #: put in by the bring-up (:func:`tow_bringup.batch.with_settled_angle`) before a core is built.
 AUTO_ANGLE = "auto"
@@ -153,7 +155,7 @@ class CompensatorConfig:
                 f"cable is exposed), got {h0}",
                 key="sheave.height_above_waterline",
             )
-        key = "compensator.nominal_tow_angle_deg"
+        key = NOMINAL_KEY
         if p.get(key) == AUTO_ANGLE and method != "none":
             raise ScenarioError(
                 "auto is the settled top angle of the scenario's tow, which tow batch, tow launch and "
@@ -213,7 +215,6 @@ def _vec(value: Sequence[float] | np.ndarray | None) -> np.ndarray | None:
 
 def _fields(vec: np.ndarray) -> dict[str, float]:
     return dict(zip(VECTOR_FIELDS, np.asarray(vec, dtype=float).tolist(), strict=True))
-
 
 
 class Compensator:

@@ -369,8 +369,7 @@ class TowModel:
                 if start else "")
         approach = 0.5 * float(np.ptp(along))
         reserve = self.cable_out - span
-        ca = np.array((self._par[hd.BODY_CA_AX], self._par[hd.BODY_CA_CR], self._par[hd.BODY_CA_CR]))
-        mass = self.cfg.body_mass + float(ca @ (e * e))
+        mass = self._body_mass_along(e)
         pull = float(self._steady_tension[-1])
         sink = pull / mass
         if accel > sink and approach > reserve:
@@ -463,8 +462,13 @@ class TowModel:
         estimate: the line's curvature adds normal added mass)."""
         chord = self._x[-1] - self._x[0]
         e = chord / float(np.linalg.norm(chord))
+        return self.cfg.mass_per_length * self.cable_out + self._body_mass_along(e)
+
+    def _body_mass_along(self, e: np.ndarray) -> float:
+        """The body's mass with its added mass along the unit vector ``e``, kg:
+        ``m_body + m_a,ax e_x^2 + m_a,cr (e_y^2 + e_z^2)`` (axial added mass along the body's +x)."""
         ca = np.array((self._par[hd.BODY_CA_AX], self._par[hd.BODY_CA_CR], self._par[hd.BODY_CA_CR]))
-        return self.cfg.mass_per_length * self.cable_out + self.cfg.body_mass + float(ca @ (e * e))
+        return self.cfg.body_mass + float(ca @ (e * e))
 
     @property
     def payout(self) -> float:
