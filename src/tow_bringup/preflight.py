@@ -33,8 +33,9 @@ from tow_sim.tow_model import TowModel
 @dataclass(frozen=True)
 class Preflight:
     """What the preflight found: the warnings to print (each prefixed with its method) and the
-    settled top angle of the scenario's tow (deg; None when it was not solved: a live graph
-    whose laws do not ask for ``compensator.nominal_tow_angle_deg: auto``)."""
+    settled top angle of the scenario's tow that the nodes get for
+    ``compensator.nominal_tow_angle_deg: auto`` (deg; None when no law of the graph asks for
+    ``auto``, whether or not the tow was solved)."""
 
     warnings: list[str]
     settled_angle_deg: float | None
