@@ -63,25 +63,50 @@ DEFAULT_COVERAGE = 0.95
 DEFAULT_SETTLE_S = 10.0
 
 
-def resolve_settle(requested: float | None, duration_s: float) -> tuple[float, str | None]:
+def resolve_settle(requested: float | None, duration_s: float,
+                   build_up_s: float = 0.0) -> tuple[float, str | None]:
     """The settling interval (s) to exclude from a run of ``duration_s`` s, and a warning.
 
-    ``requested`` None means the default: :data:`DEFAULT_SETTLE_S`, shrunk to half the run (with
-    a warning saying so) when the run is shorter than twice that. A requested interval is used as
-    given, but must leave part of the run: :class:`EllipseError` otherwise (``--settle``).
+    ``build_up_s`` is the run's ``sim.build_up_time`` (s): the ship motion is faded in over it
+    (``tow_sim.build_up``), so the samples before it are a motion smaller than the one asked for,
+    and an ellipse that includes them reads smaller than the sea's.
+
+    ``requested`` None means the default: :data:`DEFAULT_SETTLE_S`, or the build-up when that is
+    longer, shrunk to half the run (but never below the build-up; a warning says so) when the run
+    is shorter than twice that. A requested interval is used as given, but must leave part of the
+    run (:class:`EllipseError` otherwise, ``--settle``); one that ends inside the build-up gives a
+    warning naming it. A build-up as long as the run leaves nothing to measure: EllipseError
+    (``sim.build_up_time``).
     """
+    if not (math.isfinite(build_up_s) and build_up_s >= 0.0):
+        raise EllipseError(f"must be a number of seconds >= 0, got {build_up_s}", key="sim.build_up_time")
+    if build_up_s > 0.0 and build_up_s >= duration_s:
+        raise EllipseError(f"{build_up_s:g} s fades the motion in over the whole {duration_s:g} s run: "
+                           "there is no full motion to measure; run longer or fade in faster",
+                           key="sim.build_up_time")
     if requested is None:
-        if duration_s >= 2.0 * DEFAULT_SETTLE_S:
-            return DEFAULT_SETTLE_S, None
-        settle = 0.5 * max(duration_s, 0.0)
-        return settle, (f"the run is {duration_s:g} s, shorter than twice the default settling "
-                        f"interval ({DEFAULT_SETTLE_S:g} s): excluding the first {settle:g} s instead")
+        base = max(DEFAULT_SETTLE_S, build_up_s)
+        if duration_s >= 2.0 * base:
+            return base, None
+        settle = max(0.5 * max(duration_s, 0.0), build_up_s)
+        why = (f"the run is {duration_s:g} s, shorter than twice the default settling interval "
+               f"({DEFAULT_SETTLE_S:g} s)" if build_up_s <= DEFAULT_SETTLE_S else
+               f"the run is {duration_s:g} s, shorter than twice the motion's build-up "
+               f"(sim.build_up_time = {build_up_s:g} s)")
+        return settle, f"{why}: excluding the first {settle:g} s instead"
     if not (math.isfinite(requested) and requested >= 0.0):
         raise EllipseError(f"must be a number of seconds >= 0, got {requested}", key="--settle")
     if requested >= duration_s:
         raise EllipseError(f"{requested:g} s excludes the whole {duration_s:g} s run; settle less or "
                            "run longer", key="--settle")
+    if requested < build_up_s:
+        return float(requested), (
+            f"--settle {requested:g} s ends inside the motion's build-up (sim.build_up_time = "
+            f"{build_up_s:g} s): the ellipse includes the faded-in start and reads smaller than "
+            f"the full motion's; settle at least {build_up_s:g} s")
     return float(requested), None
+
+
 #: At most this many points take part in the search; the result is verified on all points.
 SEARCH_SUBSAMPLE = 20_000
 #: Search sets up to this size also try dropping pairs of support points (cost grows fast).

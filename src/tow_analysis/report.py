@@ -145,6 +145,39 @@ def run_method(rec: Recording, label: str | None, index: int) -> str:
     return label or rec.method or f"run{index + 1}"
 
 
+def _label_seconds(rec: Recording, name: str, problems: list[str]) -> float | None:
+    """The recording's label ``tow.<name>`` as seconds; None when absent or not a number (said
+    in ``problems``)."""
+    recorded = rec.labels.get(name)
+    if not recorded:
+        return None
+    try:
+        return float(recorded)
+    except ValueError:
+        problems.append(f"{rec.path}: label tow.{name} = {recorded!r} is not a number: ignored")
+        return None
+
+
+def _settling(rec: Recording, settle_s: float | None, sim_s: float, problems: list[str]) -> float:
+    """The settling interval (s) of one recording: ``settle_s`` (``tow report --settle``), else the
+    run's own (label ``tow.settle_s``), else the default; never, without a warning in
+    ``problems``, one that ends inside the motion's build-up (label ``tow.build_up_s``,
+    ``sim.build_up_time``): ``ellipse.resolve_settle``, the rule of ``tow batch``."""
+    build_up = _label_seconds(rec, "build_up_s", problems) or 0.0
+    requested = settle_s if settle_s is not None else _label_seconds(rec, "settle_s", problems)
+    try:
+        settle, warning = resolve_settle(requested, sim_s, build_up)
+    except EllipseError as exc:
+        if settle_s is not None:  # asked for on the command line: the caller's to refuse
+            return settle_s
+        what = "recorded settling interval" if requested is not None else "settling interval"
+        problems.append(f"{rec.path}: {what}: {exc}; using the default")
+        settle, warning = resolve_settle(None, sim_s)
+    if warning:
+        problems.append(f"{rec.path}: {warning}")
+    return settle
+
+
 def analyse(
     rec: Recording,
     *,
@@ -183,20 +216,7 @@ def analyse(
         starts = [s.t[0] for s in rec.series.values() if len(s)]
         t0 = min(starts) if starts else 0.0
     sim_s = float(body.t[-1] - body.t[0]) if body is not None and len(body) > 1 else 0.0
-    if settle_s is None:
-        recorded = rec.labels.get("settle_s")
-        try:
-            requested = float(recorded) if recorded else None
-        except ValueError:
-            problems.append(f"{rec.path}: label tow.settle_s = {recorded!r} is not a number: ignored")
-            requested = None
-        try:
-            settle_s, shrunk = resolve_settle(requested, sim_s)
-        except EllipseError as exc:
-            problems.append(f"{rec.path}: recorded settling interval: {exc}; using the default")
-            settle_s, shrunk = resolve_settle(None, sim_s)
-        if shrunk:
-            problems.append(f"{rec.path}: {shrunk}")
+    settle_s = _settling(rec, settle_s, sim_s, problems)
     cut = t0 + settle_s
     series = {k: s.after(cut) for k, s in rec.series.items()}
     ellipse = cov = None

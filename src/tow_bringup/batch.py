@@ -308,11 +308,13 @@ def run_batch(
     overrides: Params | None = None,
 ) -> dict[str, Any]:
     """The docs/design.md results object for ``methods`` on one scenario. ``settle_s`` None: the
-    default settling interval (``tow_analysis.ellipse.resolve_settle``; a shrunk one is noted in
-    each run's ``problems`` and on stderr). ``overrides``: scenario keys replacing the file's
-    (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`)."""
+    default settling interval (``tow_analysis.ellipse.resolve_settle``: at least the motion's
+    build-up, ``sim.build_up_time``; a shrunk one, or a requested one that ends inside the
+    build-up, is noted in each run's ``problems`` and on stderr). ``overrides``: scenario keys
+    replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`)."""
     scenario = load_scenario(scenario_name, overrides)
-    settle, shrunk = resolve_settle(settle_s, duration)
+    build_up = SimNodeConfig.from_params(scenario.params("tow_sim")).build_up_time
+    settle, shrunk = resolve_settle(settle_s, duration, build_up)
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
     runs = []

@@ -97,6 +97,9 @@ def graph_specs(
         labels = (("output", str(record)), ("method", method), ("scenario_name", scenario.name))
         if settle is not None:  # the report of this recording then excludes the same interval
             labels = (*labels, ("settle_s", repr(float(settle))))
+        build_up = float(scenario.params("tow_sim").get("sim.build_up_time", 0.0))  # (typed at load)
+        if build_up > 0.0:  # and at least the motion's fade-in (ellipse.resolve_settle)
+            labels = (*labels, ("build_up_s", repr(build_up)))
         specs.append(NodeSpec("recorder", labels, sim_time))
     specs.append(NodeSpec("winch_driver", (), sim_time))
     if compose:

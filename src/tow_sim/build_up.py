@@ -13,7 +13,9 @@ motion in over a build-up stage. Here the tow point's displacement from where th
 so position and velocity are continuous at both ends and the start is at rest: the applied
 motion is ``d0 + r (d - d0)`` with velocity ``r v + r' (d - d0)`` (m, m/s). ``T = 0`` (the
 default) is off: the motion as given, the paper's start. The build-up belongs to the start-up
-transient, which the analysis excludes (``--settle``, 10 s by default): keep ``T`` below it.
+transient, which the analysis excludes: the settling interval is at least ``T`` by default
+(``tow_analysis.ellipse.resolve_settle``; ``tow batch``, and ``tow report`` through the recording's
+``tow.build_up_s`` label), and a ``--settle`` that ends inside it is warned of.
 """
 
 from __future__ import annotations

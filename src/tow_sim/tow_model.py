@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, replace
 from typing import Any
 
 import numpy as np
@@ -269,6 +269,39 @@ def _check_track(motion: Any, offset: np.ndarray, build_up: float) -> np.ndarray
     return disp
 
 
+@dataclass(frozen=True)
+class Slack:
+    """Why a tow point motion would slacken the line (:meth:`TowModel.slack_under_motion`):
+    ``text`` the one-line cause, ``jolt`` True when the worst moment is the start from rest,
+    ``hint`` the way out appended to :attr:`message`."""
+
+    text: str
+    jolt: bool
+    hint: str = ""
+
+    @property
+    def message(self) -> str:
+        return self.text + self.hint
+
+
+#: Build-up times (s) :func:`_build_up_hint` tries, shortest first: up to half the checked track.
+BUILD_UP_TRIALS = (2.0, 5.0, 10.0, 20.0, 30.0)
+
+
+def _build_up_hint(model: TowModel, motion: Any, offset: np.ndarray, build_up: float) -> str:
+    """The way out of a start jolt (``"; ..."``): the shortest :data:`BUILD_UP_TRIALS` fade-in
+    (``sim.build_up_time``, tow_sim.build_up) under which the line stays taut over the checked
+    track, or, if none does, that fading in does not help (the motion itself is too violent)."""
+    for trial in BUILD_UP_TRIALS:
+        if trial > build_up and model.slack_under_motion(
+                _check_track(motion, offset, trial), TAUT_CHECK_DT) is None:
+            return (f"; fade the motion in, as offshore codes start: -p sim.build_up_time:={trial:g} "
+                    "(s) keeps the line taut (the analysis then settles past it)")
+    return (f"; fading the motion in (sim.build_up_time up to {BUILD_UP_TRIALS[-1]:g} s) does not "
+            "keep it taut: the motion is too violent for this tow (a heavier body, a longer "
+            "line or a smaller sea)")
+
+
 class TowModel:
     """Lumped-mass cable from the sheave to the towed body; see the module docstring."""
 
@@ -329,12 +362,27 @@ class TowModel:
             from tow_sim.ship_motion import ShipMotion
 
             offset = np.array(model.cfg.sheave_offset, dtype=float)
-            disp = _check_track(ShipMotion.from_params(p), offset, build_up)
-            model.check_taut_under_motion(disp, TAUT_CHECK_DT)
+            motion = ShipMotion.from_params(p)
+            why = model.slack_under_motion(_check_track(motion, offset, build_up), TAUT_CHECK_DT)
+            if why is not None:
+                from tow_common.scenario import ScenarioError
+
+                if why.jolt:
+                    why = replace(why, hint=_build_up_hint(model, motion, offset, build_up))
+                raise ScenarioError(why.message, key="motion.type")
         return model
 
     def check_taut_under_motion(self, displacement: np.ndarray, dt: float) -> None:
-        """Refuse (ScenarioError, one line) a tow point motion the line cannot follow taut.
+        """Refuse (ScenarioError, one line, key ``motion.type``) a tow point motion the line
+        cannot follow taut: :meth:`slack_under_motion`."""
+        why = self.slack_under_motion(displacement, dt)
+        if why is not None:
+            from tow_common.scenario import ScenarioError
+
+            raise ScenarioError(why.message, key="motion.type")
+
+    def slack_under_motion(self, displacement: np.ndarray, dt: float) -> Slack | None:
+        """Why the line cannot follow a tow point motion taut (:class:`Slack`), else None.
 
         ``displacement`` (K, 3) m: tow-point displacements sampled every ``dt`` s from t = 0 (the
         model starts at rest where the motion starts, :meth:`start_at`, so a motion that starts
@@ -352,7 +400,7 @@ class TowModel:
         """
         d = np.asarray(displacement, dtype=float).reshape(-1, 3)
         if d.shape[0] < 3:
-            return
+            return None
         chord = self._x[-1] - self._x[0]
         span = float(np.linalg.norm(chord))
         e = chord / span
@@ -361,29 +409,23 @@ class TowModel:
         acc = np.diff(along, 2) / dt**2
         acc[0] = abs(acc[0])  # a jolt from rest is an impulse on a straight line either way
         accel = float(np.max(acc))
-        start = ""
-        if int(np.argmax(acc)) == 0:
-            start = (f" (at t = 0, where the motion starts at {abs(along[2] - along[1]) / dt:.3g} m/s "
-                     "along the line from a tow at rest)")
-        hint = ("; or fade the motion in with sim.build_up_time (s), as offshore codes start"
-                if start else "")
+        jolt = int(np.argmax(acc)) == 0
+        start = (f" (at t = 0, where the motion starts at {abs(along[2] - along[1]) / dt:.3g} m/s "
+                 "along the line from a tow at rest)") if jolt else ""
         approach = 0.5 * float(np.ptp(along))
         reserve = self.cable_out - span
         mass = self._body_mass_along(e)
         pull = float(self._steady_tension[-1])
         sink = pull / mass
-        if accel > sink and approach > reserve:
-            from tow_common.scenario import ScenarioError
-
-            raise ScenarioError(
-                f"the tow point accelerates {'along the line' if start else 'toward the body'} "
-                f"at up to {accel:.3g} m/s^2{start} "
-                f"over {approach:.3g} m, more than the body can sink ({sink:.3g} m/s^2: {pull:.4g} N "
-                f"over {mass:.4g} kg with added mass) and more than the line's sag takes up "
-                f"({reserve:.3g} m): the line would go slack and snap taut, which rigid "
-                f"inextensible links cannot represent{hint}",
-                key="motion.type",
-            )
+        if not (accel > sink and approach > reserve):
+            return None
+        return Slack(
+            f"the tow point accelerates {'along the line' if jolt else 'toward the body'} "
+            f"at up to {accel:.3g} m/s^2{start} "
+            f"over {approach:.3g} m, more than the body can sink ({sink:.3g} m/s^2: {pull:.4g} N "
+            f"over {mass:.4g} kg with added mass) and more than the line's sag takes up "
+            f"({reserve:.3g} m): the line would go slack and snap taut, which rigid "
+            "inextensible links cannot represent", jolt)
 
     # ---- read-outs ---------------------------------------------------------------------------
     @property

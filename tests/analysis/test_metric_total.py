@@ -101,3 +101,49 @@ def test_report_uses_the_settle_the_run_recorded(tmp_path):
     assert recorded.settle_s == 25.0
     assert recorded.samples < default.samples
     assert analyse(read_recording(bag), settle_s=0.0).settle_s == 0.0  # --settle wins
+
+
+@pytest.mark.parametrize(("requested", "duration", "build_up", "expected", "warning"), [
+    (None, 60.0, 20.0, 20.0, None),  # the default excludes the whole fade-in
+    (None, 60.0, 4.0, DEFAULT_SETTLE_S, None),  # a short one is inside the default anyway
+    (None, 30.0, 20.0, 20.0, "twice the motion's build-up"),  # shrunk, never below the fade-in
+    (None, 15.0, 8.0, 8.0, "twice the default"),  # half the run would end inside the fade-in
+    (5.0, 60.0, 20.0, 5.0, "ends inside the motion's build-up"),  # asked for: kept, but said
+    (20.0, 60.0, 20.0, 20.0, None),
+])
+def test_the_settle_covers_the_motions_build_up(requested, duration, build_up, expected, warning):
+    settle, said = resolve_settle(requested, duration, build_up)
+    assert settle == expected
+    assert said is None if warning is None else warning in said
+
+
+def test_a_build_up_as_long_as_the_run_is_an_error_naming_the_key():
+    with pytest.raises(EllipseError, match=r"sim\.build_up_time"):
+        resolve_settle(None, 15.0, 20.0)
+
+
+def test_tow_batch_settles_past_the_build_up(tmp_path):
+    run = _tow("batch", "preliminary", "--method", "none", "--duration", "30", "--json",
+               "-p", "sim.build_up_time:=12")
+    assert run.returncode == 0, run.stderr
+    result = json.loads(run.stdout)["runs"][0]
+    assert result["settle_s"] == 12.0 and result["problems"] == []
+    asked = _tow("batch", "preliminary", "--method", "none", "--duration", "30", "--json",
+                 "--settle", "5", "-p", "sim.build_up_time:=12")
+    assert asked.returncode == 0, asked.stderr
+    problems = json.loads(asked.stdout)["runs"][0]["problems"]
+    assert any("ends inside the motion's build-up" in p for p in problems), problems
+
+
+def test_report_settles_past_the_recorded_build_up(tmp_path):
+    bag = synthetic_run(tmp_path / "run", duration_s=60.0, rate_hz=20.0)
+    meta = bag / "metadata.yaml"
+    data = yaml.safe_load(meta.read_text())
+    info = data["rosbag2_bagfile_information"]
+    info["custom_data"] = {**(info.get("custom_data") or {}), "tow.build_up_s": "22.0"}
+    meta.write_text(yaml.safe_dump(data))
+    result = analyse(read_recording(bag))
+    assert result.settle_s == 22.0 and not result.problems
+    asked = analyse(read_recording(bag), settle_s=5.0)
+    assert asked.settle_s == 5.0
+    assert any("ends inside the motion's build-up" in p for p in asked.problems), asked.problems

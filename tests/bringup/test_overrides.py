@@ -105,3 +105,14 @@ def test_launch_override_reaches_the_graph(tmp_path: Path) -> None:
                                overrides={"cable.length": 35})["runs"][0]["steady"]
     assert steady["trail_m"] == pytest.approx(by_batch["trail_m"], abs=1e-5)
     assert steady["trail_m"] < 25.0  # the shipped 40 m line trails 27.2 m
+
+
+def test_launch_labels_the_recording_with_the_build_up(tmp_path: Path) -> None:
+    """The report of a `tow launch --record` run excludes the faded-in start as `tow batch` does:
+    the recorder labels the recording with sim.build_up_time (tests/analysis/test_metric_total)."""
+    faded = load_scenario("preliminary", {"sim.build_up_time": 12.0})
+    specs, _ = launch.graph_specs(faded, "none", 30.0, tmp_path / "r", live=False)
+    recorder = next(s for s in specs if s.name == "recorder")
+    assert ("build_up_s", "12.0") in recorder.params
+    plain, _ = launch.graph_specs(load_scenario("preliminary"), "none", 30.0, tmp_path / "r", live=False)
+    assert not any(k == "build_up_s" for k, _ in next(s for s in plain if s.name == "recorder").params)

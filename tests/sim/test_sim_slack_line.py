@@ -36,6 +36,19 @@ def test_a_jolt_from_rest_on_a_straight_line_is_refused() -> None:
         TowModel.from_params(p)
 
 
+def test_a_jolt_that_fading_in_does_not_cure_says_so() -> None:
+    """0.8 m of Table 2 heave (0.7 Hz) on the short heavy line: the start is the worst moment,
+    but the faded-in motion still slackens the line later (it accelerates faster than the body
+    sinks), so no build-up helps and the refusal says that instead of naming one."""
+    p = _params(**SHORT_HEAVY, **{"motion.heave.amplitude": 0.8, "motion.roll.amplitude_deg": 0.0,
+                                  "motion.pitch.amplitude_deg": 0.0})
+    with pytest.raises(ScenarioError, match="at t = 0") as refused:
+        TowModel.from_params(p)
+    text = str(refused.value)
+    assert "does not keep it taut: the motion is too violent" in text
+    assert "sim.build_up_time:=" not in text and "\n" not in text
+
+
 def test_a_motion_that_starts_displaced_starts_the_tow_there_and_runs() -> None:
     """A short heavy line whose slow heave starts at its crest (phase 90 deg: 0.76 m up, at rest):
     stepping from the nominal tow point to the crest blew it up in its first step (node speed
@@ -130,17 +143,21 @@ def test_build_up_factor_is_a_smoothstep_from_rest_to_the_motion() -> None:
 
 
 def test_a_jolt_the_line_cannot_take_runs_once_the_motion_is_built_up() -> None:
-    """The jolt case above: refused naming sim.build_up_time as a way out; with a 5 s build-up
-    the same tow is accepted, runs finite, and the body follows the 0.2 m heave afterwards."""
+    """The jolt case above: refused naming the build-up that keeps the line taut; with it the
+    same tow is accepted, runs finite, and the body follows the 0.2 m heave afterwards."""
+    import re
+
     import numpy as np
 
     from tow_bringup.batch import simulate
 
     overrides = {**SHORT_HEAVY, "motion.heave.amplitude": 0.2, "motion.roll.amplitude_deg": 0.0,
                  "motion.pitch.amplitude_deg": 0.0}
-    with pytest.raises(ScenarioError, match=r"sim\.build_up_time"):
+    with pytest.raises(ScenarioError, match=r"sim\.build_up_time:=\d") as refused:
         TowModel.from_params(_params(**overrides))
-    overrides["sim.build_up_time"] = 5.0
+    suggested = float(re.search(r"sim\.build_up_time:=([0-9.]+)", str(refused.value)).group(1))
+    assert 0.0 < suggested <= 5.0  # the shortest trial that passes (2 or 5 s)
+    overrides["sim.build_up_time"] = suggested
     TowModel.from_params(_params(**overrides))
     _, trace = simulate(load_scenario("preliminary").with_overrides(overrides), "none", 12.0)
     body, t = np.array(trace.body), np.array(trace.t)
