@@ -152,6 +152,27 @@ def check_tow_angle(
     return []
 
 
+#: What imu_to_sheave needs each ``sensor_msgs/Imu`` quantity for, by its covariance field.
+IMU_QUANTITIES = (
+    ("orientation_covariance[0]", "orientation", "the sheave's lever arm and the heave's vertical "
+     "need it (an AHRS, MRU or INS)"),
+    ("angular_velocity_covariance[0]", "angular velocity", "the sheave's velocity needs it"),
+    ("linear_acceleration_covariance[0]", "linear acceleration", "the heave estimate needs it"),
+)
+
+
+def check_imu_provided(topic: str, covariance0: Sequence[float]) -> list[Health]:
+    """One ERROR per quantity of a ``sensor_msgs/Imu`` the sensor says it does not provide:
+    element 0 of its covariance is -1 (REP-145). ``covariance0``: element 0 of the orientation,
+    angular velocity and linear acceleration covariances. Such a sample carries a placeholder
+    (often the identity quaternion or zeros), which taken as a measurement would be silently
+    wrong output."""
+    return [problem(topic, field, value, f"(REP-145): the sensor does not provide {what}, and {why}; "
+                    "sample dropped")
+            for (field, what, why), value in zip(IMU_QUANTITIES, covariance0, strict=True)
+            if value == -1.0]
+
+
 def check_unit_quaternion(
     topic: str, field: str, q: Sequence[float], *, tolerance: float = 1e-3
 ) -> list[Health]:

@@ -16,6 +16,7 @@ the header, with the offset from the first float64::
     sensor_msgs/Imu:            orientation (x y z w) 0, orientation_covariance[9] 32,
                                 angular_velocity (x y z) 104, angular_velocity_covariance[9] 128,
                                 linear_acceleration (x y z) 200, linear_acceleration_covariance[9] 224
+                                (of each covariance only element 0 is read: -1 = not provided)
     geometry_msgs/PoseStamped:  position (x y z) 0, orientation (x y z w) 24
     geometry_msgs/Vector3Stamped: vector (x y z) 0
 
@@ -40,7 +41,9 @@ _ORIGIN = 4  #: alignment is counted from the end of the encapsulation header
 
 _TIME_LE = struct.Struct("<iI")  # header.stamp: sec, nanosec (written little-endian)
 _STAMP = {order: struct.Struct(f"{order}iII") for order in "<>"}  # sec, nanosec, frame_id length
-_IMU = {order: struct.Struct(f"{order}4d72x3d72x3d") for order in "<>"}  # skips covariances
+#: Imu: orientation, covariance[0], angular velocity, covariance[0], specific force, covariance[0]
+#: (the rest of each covariance skipped; element 0 = -1 is REP-145's "not provided")
+_IMU = {order: struct.Struct(f"{order}4dd64x3dd64x3dd") for order in "<>"}
 _POSE = {order: struct.Struct(f"{order}7d") for order in "<>"}
 _VECTOR = {order: struct.Struct(f"{order}3d") for order in "<>"}
 
@@ -52,13 +55,16 @@ class CdrError(TowError, ValueError):
 @dataclass(frozen=True)
 class ImuFields:
     """The ``sensor_msgs/Imu`` fields imu_to_sheave uses: stamp (sec, nanosec), orientation
-    (x, y, z, w), angular velocity rad/s and specific force m/s^2 (x, y, z), all as sent."""
+    (x, y, z, w), angular velocity rad/s and specific force m/s^2 (x, y, z), all as sent, and
+    element 0 of the orientation, angular velocity and linear acceleration covariances (REP-145:
+    -1 says the sensor does not provide that quantity)."""
 
     sec: int
     nanosec: int
     orientation: tuple[float, float, float, float]
     angular_velocity: tuple[float, float, float]
     linear_acceleration: tuple[float, float, float]
+    covariance0: tuple[float, float, float] = (0.0, 0.0, 0.0)
 
 
 @dataclass(frozen=True)
@@ -121,7 +127,8 @@ def _stamped_floats(
 def decode_imu(data: bytes | memoryview) -> ImuFields:
     """The fields of a serialized ``sensor_msgs/Imu`` (see the module docstring)."""
     sec, nanosec, v = _stamped_floats(data, _IMU, "sensor_msgs/Imu")
-    return ImuFields(sec, nanosec, (v[0], v[1], v[2], v[3]), (v[4], v[5], v[6]), (v[7], v[8], v[9]))
+    return ImuFields(sec, nanosec, (v[0], v[1], v[2], v[3]), (v[5], v[6], v[7]), (v[9], v[10], v[11]),
+                     (v[4], v[8], v[12]))
 
 
 def decode_pose_stamped(data: bytes | memoryview) -> PoseFields:

@@ -36,7 +36,7 @@ from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import health_name
+from tow_common.input_guard import check_imu_provided, health_name
 from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
@@ -100,7 +100,9 @@ class ImuToSheaveNode(Node):
         #: seakeeping frame; IMU drivers name their own link, and imu.frame states its axes.
         self.expected_frame = get_str(params, "input.frame_id",
                                       "seakeeping" if cfg.input == "pose" else "")
-        self.frame_problem: Health | None = None
+        #: Why the latest message was dropped before the core (its header.frame_id, or a quantity
+        #: its IMU does not provide), until a message passes: in every status meanwhile.
+        self.message_problem: Health | None = None
         #: The latest refused sample's diagnostic, until a periodic status has carried it.
         self.unreported: Health | None = None
         #: Called with (header stamp, sample) before each sample is published: a compensator
@@ -132,7 +134,7 @@ class ImuToSheaveNode(Node):
                 self.on_imu(msg)
             return
         self._take_imu(Time(sec=f.sec, nanosec=f.nanosec), f.orientation, f.angular_velocity,
-                       f.linear_acceleration, self._frame_of(data))
+                       f.linear_acceleration, self._frame_of(data), f.covariance0)
 
     def _deserialize(self, data: bytes, msg_type: type, why: CdrError) -> Any:
         """rclpy's reading of ``data``, or None (and an ERROR on /diagnostics) if it has none."""
@@ -147,8 +149,10 @@ class ImuToSheaveNode(Node):
 
     def on_imu(self, msg: Imu) -> None:
         o, w, a = msg.orientation, msg.angular_velocity, msg.linear_acceleration
+        covariance0 = (float(msg.orientation_covariance[0]), float(msg.angular_velocity_covariance[0]),
+                       float(msg.linear_acceleration_covariance[0]))
         self._take_imu(msg.header.stamp, (o.x, o.y, o.z, o.w), (w.x, w.y, w.z), (a.x, a.y, a.z),
-                       msg.header.frame_id)
+                       msg.header.frame_id, covariance0)
 
     def _far(self, stamp: Time) -> float | None:
         """The stamp in s, or None (reported) if it is too far from the node's clock."""
@@ -171,16 +175,21 @@ class ImuToSheaveNode(Node):
         the expected input frame; the sample is then dropped before the core."""
         want = self.expected_frame
         if not want or frame_id == want:
-            self.frame_problem = None
+            self.message_problem = None
             return False
         topic = self.core.config.topic
-        self.frame_problem = Health(
+        return self._refuse(stamp, [Health(
             health_name(topic), Level.ERROR,
             f"{topic}: refused header.frame_id {frame_id!r}; the input must be in {want!r} "
             "(input.frame_id; '' accepts any frame); sample dropped",
-            {"topic": topic, "field": "header.frame_id", "value": frame_id, "expected": want})
+            {"topic": topic, "field": "header.frame_id", "value": frame_id, "expected": want})])
+
+    def _refuse(self, stamp: Time, problems: list[Health]) -> bool:
+        """Drop a sample before the core for ``problems`` (ERRORs about the message itself); the
+        first stays in every status until a sample passes. True."""
+        self.message_problem = problems[0]
         self.input.counter.rejected()
-        self._forward(stamp, None, [self.frame_problem])
+        self._forward(stamp, None, problems)
         return True
 
     def _take_pose(self, stamp: Time, position: tuple[float, ...], orientation: tuple[float, ...],
@@ -196,8 +205,13 @@ class ImuToSheaveNode(Node):
     def _take_imu(
         self, stamp: Time, orientation: tuple[float, ...], angular_velocity: tuple[float, ...],
         linear_acceleration: tuple[float, ...], frame_id: str,
+        covariance0: tuple[float, float, float] = (0.0, 0.0, 0.0),
     ) -> None:
+        """``covariance0``: element 0 of the three covariances (-1: not provided, REP-145)."""
         if self._wrong_frame(stamp, frame_id):
+            return
+        if -1.0 in covariance0:
+            self._refuse(stamp, check_imu_provided(self.core.config.topic, covariance0))
             return
         t = self._far(stamp)
         if t is None:
@@ -235,7 +249,7 @@ class ImuToSheaveNode(Node):
 
     def publish_status(self) -> None:
         status = [*self.core.poll(self.clock_seconds()), self.input.status()]
-        for extra in (self.unreported, self.frame_problem):  # refused since the last status
+        for extra in (self.unreported, self.message_problem):  # refused since the last status
             if extra is not None:
                 status = [extra, *(h for h in status if h.name != extra.name)]
         self.unreported = None

@@ -119,3 +119,15 @@ def test_an_all_zero_quaternion_is_named_as_a_sensor_without_orientation() -> No
     assert "orientation_covariance[0] = -1" in health.message
     (short,) = check_unit_quaternion("/ship/imu", "orientation", (0.0, 0.0, 0.0, 0.5))
     assert "norm 0.5 is not a unit quaternion" in short.message
+
+
+def test_an_imu_quantity_not_provided_is_an_error_naming_its_covariance() -> None:
+    """REP-145: element 0 of a covariance = -1 says the quantity is not provided."""
+    from tow_common.input_guard import check_imu_provided
+
+    assert check_imu_provided("/ship/imu", (0.0, 0.01, 1e-4)) == []
+    bad = check_imu_provided("/ship/imu", (-1.0, 0.0, -1.0))
+    assert [h.values["field"] for h in bad] == ["orientation_covariance[0]",
+                                                 "linear_acceleration_covariance[0]"]
+    assert all(h.level == Level.ERROR and "REP-145" in h.message for h in bad)
+    assert "does not provide orientation" in bad[0].message and "AHRS" in bad[0].message

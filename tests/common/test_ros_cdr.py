@@ -36,6 +36,8 @@ def test_imu_fields_equal_the_message(frame_id: str) -> None:
     assert f.orientation == (o.x, o.y, o.z, o.w)
     assert f.angular_velocity == (w.x, w.y, w.z)
     assert f.linear_acceleration == (a.x, a.y, a.z)
+    assert f.covariance0 == (m.orientation_covariance[0], m.angular_velocity_covariance[0],
+                             m.linear_acceleration_covariance[0])
 
 
 def test_big_endian_imu_from_rosbags() -> None:
@@ -46,13 +48,14 @@ def test_big_endian_imu_from_rosbags() -> None:
     w = cls["geometry_msgs/msg/Vector3"](x=1.0, y=2.0, z=3.0)
     a = cls["geometry_msgs/msg/Vector3"](x=-1.0, y=-2.0, z=9.81)
     cov = np.arange(9, dtype=float)
-    msg = cls["sensor_msgs/msg/Imu"](header, q, cov, w, cov, a, cov)
+    msg = cls["sensor_msgs/msg/Imu"](header, q, cov - 1.0, w, cov + 5.0, a, cov + 7.0)
     for little in (True, False):
         f = decode_imu(bytes(store.serialize_cdr(msg, "sensor_msgs/msg/Imu", little_endian=little)))
         assert (f.sec, f.nanosec) == (12, 345)
         assert f.orientation == (0.1, 0.2, 0.3, 0.9)
         assert f.angular_velocity == (1.0, 2.0, 3.0)
         assert f.linear_acceleration == (-1.0, -2.0, 9.81)
+        assert f.covariance0 == (-1.0, 5.0, 7.0)
 
 
 @pytest.mark.parametrize("frame_id", ["", "seakeeping", "abcdefg"])

@@ -157,9 +157,13 @@ class ShipScript(ProbeNode):
 
     def __init__(self, topic: str = "/ship/pose", qos: QoSProfile = SENSOR_QOS, *,
                  still: bool = False, gravity: float = STANDARD_GRAVITY,
-                 bias: tuple[float, float, float] = (0.0, 0.0, 0.0), rate_hz: float = 100.0) -> None:
+                 bias: tuple[float, float, float] = (0.0, 0.0, 0.0), rate_hz: float = 100.0,
+                 covariance0: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+        """``covariance0``: element 0 of the Imu's orientation, angular velocity and linear
+        acceleration covariances (-1: that quantity not provided, REP-145)."""
         super().__init__("fault_script", spin_period=0.0)
         self.topic = topic
+        self.covariance0 = covariance0
         self.still = still
         self.gravity = gravity
         self.bias = bias
@@ -213,6 +217,8 @@ class ShipScript(ProbeNode):
             w, a = msg.angular_velocity, msg.linear_acceleration
             w.x, w.y, w.z = s.angular_velocity
             a.x, a.y, a.z = s.linear_acceleration
+            (msg.orientation_covariance[0], msg.angular_velocity_covariance[0],
+             msg.linear_acceleration_covariance[0]) = self.covariance0
         o.x, o.y, o.z, o.w = s.orientation
         msg.header.stamp = nanoseconds_to_stamp(s.stamp_ns)
         msg.header.frame_id = s.frame_id

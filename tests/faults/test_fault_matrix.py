@@ -349,6 +349,25 @@ def test_ned_imu_on_an_enu_configuration_is_an_error_naming_imu_frame(ros_domain
         script.close()
 
 
+def test_imu_without_orientation_is_refused_naming_the_covariance(ros_domain: int) -> None:
+    # a bare MEMS IMU (no AHRS): REP-145 says orientation_covariance[0] = -1, and the driver fills
+    # the orientation with a placeholder (here the identity the harness sends): taken as a
+    # measurement, a level ship whatever it does
+    script = ShipScript("/ship/imu", SENSOR_QOS, covariance0=(-1.0, 0.0, 0.0))
+    try:
+        with live_graph(*FLUME_IMU) as procs:
+            start(script, procs)
+            script.play(6.0)
+            rec = script.record
+            named = rec.messages(ERROR, "orientation_covariance[0]")
+            assert named and "does not provide orientation" in named[0], rec.messages()[-5:]
+            assert not rec.messages(OK, "imu_to_sheave: input"), "OK for an IMU without orientation"
+            assert all(abs(p) < 1e-9 for _, _, p, _ in rec.setpoints), "the winch moved"
+            assert_alive(procs)
+    finally:
+        script.close()
+
+
 def test_moving_imu_survives_a_far_stamp_and_a_three_second_dropout(ros_domain: int) -> None:
     # the done-when of issue 10 with IMU-only input: a best-effort IMU on the heaving rig (4 cm,
     # 2 s, with the 0.5 mg bias), warmed up; one sample stamped 300 s ahead (refused, nothing
