@@ -249,6 +249,28 @@ def _distances(p: FloatArray, c: FloatArray, A: FloatArray) -> FloatArray:
     )
 
 
+@njit(cache=True)
+def _take_rows(p: FloatArray, idx: NDArray[np.intp]) -> FloatArray:
+    """``p[idx]`` for an (N, 2) array: the rows ``idx`` in that order, as a new C-contiguous
+    array (a compiled gather; numpy's fancy indexing of rows costs ~10 ns a row)."""
+    out = np.empty((idx.size, 2))
+    for k in range(idx.size):
+        out[k, 0] = p[idx[k], 0]
+        out[k, 1] = p[idx[k], 1]
+    return out
+
+
+@njit(cache=True)
+def _without(order: NDArray[np.intp], drop: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``order[~np.isin(order, drop)]``: the entries of ``order`` not in ``drop``, in order."""
+    keep = np.ones(order.size, dtype=np.bool_)
+    for k in range(order.size):
+        for x in drop:
+            if order[k] == x:
+                keep[k] = False
+    return order[keep]
+
+
 def _area(A: FloatArray) -> float:
     det = float(A[0, 0] * A[1, 1] - A[0, 1] * A[1, 0])
     return math.pi / math.sqrt(det) if det > 0 else math.inf
@@ -401,12 +423,27 @@ def _mvee_small_solve(
 def _seed_indices(p: FloatArray, n_dir: int = 16, n_pool: int = 4096) -> NDArray[np.intp]:
     """A first active set: extreme points in ``n_dir`` directions of a random pool of points."""
     pool = _seed_pool(len(p), n_pool)
-    proj = p[pool] @ _seed_directions(n_dir)
-    # per direction (a row of the transposed copy): the first index of the largest and the
-    # smallest projection, the very ones argmax/argmin along axis 0 give, without strided passes
-    rows = np.ascontiguousarray(proj.T)
-    idx = np.concatenate([rows.argmax(axis=1), rows.argmin(axis=1)])
-    return np.unique(pool[idx])
+    return _extreme_rows(_take_rows(p, pool) @ _seed_directions(n_dir), pool)
+
+
+@njit(cache=True)
+def _extreme_rows(proj: FloatArray, pool: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``np.unique(pool[np.concatenate([proj.argmax(axis=0), proj.argmin(axis=0)])])``: per
+    direction (a column of ``proj``) the first row of the largest and of the smallest projection
+    (numpy's rule: the first NaN if there is one), as sorted unique ``pool`` entries; one pass."""
+    n, m = proj.shape
+    hi = np.zeros(m, dtype=np.intp)
+    lo = np.zeros(m, dtype=np.intp)
+    vhi = proj[0].copy()
+    vlo = proj[0].copy()
+    for i in range(1, n):
+        for j in range(m):
+            v = proj[i, j]
+            if not np.isnan(vhi[j]) and not v <= vhi[j]:
+                vhi[j], hi[j] = v, i
+            if not np.isnan(vlo[j]) and not v >= vlo[j]:
+                vlo[j], lo[j] = v, i
+    return np.unique(pool[np.concatenate((hi, lo))])
 
 
 @lru_cache(maxsize=64)
@@ -440,18 +477,43 @@ def _mvee(
     n = len(p)
     work = np.arange(n) if n <= 64 else _seed_indices(p)
     while True:
-        c, A, u, reached = _mvee_small(p[work], tol, max_iter)
+        c, A, u, reached = _mvee_small(_take_rows(p, work), tol, max_iter)
         d = _distances(p, c, A)
         # working-set points have d <= 1 + 1.5 * reached; only worse ones are really outside
-        outside = np.flatnonzero(d > 1.0 + 2.0 * max(tol, reached))
-        outside = np.setdiff1d(outside, work, assume_unique=True)
+        outside = _outside(d, 1.0 + 2.0 * max(tol, reached), work)
         if outside.size == 0:
             break
         if outside.size > 64:
             outside = outside[np.argpartition(d[outside], -64)[-64:]]
-        work = np.union1d(work, outside)
+        work = _union(work, outside)
     A = A / float(d.max())
     return c, A, work[u > 1e-6], reached
+
+
+@njit(cache=True)
+def _outside(d: FloatArray, threshold: float, work: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``np.setdiff1d(np.flatnonzero(d > threshold), work)``: the points beyond ``threshold``
+    that are not in the working set, ascending."""
+    in_work = np.zeros(d.size, dtype=np.bool_)
+    for w in work:
+        in_work[w] = True
+    count = 0
+    for i in range(d.size):
+        if d[i] > threshold and not in_work[i]:
+            count += 1
+    out = np.empty(count, dtype=np.intp)
+    count = 0
+    for i in range(d.size):
+        if d[i] > threshold and not in_work[i]:
+            out[count] = i
+            count += 1
+    return out
+
+
+@njit(cache=True)
+def _union(a: NDArray[np.intp], b: NDArray[np.intp]) -> NDArray[np.intp]:
+    """``np.union1d(a, b)``: the sorted unique entries of both."""
+    return np.unique(np.concatenate((a, b)))
 
 
 def _barrier_mvee(p: FloatArray, gap: float = 1e-11) -> tuple[FloatArray, FloatArray]:
@@ -678,7 +740,7 @@ def _concentrate(
     subset = np.argpartition(_distances(p, c, A), h - 1)[:h]
     support = subset[:0]
     for _ in range(max_steps):
-        c2, A2, sup, _ = _mvee(p[subset])  # EllipseError: h points on a line, area zero
+        c2, A2, sup, _ = _mvee(_take_rows(p, subset))  # EllipseError: h points on a line, area zero
         A2, area2 = _rescale(p, h, c2, A2)
         if not area2 < area * (1.0 - 1e-12):
             if support.size == 0:
@@ -698,16 +760,16 @@ def _peel(
     for _ in range(rounds):
         d = _distances(p, c, A)
         order = np.argpartition(d, h - 1)[:h]
-        _, _, sup, _ = _mvee(p[order])
+        _, _, sup, _ = _mvee(_take_rows(p, order))
         improved = False
         support = order[sup]
         moves = [[s] for s in support]
         if len(p) <= PAIR_MOVES_UP_TO:  # dropping two at once escapes more local optima
             moves += [[a, b] for i, a in enumerate(support) for b in support[i + 1 :]]
         for drop in moves:
-            rest = order[~np.isin(order, drop)]
+            rest = _without(order, np.asarray(drop, dtype=np.intp))
             try:
-                c2, A2, _, _ = _mvee(p[rest])
+                c2, A2, _, _ = _mvee(_take_rows(p, rest))
             except EllipseError:
                 continue  # fewer than h points on a line; adding some back is not degenerate
             c2, A2, area2, _, _ = _concentrate(p, h, c2, A2, max_steps=20)
@@ -728,8 +790,7 @@ def _starts(p: FloatArray, h: int, rng: np.random.Generator, n_random: int) -> l
     # MCD-style C-steps: covariance of the h nearest points under the current covariance
     c, Si = mean, np.linalg.inv(S)
     for _ in range(5):
-        idx = np.argpartition(_distances(p, c, Si), h - 1)[:h]
-        q = p[idx]
+        q = _take_rows(p, np.argpartition(_distances(p, c, Si), h - 1)[:h])
         Sq = np.cov(q, rowvar=False)
         if np.linalg.det(Sq) <= 0:
             break
@@ -746,11 +807,11 @@ def _starts(p: FloatArray, h: int, rng: np.random.Generator, n_random: int) -> l
             continue
         cq, Aq = q.mean(axis=0), np.linalg.inv(Sq)
         for _ in range(2):  # two cheap C-steps
-            sub = np.argpartition(_distances(p, cq, Aq), h - 1)[:h]
-            Sq = np.cov(p[sub], rowvar=False)
+            ps = _take_rows(p, np.argpartition(_distances(p, cq, Aq), h - 1)[:h])
+            Sq = np.cov(ps, rowvar=False)
             if np.linalg.det(Sq) <= 0:
                 break
-            cq, Aq = p[sub].mean(axis=0), np.linalg.inv(Sq)
+            cq, Aq = ps.mean(axis=0), np.linalg.inv(Sq)
         A2, area = _rescale(p, h, cq, Aq)
         pool.append((area, cq, A2))
     pool.sort(key=lambda t: t[0])
@@ -846,7 +907,7 @@ def _min_area_search(
             area, c, A, method = area2, c2, A2, "min_area"
     if area > 0.0 and math.isfinite(area):  # exact MVEE of the final subset
         subset = np.argpartition(_distances(p, c, A), h - 1)[:h]
-        c2, A2 = _mvee_exact(p[subset])
+        c2, A2 = _mvee_exact(_take_rows(p, subset))
         A2, area2 = _rescale(p, h, c2, A2)
         if area2 < area:
             area, c, A, method = area2, c2, A2, "min_area"
