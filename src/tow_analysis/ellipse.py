@@ -278,16 +278,30 @@ def _area(A: FloatArray) -> float:
 
 @njit(cache=True)
 def _khachiyan_kernel(p: FloatArray, tol: float, max_iter: int) -> tuple[FloatArray, float]:
-    """Compiled Todd-Yildirim loop (see :func:`_khachiyan`): weights and accuracy reached."""
+    """Compiled Todd-Yildirim loop (see :func:`_khachiyan`): weights and accuracy reached.
+
+    Each iteration's weight update ``u <- (1 - step) u + step e_idx`` (then a weight below 1e-14
+    set to 0) is made as the next iteration's ``X`` sum reads ``u``: the very same operations on
+    each weight, one pass fewer. The ``M_i`` are computed in a loop of their own (independent
+    points: it vectorises) before the search for the largest and the smallest."""
     n = p.shape[0]
+    x = p[:, 0].copy()
+    z = p[:, 1].copy()
     u = np.full(n, 1.0 / n)
     M = np.empty(n)
     up = np.inf
+    scale, step, idx = 1.0, 0.0, -1  # the update still to make to u (none yet)
     for _ in range(max_iter):
         # X = sum u_i q_i q_i^T with q = (x, z, 1); symmetric 3x3
         x00 = x01 = x02 = x11 = x12 = x22 = 0.0
         for i in range(n):
-            a, b, w = p[i, 0], p[i, 1], u[i]
+            w = u[i] * scale
+            if i == idx:
+                w += step
+                if w < 1e-14:
+                    w = 0.0
+            u[i] = w
+            a, b = x[i], z[i]
             x00 += w * a * a
             x01 += w * a * b
             x02 += w * a
@@ -303,14 +317,15 @@ def _khachiyan_kernel(p: FloatArray, tol: float, max_iter: int) -> tuple[FloatAr
         c11 = x00 * x22 - x02 * x02
         c12 = x01 * x02 - x00 * x12
         c22 = x00 * x11 - x01 * x01
+        for i in range(n):
+            a, b = x[i], z[i]
+            M[i] = (c00 * a * a + c11 * b * b + c22 + 2.0 * (c01 * a * b + c02 * a + c12 * b)) / det
         j = 0
         k = -1
         mj = -np.inf
         mk = np.inf
         for i in range(n):
-            a, b = p[i, 0], p[i, 1]
-            m = (c00 * a * a + c11 * b * b + c22 + 2.0 * (c01 * a * b + c02 * a + c12 * b)) / det
-            M[i] = m
+            m = M[i]
             if m > mj:
                 mj, j = m, i
             if u[i] > 0.0 and m < mk:
@@ -318,7 +333,7 @@ def _khachiyan_kernel(p: FloatArray, tol: float, max_iter: int) -> tuple[FloatAr
         up = mj / 3.0 - 1.0
         down = 1.0 - mk / 3.0
         if up <= tol and down <= tol:
-            break
+            return u, up
         if up >= down:
             step = (mj - 3.0) / (3.0 * (mj - 1.0))
             idx = j
@@ -326,8 +341,11 @@ def _khachiyan_kernel(p: FloatArray, tol: float, max_iter: int) -> tuple[FloatAr
             step = (mk - 3.0) / (3.0 * (mk - 1.0))  # negative: move weight away from k
             step = max(step, -u[k] / (1.0 - u[k]))
             idx = k
+        scale = 1.0 - step
+    # max_iter ran out: the last update is made here
+    if idx >= 0:
         for i in range(n):
-            u[i] *= 1.0 - step
+            u[i] *= scale
         u[idx] += step
         if u[idx] < 1e-14:
             u[idx] = 0.0
@@ -439,9 +457,9 @@ def _extreme_rows(proj: FloatArray, pool: NDArray[np.intp]) -> NDArray[np.intp]:
     for i in range(1, n):
         for j in range(m):
             v = proj[i, j]
-            if not np.isnan(vhi[j]) and not v <= vhi[j]:
+            if not v <= vhi[j] and not np.isnan(vhi[j]):  # larger, or the first NaN
                 vhi[j], hi[j] = v, i
-            if not np.isnan(vlo[j]) and not v >= vlo[j]:
+            if not v >= vlo[j] and not np.isnan(vlo[j]):
                 vlo[j], lo[j] = v, i
     return np.unique(pool[np.concatenate((hi, lo))])
 
