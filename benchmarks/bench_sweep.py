@@ -28,10 +28,11 @@ import argparse
 import os
 import statistics
 import time
+from collections.abc import Callable
 
 import numpy as np
 
-from tow_bringup.sweep import WarmUp, connect, run_cell, warm_up
+from tow_bringup.sweep import WarmUp, connect, run_cell, run_cell_on_worker, warm_up
 from tow_common.methods import METHODS
 from tow_common.scenario import load_scenario
 from tow_common.sheave_kinematics import sheave_displacement, sheave_velocity
@@ -52,11 +53,12 @@ def cells(speeds: int) -> list[tuple[dict, str]]:
     return [({"flow.speed": v}, m) for v in values for m in METHODS]
 
 
-def cpu_timed_cell(*args: object) -> dict:
-    """``run_cell`` with the CPU seconds of the thread that ran it (``cpu_s``): what the cell cost
-    whatever share of a core the worker got."""
+def cpu_timed_cell(cell: Callable[..., dict], *args: object) -> dict:
+    """``cell(*args)`` (``run_cell_on_worker`` on a worker, as ``tow sweep`` submits it;
+    ``run_cell`` in this process) with the CPU seconds of the thread that ran it (``cpu_s``):
+    what the cell cost whatever share of a core the worker got."""
     cpu = time.thread_time()
-    out = run_cell(*args)  # type: ignore[arg-type]
+    out = cell(*args)
     return {**out, "cpu_s": time.thread_time() - cpu}
 
 
@@ -69,7 +71,8 @@ def cluster_run(workers: int, todo: list[tuple[dict, str]]) -> dict[str, float]:
         started = time.perf_counter() - t0
         load_before = os.getloadavg()[0]
         t1 = time.perf_counter()
-        futures = [client.submit(cpu_timed_cell, "preliminary", params, method, DURATION, SETTLE, 0.95,
+        futures = [client.submit(cpu_timed_cell, run_cell_on_worker, "preliminary", params, method,
+                                 DURATION, SETTLE, 0.95,
                                  pure=False) for params, method in todo]
         outcomes = client.gather(futures)
         span = time.perf_counter() - t1
@@ -137,7 +140,7 @@ def main() -> int:
     warm_up()
     cell_walls, cell_cpus = [], []
     for _ in range(args.repeat):
-        out = cpu_timed_cell("preliminary", {}, "none", DURATION, SETTLE, 0.95)
+        out = cpu_timed_cell(run_cell, "preliminary", {}, "none", DURATION, SETTLE, 0.95)
         cell_walls.append(out["wall_s"])
         cell_cpus.append(out["cpu_s"])
     cell = min(cell_walls)

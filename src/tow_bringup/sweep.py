@@ -41,6 +41,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
+import dask
 import numpy as np
 from distributed.diagnostics.plugin import WorkerPlugin
 
@@ -78,6 +79,27 @@ def run_cell(scenario: str, overrides: dict[str, Any], method: str, duration: fl
     except Exception as exc:  # a refused scenario, a blow-up, a bug: recorded, the sweep goes on
         run, status, error = None, "failed", one_line(exc)
     return {"status": status, "error": error, "wall_s": time.perf_counter() - start, "run": run}
+
+
+#: The GIL switch interval (s) while a cell runs on a worker (Python's default: 0.005 s). A cell
+#: is CPU-bound Python on one thread; the worker's other threads (its event loop, Dask's profiler)
+#: wake every few ms, and each time the cell's thread hands them the GIL it comes back to cold
+#: caches: a warm 60 s preliminary cell took 0.79 s at the default and 0.70 s at 0.1 s (fastest
+#: of 8, benchmarks/bench_sweep.py's machine), the same result. The worker's heartbeats then wait
+#: at most this long, far inside their timeouts.
+CELL_SWITCH_INTERVAL = 0.1
+
+
+def run_cell_on_worker(scenario: str, overrides: dict[str, Any], method: str, duration: float,
+                       settle: float | None, coverage: float) -> dict[str, Any]:
+    """:func:`run_cell` with the switch interval at least :data:`CELL_SWITCH_INTERVAL` while it
+    runs (restored after): what the sweep submits."""
+    previous = sys.getswitchinterval()
+    sys.setswitchinterval(max(previous, CELL_SWITCH_INTERVAL))
+    try:
+        return run_cell(scenario, overrides, method, duration, settle, coverage)
+    finally:
+        sys.setswitchinterval(previous)
 
 
 def warm_up() -> float:
@@ -124,10 +146,13 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
     # the workers inherit SIGINT ignored: a Ctrl-C at the terminal reaches the whole process group
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        # the scheduler's HTTP routes always listen: on a free local port, not 8787 of all hosts
-        cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
-                               dashboard_address=f"{LOCALHOST}:0", worker_dashboard_address=None,
-                               silence_logs=logging.CRITICAL)
+        # the scheduler's HTTP routes always listen: on a free local port, not 8787 of all hosts;
+        # no statistical profiler in the workers (it samples the cell's thread every 10 ms for a
+        # dashboard the embedded cluster does not serve: 0.81 -> 0.77 s a warm cell, measured)
+        with dask.config.set({"distributed.worker.profile.enabled": False}):
+            cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
+                                   dashboard_address=f"{LOCALHOST}:0", worker_dashboard_address=None,
+                                   silence_logs=logging.CRITICAL)
     finally:
         signal.signal(signal.SIGINT, previous)
     client = Client(cluster)
@@ -269,9 +294,9 @@ def _run_cells(spec: SweepSpec, todo: list[Cell], client: Any, out: Path,
     bar.start_line(n_workers, scheduler or f"an embedded local cluster ({LOCALHOST})")
     futures = {}
     for cell in todo:
-        future = client.submit(run_cell, spec.scenario, cell_overrides(spec, cell.params), cell.method,
-                               spec.duration, spec.settle, spec.coverage, key=f"tow-cell-{cell.key}",
-                               pure=False)
+        future = client.submit(run_cell_on_worker, spec.scenario, cell_overrides(spec, cell.params),
+                               cell.method, spec.duration, spec.settle, spec.coverage,
+                               key=f"tow-cell-{cell.key}", pure=False)
         futures[future] = cell
     try:
         with (out / JOURNAL).open("a", encoding="utf-8") as journal:
