@@ -85,9 +85,9 @@ class RecorderNode(Node):
         topics = [t for t in dict.fromkeys(requested) if t != RUN_INFO_TOPIC]
         labels = {"method": str(p.get("method") or ""),
                   "scenario": str(p.get("scenario_name") or p.get("scenario") or "")}
-        for label in ("settle_s", "build_up_s"):  # what the report excludes (tow launch)
-            if p.get(label) not in (None, ""):
-                labels[label] = str(p.get(label))
+        # what the report excludes (tow launch): the interval asked for, the motion's fade-in
+        asked = {"settle_s": p.get("settle_s"), "build_up_s": p.get("build_up_s")}
+        labels.update({k: str(v) for k, v in asked.items() if v not in (None, "")})
         self.writer = BagWriter(Path(str(output)), labels=labels,
                                 flush_period_s=float(p.get("flush_period_s", 1.0)))
         self.ellipse = RollingEllipse(window_s=float(p.get("window_s", 60.0)))

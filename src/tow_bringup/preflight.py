@@ -25,7 +25,7 @@ from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.imu_model import ImuModel
 from tow_sim.lockstep import SimNodeConfig
-from tow_sim.recorded_motion import RecordedMotion
+from tow_sim.recorded_motion import RecordedMotion, bag_path
 from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import TowModel
 
@@ -48,10 +48,13 @@ class Preflight:
         return {**overrides, NOMINAL_KEY: self.settled_angle_deg}
 
 
-def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> Preflight:
+def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
+                duration: float | None = None) -> Preflight:
     """Raise ScenarioError (one line, the key and value) if a node of the graph of ``methods`` on
     ``scenario`` would refuse its configuration; for a simulated graph (``live`` False) also if
-    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`). The warnings are
+    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`), or if a recorded
+    ship motion is shorter than the run's ``duration`` s (:meth:`RecordedMotion.check_covers`;
+    None: not checked). The warnings are
     those of a law whose nominal tow angle is not the settled tow's
     (:func:`tow_bringup.batch.nominal_angle_off`)."""
     winch = Winch.from_params(scenario.params("winch_driver"))
@@ -68,7 +71,9 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool) -> Pr
         return Preflight([], resolved)
     motion = scenario.params("ship_motion")
     if motion.get("motion.type") == "bag":
-        RecordedMotion.from_params(motion, base=scenario.source)
+        recorded = RecordedMotion.from_params(motion, base=scenario.source)
+        if duration is not None:
+            recorded.check_covers(duration, bag_path(motion, base=scenario.source))
     else:
         ShipMotion.from_params(motion)
         ImuModel.from_params(motion)

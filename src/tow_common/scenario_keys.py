@@ -412,6 +412,8 @@ _SPECS: list[KeySpec] = [
     _k("flush_period_s", "float", "s", 1.0, "recording flush period", role=NODE),
     _k("settle_s", "str", "", "", "settling interval the run asked for (s, or empty = the default), "
        "stored as label tow.settle_s so that tow report reproduces the run's figure", role=NODE),
+    _k("build_up_s", "str", "", "", "the run's sim.build_up_time (s, or empty = none), stored as "
+       "label tow.build_up_s so that tow report settles past the faded-in start", role=NODE),
     # --- every node ----------------------------------------------------------------------------------------
     _k("scenario", "str", "", UNSET, "scenario name or path whose keys the node reads", role=NODE),
     _k("use_sim_time", "bool", "", False, "run on /clock", role=ROS),

@@ -5,7 +5,8 @@ every step, as ship_motion provides for the generated motions. This reads the re
 (time since the bag start, CG displacement and attitude), and interpolates them with cubic
 splines (``scipy.interpolate.CubicSpline``), whose first and second derivatives give velocity
 and acceleration. Attitude is unwrapped before interpolation. Past the end of the recording the
-state holds the last sample with zero rates (with a one-time flag, ``exhausted``).
+state holds the last sample with zero rates; a run asks :meth:`RecordedMotion.check_covers` first,
+so that a run longer than the recording is refused instead of measuring a ship at rest.
 
 A relative ``motion.bag`` path is looked up beside the scenario file, then in the working
 directory, then in the repository root (where ``bags/`` lives).
@@ -93,7 +94,18 @@ class RecordedMotion:
 
     @property
     def duration(self) -> float:
+        """Seconds from the first to the last recorded pose."""
         return float(self.t[-1])
+
+    def check_covers(self, duration: float, source: str | Path = "the recording") -> None:
+        """Refuse (ScenarioError naming ``--duration``) a run of ``duration`` s that outlasts the
+        recording (by more than 1 ms): the ship would stand still for the rest of it, and the
+        metric would measure that. ``tow launch``'s player ends at the recording's end too."""
+        if duration > self.duration + 1e-3:
+            raise ScenarioError(
+                f"{duration:g} s is longer than the ship motion recorded in {source} "
+                f"({self.duration:.3f} s of /ship/pose): run at most {self.duration:.3f} s "
+                "(motion.type: bag)", key="--duration")
 
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(position, attitude)`` (m, rad) at ``t`` s: those of :meth:`state`, alone."""

@@ -154,3 +154,19 @@ def test_tow_batch_interrupted_says_so_in_one_line_and_exits_130(sig: signal.Sig
     assert proc.returncode == 130, err[-2000:]
     assert "Traceback" not in err
     assert err.strip().splitlines()[-1] == "tow: interrupted"
+
+
+@pytest.mark.parametrize("command", ["batch", "launch"])
+def test_a_run_longer_than_the_recorded_motion_is_refused(command: str, tmp_path: Path,
+                                                          capsys: pytest.CaptureFixture[str]) -> None:
+    """The 120 s recording of bags/dsto_style_ship_motion drives at most 120 s: past its end the
+    ship would stand still (batch) or the player stop (launch), and the metric measure that."""
+    bag = REPO / "bags" / "dsto_style_ship_motion"
+    rc = main([command, "preliminary", "--method", "none", "--duration", "300",
+               "-p", "motion.type:=bag", "-p", f"motion.bag:={bag}",
+               *(["--record", str(tmp_path / "r")] if command == "launch" else [])])
+    lines = capsys.readouterr().err.strip().splitlines()
+    assert rc != 0 and len(lines) == 1, lines
+    assert "--duration: 300 s is longer than the ship motion recorded" in lines[0]
+    assert "run at most 120.000 s" in lines[0]
+    assert not (tmp_path / "r").exists()  # nothing started
