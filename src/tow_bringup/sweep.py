@@ -30,6 +30,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
+import gc
 import json
 import logging
 import math
@@ -106,11 +107,16 @@ def warm_up() -> float:
     """Load the cores and their compiled kernels in this process; the seconds it took.
 
     The metric's too (a small cloud through ``metric_ellipse``): a 0.05 s run has too few
-    samples for it, and its kernels would otherwise be loaded by the first cell. Nothing here
-    changes what a cell computes (the metric's caches are of pure functions)."""
+    samples for it, and its kernels would otherwise be loaded by the first cell. Then every object
+    alive (the imported modules, numba's dispatchers; 166,000 in a Dask worker) is moved out of
+    the cyclic garbage collector's way (``gc.freeze``): it lives as long as the process, and a
+    cell's collections then no longer walk it (a warm cell in a worker 0.74 -> 0.69 s, fastest of
+    6). Nothing here changes what a cell computes (the metric's caches are of pure functions)."""
     start = time.perf_counter()
     simulate(load_scenario("preliminary"), "rigorous_sheave", 0.05)
     metric_ellipse(np.random.default_rng(0).standard_normal((64, 2)), coverage=0.95)
+    gc.collect()  # (what is garbage already is freed, not frozen)
+    gc.freeze()
     return time.perf_counter() - start
 
 
