@@ -195,6 +195,12 @@ def check_unit_quaternion(
     return []
 
 
+#: Stamps in a row, each newer than the one before, all older than a stream's newest stamp by
+#: more than its stale timeout, that start a new time line (:class:`StreamGuard`): at 100 Hz,
+#: 20 ms of a stepped-back stream are dropped; a lone stray old stamp never restarts it.
+RESTART_SAMPLES = 3
+
+
 class StreamGuard:
     """Stamp order, finiteness and staleness of one input stream.
 
@@ -206,6 +212,19 @@ class StreamGuard:
     stamp but bad fields (or ``extra`` problems from the caller's own checks) advances the newest
     stamp, so a later copy of it is still caught as a duplicate, but not the last *valid* stamp
     that staleness is measured from.
+
+    **A new time line.** A clock stepped back (an NTP/PTP correction of the clock that stamps the
+    samples), a recording played again from its start, a driver restarted with its clock: then
+    every later stamp is older than the newest one seen, and a guard that only dropped them would
+    hold the stream for as long as the step (hours, or for ever for a looped recording). So a
+    stamp older than the newest by more than ``stale_timeout`` (not a late sample: a step back)
+    that is the :data:`RESTART_SAMPLES`-th in a row of such stamps, each newer than the one before
+    it, starts a new time line: the guard forgets the old one and takes that stamp as its newest
+    (:attr:`restarts` counts this, :attr:`restart_notice` says it, a WARN), so the sample passes.
+    The caller then restarts whatever it keeps in time (:attr:`restarts` changed); the ones before
+    it in the run were dropped as out of order. A stamp far from the receiving node's own clock is
+    refused before it gets here (:func:`check_stamp_offset`), so a restarted sensor clock that is
+    not the node's stays refused.
     """
 
     def __init__(self, topic: str, stale_timeout: float, max_stamp_offset: float | None = None):
@@ -221,10 +240,16 @@ class StreamGuard:
         self.last_stamp: float | None = None
         self.last_valid_stamp: float | None = None
         self._since: float | None = None  # first time the guard saw a clock reading
+        #: Time lines started (see the class docstring), and the WARN of the latest start.
+        self.restarts = 0
+        self.restart_notice: Health | None = None
+        self._back: tuple[float, int] | None = None  # (newest stamp, length) of a run of step-backs
+        self._notice_due = False  # the next accept reports restart_notice
 
     def check_stamp(self, stamp: float, now: float | None = None) -> list[Health]:
-        """Problems with ``stamp`` alone, against clock reading ``now`` if given (does not change
-        the guard)."""
+        """Problems with ``stamp`` alone, against clock reading ``now`` if given. It changes the
+        guard only to follow a step back of the stamps (the class docstring): the stamp that
+        completes one starts the new time line and passes."""
         if not math.isfinite(stamp):
             return [problem(self.topic, "header.stamp", stamp, "is not finite; sample dropped")]
         if now is not None and self.max_stamp_offset is not None:  # (else check_stamp_offset: None)
@@ -243,6 +268,8 @@ class StreamGuard:
                     )
                 ]
             if stamp < self.last_stamp:
+                if self._stepped_back(stamp):
+                    return []
                 return [
                     problem(
                         self.topic,
@@ -253,7 +280,35 @@ class StreamGuard:
                         Level.WARN,
                     )
                 ]
+            self._back = None  # a stamp on the time line ends any run of step-backs
         return []
+
+    def _stepped_back(self, stamp: float) -> bool:
+        """Follow a run of stamps older than the newest by more than ``stale_timeout``; True (the
+        guard now on the new time line, the notice set) when ``stamp`` completes one."""
+        assert self.last_stamp is not None
+        step = self.last_stamp - stamp
+        if step <= self.stale_timeout:  # late, not a step back (and it breaks any run)
+            self._back = None
+            return False
+        run = self._back
+        length = run[1] + 1 if run is not None and stamp > run[0] else 1
+        if length < RESTART_SAMPLES:
+            self._back = (stamp, length)
+            return False
+        self._back = None
+        self.restarts += 1
+        self.restart_notice = problem(
+            self.topic, "header.stamp", stamp,
+            f"is {step:.6g} s before the newest stamp {self.last_stamp:.9g}, and {RESTART_SAMPLES} "
+            "stamps in order came from there: the stamps stepped back (a clock step, a recording "
+            "played again, a restarted driver); the stream restarts on the new time line",
+            Level.WARN)
+        self.last_stamp = None
+        self.last_valid_stamp = None
+        self._since = None
+        self._notice_due = True
+        return True
 
     def accept(
         self, stamp: float, fields: Mapping[str, float] | None = None, extra: Sequence[Health] = (),
@@ -262,7 +317,9 @@ class StreamGuard:
         """Check one sample (against clock reading ``now`` if given); record it when valid.
         Returns its problems (empty = valid). ``stamp_checked``: the caller has just had
         :meth:`check_stamp` pass this stamp (and ``now``) with nothing in between, so it is not
-        checked again (it would pass again: the check does not change the guard)."""
+        checked again (it would pass again). The sample that starts a new time line is recorded
+        but not valid: its problems are the :attr:`restart_notice` (WARN), so the caller, which
+        restarts its own state on it, takes the next one."""
         stamp = float(stamp)
         if not stamp_checked:
             bad = self.check_stamp(stamp, now)
@@ -273,6 +330,10 @@ class StreamGuard:
         self.last_stamp = stamp
         # (no fields and no extra: check_finite of nothing, [] + [], as a new list)
         bad = check_finite(self.topic, fields or {}) + list(extra) if fields or extra else []
+        if self._notice_due:
+            self._notice_due = False
+            assert self.restart_notice is not None
+            bad.insert(0, self.restart_notice)
         if not bad:
             self.last_valid_stamp = stamp
         return bad

@@ -33,6 +33,7 @@ apply_host_only()
 
 import rclpy  # noqa: E402  (must follow apply_host_only)
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue  # noqa: E402
+from rclpy.clock import Clock, ClockType  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
 from rclpy.experimental import EventsExecutor  # noqa: E402
@@ -315,6 +316,18 @@ class InputStream:
     def status(self) -> Health:
         """Close the counter's period: its status (rate, counts, WARN over-rate/burst/dropped)."""
         return self.counter.report(time.monotonic())
+
+
+def timer_clock(node: Node) -> Clock | None:
+    """The clock a node's periodic timers run on: None (the node's own, ROS time) on simulated
+    time, so they follow ``/clock``; else the steady clock. A timer on the system clock stops
+    firing for as long as the system time is set back (an NTP step: ros2/ros2#1081, and the
+    events executor's timers manager, rclpy#1490), and the winch's 1 kHz loop and the
+    compensator's staleness check with it. The callbacks still read the node's clock for stamps;
+    the cores take a clock that stepped back as a new time line (``Winch``, ``StreamGuard``)."""
+    if node.get_parameter("use_sim_time").value:
+        return None
+    return Clock(clock_type=ClockType.STEADY_TIME)
 
 
 def node_options() -> dict[str, Any]:

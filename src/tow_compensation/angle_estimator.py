@@ -140,6 +140,12 @@ class WavePeriod:
         """Mean of the last up-crossing intervals, s; None before the first interval."""
         return sum(self._intervals) / len(self._intervals) if self._intervals else None
 
+    def new_time_line(self) -> None:
+        """The stamps start a new time line (a clock stepped back): the next sample starts the
+        timing again; the intervals and the mean square measured so far are kept."""
+        self._last_t = None
+        self._last_crossing = None
+
     def observe(self, t: float, value: float) -> None:
         """One sample ``value`` at time ``t`` (increasing; others are ignored)."""
         if not math.isfinite(value) or (self._last_t is not None and t <= self._last_t):
@@ -225,6 +231,17 @@ class AngleEstimator:
     def rate(self) -> float:
         """Its rate, rad/s (the ``measured`` mode: the difference quotient of the last interval)."""
         return self._rate
+
+    def new_time_line(self, *, displacement: bool = False) -> None:
+        """The stamps of the angle (or, ``displacement``, of the sheave displacement for the wave
+        period) start a new time line (a clock stepped back: ``StreamGuard``'s restart). No step
+        across the lines can be timed: the next angle is taken as after a dropout (the slow mean
+        held, ``measured`` restarting at the new sample; the rate 0), the wave period's timing
+        starts again."""
+        if displacement:
+            self._waves.new_time_line()
+        elif self._prev is not None:
+            self._prev = (-math.inf, self._prev[1])  # dt = inf: update's dropout branch
 
     def observe_displacement(self, t: float, dz: float) -> None:
         """The sheave's vertical displacement ``dz`` (m) at ``t``, for the online wave period."""

@@ -250,6 +250,8 @@ class Compensator:
         self._last_t: float | None = None  # newest accepted displacement stamp or tick time
         self._last_published: float | None = None  # stamp of the last setpoint with publish=True
         self._predictor = MotionPredictor(config.predictor)  # compensator.predictor (none: paper)
+        #: the restarts of the displacement, velocity and angle guards seen (a new time line)
+        self._time_lines = (0, 0, 0)
 
     @classmethod
     def from_params(cls, p: Mapping[str, Any], method: str) -> Compensator:
@@ -293,6 +295,8 @@ class Compensator:
         extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if finite else []
         # (a finite value has nothing for check_finite to name: no fields to check)
         bad = self._angle.accept(stamp, None if finite else {field_name: value}, extra)
+        if self._angle.restarts != self._time_lines[2]:
+            self._on_time_line()
         if bad:
             # A dropped sample (stamp: WARN) keeps the previous angle in use; a bad value (ERROR)
             # makes the angle unusable until the next valid sample, so the compensator holds.
@@ -314,6 +318,8 @@ class Compensator:
         vec = _vec(velocity)
         assert vec is not None
         bad = self._vel.accept(stamp, _fields(vec))
+        if self._vel.restarts != self._time_lines[1]:
+            self._on_time_line()
         if bad:
             self._vel_status = _worse(self._vel_status, bad[0])
             return bad
@@ -372,6 +378,8 @@ class Compensator:
         stamp_bad = self._disp.check_stamp(t)
         if stamp_bad:
             return self._hold(self._last_t if self._last_t is not None else t, stamp_bad, publish=False)
+        if self._disp.restarts != self._time_lines[0]:
+            self._on_time_line(t)
         self._last_t = t if self._last_t is None else max(self._last_t, t)
 
         problems = self._disp.accept(t, fields_to_check(VECTOR_FIELDS, disp.tolist()), stamp_checked=True)
@@ -530,6 +538,33 @@ class Compensator:
         out = [by_name.pop(_HEALTH_NAME[topic], None) or _OK[topic] for topic in topics]
         predictor = self._predictor.status(self._last_t if self._last_t is not None else 0.0)
         return out + list(by_name.values()) + ([predictor] if predictor is not None else [])
+
+    def _on_time_line(self, t: float | None = None) -> None:
+        """A guard started a new time line (its stamps stepped back: ``StreamGuard``'s restart).
+        For the angle: its estimate goes on as after a dropout. For the velocity: the buffered
+        samples of the old line go. For the displacement, stamped ``t`` on the new line: what is
+        kept in time moves to it (the newest stamp, the published one, the wave period's timing,
+        the predictor's history, a hold or ramp in progress restarting at ``t``)."""
+        seen_disp, seen_vel, seen_angle = self._time_lines
+        disp, vel, angle = self._disp.restarts, self._vel.restarts, self._angle.restarts
+        if angle != seen_angle:
+            self._estimator.new_time_line()
+            self._angle_input = None
+        if vel != seen_vel:
+            self._velocities.clear()
+        if t is None:  # (a displacement restart is taken with its sample, in _update)
+            disp = seen_disp
+        self._time_lines = (disp, vel, angle)
+        if disp == seen_disp:
+            return
+        self._last_t = self._last_published = None
+        self._estimator.new_time_line(displacement=True)
+        if self._predictor.enabled:
+            self._predictor.reset(f"reset at t = {t:.3f} s: the displacement's stamps stepped back")
+        if self._hold_start is not None:
+            self._hold_start = t
+        if self._ramp is not None:
+            self._ramp = (t, self._ramp[1])
 
     def _after_hold(self, t: float, payout: float, rate: float) -> tuple[float, float]:
         """The law's ``payout`` and ``rate`` at ``t``, blended from the held payout if a hold ended

@@ -63,6 +63,7 @@ from tow_common.node_runtime import (
     run_node,
     seconds_to_stamp,
     stamp_to_seconds,
+    timer_clock,
 )
 from tow_common.ros_cdr import CdrError, decode_vector3_stamped, encode_joint_state
 from tow_common.ros_parameters import LIVE_KEYS, declare_parameters
@@ -139,7 +140,9 @@ class CompensatorNode(Node):
                 self.inputs.append(InputStream(self, Vector3Stamped, topic, callback,
                                                input_qos(self.sim_time, topic), live=live, raw=True,
                                                max_rate=max_rate, report=self.publish_diagnostics))
-        self.create_timer(tick_period, guarded_callback(self, "tick", self.on_tick, kind="timer"))
+        # (live: on the steady clock, which a step of the system time does not stop)
+        self.create_timer(tick_period, guarded_callback(self, "tick", self.on_tick, kind="timer"),
+                          clock=timer_clock(self))
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self.create_timer(min(self.pair_timeout, 0.1),
                           guarded_callback(self, "pair timeout", self.on_pair_timeout, kind="timer"),

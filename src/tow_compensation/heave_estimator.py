@@ -1030,9 +1030,22 @@ class HeaveEstimator:
             reason = f"after a {dt:.3g} s dropout (heave.max_gap {self.max_gap:g} s)"
         else:
             reason = f"after the stamps went back {-dt:.3g} s"
+        self._interrupt(reason, reacquire=self.state == OK and 0.0 < dt <= self.config.max_dropout)
+
+    def new_time_line(self) -> None:
+        """The stamps start a new time line (a clock stepped back: ``StreamGuard``'s restart). The
+        data go on, but no step across the two lines can be timed: from ``ok`` (or while already
+        re-acquiring) the estimate is re-acquired on the new line, as after a short dropout;
+        before ``ok`` the warm-up restarts, as after a dropout then."""
+        self._t = None  # the next sample starts the line: nothing is integrated across it
+        self._interrupt("after the stamps stepped back (a new time line)",
+                        reacquire=self.state in (OK, REACQUIRING))
+
+    def _interrupt(self, reason: str, *, reacquire: bool) -> None:
+        """Stop the estimate for ``reason``: re-acquire (``reacquire``) or restart."""
         if self._window_open:
             self.window.reset()
-        if self.state == OK and 0.0 < dt <= self.config.max_dropout:
+        if reacquire:
             self._start_reacquisition(reason)
             return
         self._reacq = None

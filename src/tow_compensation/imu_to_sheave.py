@@ -210,6 +210,7 @@ class ImuToSheave:
             config.heading_mode)
         self._last_t: float | None = None
         self._last: SheaveSample | None = None
+        self._time_lines = 0  # the guard's restarts seen (_on_time_line)
         self._status: Health | None = ok(config.topic, "waiting for the first message")  # None: ok
         self.accepted = 0
         self.rejected = 0
@@ -335,7 +336,10 @@ class ImuToSheave:
             except OverflowError:
                 fine = False
             if fine:
-                return self.guard.accept(float(stamp), fields)
+                verdict = self.guard.accept(float(stamp), fields)
+                if self.guard.restarts != self._time_lines:
+                    self._on_time_line()
+                return verdict
         extra = list(extra or [])
         if all(map(math.isfinite, q)):
             if max(map(abs, q)) > _MAX_QUATERNION_COMPONENT:  # v**2 would raise
@@ -350,7 +354,23 @@ class ImuToSheave:
                 Health(h.name, h.level, h.message + "; holding the last valid displacement", h.values)
                 for h in extra
             ]
-        return self.guard.accept(float(stamp), fields, extra)
+        verdict = self.guard.accept(float(stamp), fields, extra)
+        if self.guard.restarts != self._time_lines:
+            self._on_time_line()
+        return verdict
+
+    def _on_time_line(self) -> None:
+        """The guard started a new time line (the stamps stepped back: ``StreamGuard``): nothing
+        kept in time on the old one goes on: no displacement to hold, no derivative across the
+        lines, the heading filter starts again; the IMU heave estimate is re-acquired
+        (:meth:`HeaveEstimator.new_time_line`). The sample that started it is refused (its WARN
+        says why); the next ones are taken."""
+        self._time_lines = self.guard.restarts
+        self._history.clear()
+        self._last_t = None
+        self._last = None
+        if self.config.input == "imu":
+            self._heave.new_time_line()
 
     def _reject(self, stamp: float, bad: list[Health]) -> tuple[SheaveSample | None, list[Health]]:
         self.rejected += 1

@@ -455,6 +455,8 @@ class Winch:
             self._event("time_invalid")
         elif self._t0 is None:
             self._start(t_end)
+        elif t_end < self._t - self.config.setpoint_timeout:
+            self._new_time_line(t_end)
         elif t_end > self._t:
             t0, dt = self._t0, self._dt
             next_tick = t0 + (self._ticks + 1) * dt
@@ -540,6 +542,22 @@ class Winch:
         self._t = t
         self._ticks = 0
         self._tick(t)
+
+    def _new_time_line(self, t: float) -> None:
+        """The clock stepped back to ``t`` s, more than ``winch.setpoint_timeout`` before the
+        plant's time (an NTP step of the node's clock, a recording played again on simulated
+        time). The loop would otherwise tick no more until the clock caught up, leaving the drive
+        on its last command for as long as the step. So: a hold from the measured payout (as for
+        a stale setpoint), the tick grid restarted at ``t``, and nothing timed on the old line
+        kept (the last accepted setpoint and its stamp, the setpoint acceleration, the tension
+        samples); the next valid setpoint ends the hold with a catch-up, as after any hold."""
+        self._event("clock_back")
+        self._enter_hold("clock")
+        self._accepted = self._last_valid_t = self._prev_setpoint = None
+        self._target_accel = 0.0
+        self._target_t = t
+        self._tension_samples.clear()
+        self._start(t)
 
     def _event(self, name: str) -> None:
         self._events[name] = self._events.get(name, 0) + 1
@@ -801,6 +819,8 @@ class Winch:
                     "invalid": "setpoint is NaN or infinite",
                     "jump": f"setpoint jumped faster than winch.rate_max={cfg.rate_max} m/s",
                     "stamp": "setpoint stamp went backwards",
+                    "clock": f"the clock stepped back more than winch.setpoint_timeout = "
+                             f"{cfg.setpoint_timeout:g} s; the control loop restarted on it",
                 }[reason]
                 sp = Health(
                     "setpoint",
@@ -811,6 +831,9 @@ class Winch:
                 )
         if sp.level == Level.OK and any(k in ev for k in ("invalid", "jump", "stamp_backwards", "stale")):
             sp = Health("setpoint", Level.WARN, "rejected setpoints since the last report", values)
+        elif sp.level == Level.OK and "clock_back" in ev:
+            sp = Health("setpoint", Level.WARN, "the clock stepped back since the last report: the "
+                        "control loop restarted on it (held, then caught up)", values)
         out = [sp]
         lim_values = {
             "payout_min_m": str(cfg.payout_min),

@@ -55,6 +55,7 @@ from tow_common.node_runtime import (
     run_node,
     stamp_to_nanoseconds,
     stamp_to_seconds,
+    timer_clock,
 )
 from tow_common.ros_parameters import LIVE_KEYS, declare_parameters
 from tow_common.scenario import get_float
@@ -107,9 +108,13 @@ class WinchDriverNode(Node):
             for topic, callback in (("/tow/angle", self.on_tow_angle), ("/winch/setpoint", self.on_setpoint))
         ]
         period = self.winch.config.setpoint_timeout if self.sim_time else 1.0 / state_rate
-        self.create_timer(period, guarded_callback(self, "state", self.on_timer, kind="timer"))
+        # live: the control loop on the steady clock, which a step of the system time does not
+        # stop (the core restarts its time line when the node's clock stepped back)
+        self.create_timer(period, guarded_callback(self, "state", self.on_timer, kind="timer"),
+                          clock=timer_clock(self))
         self.create_timer(DIAGNOSTICS_PERIOD,
-                          guarded_callback(self, "diagnostics", self.on_diagnostics_timer, kind="timer"))
+                          guarded_callback(self, "diagnostics", self.on_diagnostics_timer, kind="timer"),
+                          clock=timer_clock(self))
         if self.sim_time:
             self.create_timer(0.01, guarded_callback(self, "release", self.release_setpoints, kind="timer"),
                               clock=Clock(clock_type=ClockType.STEADY_TIME))

@@ -20,6 +20,7 @@ from sensor_msgs.msg import JointState  # noqa: E402
 
 from tow_common.node_runtime import STREAM_QOS, seconds_to_stamp, stamp_to_seconds  # noqa: E402
 from tow_common.scenario import load_scenario  # noqa: E402
+from tow_compensation.compensator import Compensator  # noqa: E402
 
 STALE_TIMEOUT = 2.0
 LEAD = 1.0  # s, see test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input
@@ -251,6 +252,61 @@ def test_sim_time_node_pairs_by_stamp_and_goes_stale_on_the_simulated_clock(sim_
         held = [m for m in h.setpoints if stamp_to_seconds(m.header.stamp) > stamps[-1] + 0.5]
         assert held and all(m.position[0] == pytest.approx(got[-1].position[0], abs=1e-12) for m in held)
         assert abs(held[-1].velocity[0]) < abs(got[-1].velocity[0])
+        assert sim_time_node.poll() is None
+    finally:
+        h.close()
+
+
+def test_sim_time_node_follows_a_recording_played_again_from_its_start(sim_time_node):
+    """``ros2 bag play --loop --clock`` of a recorded ship: at the loop the simulated clock and
+    every stamp step back to the recording's start. The node drops the first stamps of the new
+    pass as out of order, then starts a new time line (WARN on /diagnostics) and publishes the
+    setpoints of the new pass: once the ramp from the dropped samples is over, the law's on the
+    new samples, as on the first pass (tow_common.input_guard.StreamGuard)."""
+    from rosgraph_msgs.msg import Clock
+
+    from tow_common.input_guard import RESTART_SAMPLES
+
+    h = Harness()
+    try:
+        pub_clock = h.node.create_publisher(Clock, "/clock", 10)
+        assert h.spin_until(
+            lambda: (h.pub_disp.get_subscription_count() > 0 and h.pub_vel.get_subscription_count() > 0
+                     and pub_clock.get_subscription_count() > 0
+                     and h.node.count_publishers("/winch/setpoint") > 0),
+            timeout=30.0,
+        ), f"node did not come up: {sim_time_node.poll()}"
+        h.spin_until(lambda: False, 0.3)
+        params = load_scenario("preliminary").params("simplified_sheave")
+        theta0 = math.radians(params["compensator.nominal_tow_angle_deg"])
+        ramp = Compensator.from_params(params, "simplified_sheave").config.hold_ramp_time
+
+        def play(stamps: list[float]) -> None:
+            for k, t in enumerate(stamps, start=1):
+                msg = Clock()
+                msg.clock = seconds_to_stamp(t)
+                pub_clock.publish(msg)
+                h.vector(h.pub_disp, t, (0.0, 0.0, 0.001 * k))
+                h.vector(h.pub_vel, t, (0.0, 0.0, 0.1))
+                h.executor.spin_once(timeout_sec=0.005)
+
+        first = [100.0 + 0.01 * k for k in range(1, 41)]
+        play(first)
+        assert h.spin_until(lambda: all(h.has_setpoint(t) for t in first), 10.0)
+        second = [20.0 + 0.01 * k for k in range(1, round(100 * (ramp + 0.5)))]  # the loop: 80 s back
+        play(second)
+        taken = second[RESTART_SAMPLES - 1:]
+        assert h.spin_until(lambda: all(h.has_setpoint(t) for t in taken), 10.0), (
+            f"{sum(h.has_setpoint(t) for t in taken)} of {len(taken)} setpoints of the second pass")
+        assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "stepped back", "new time line"), 5.0)
+        by_stamp = {round(stamp_to_seconds(m.header.stamp), 6): m for m in h.setpoints}
+        checked = 0
+        for k, t in enumerate(second, start=1):
+            if t > taken[0] + ramp + 0.011:
+                assert by_stamp[round(t, 6)].position[0] == pytest.approx(0.001 * k * math.sin(theta0),
+                                                                          abs=1e-12)
+                checked += 1
+        assert checked >= 40
         assert sim_time_node.poll() is None
     finally:
         h.close()

@@ -402,3 +402,40 @@ def test_ticks_due_counts_as_the_stepping_loop(t0, dt, ticks, ahead) -> None:
         n += 1
         upcoming = t0 + (ticks + n + 1) * dt
     assert _ticks_due(t0, dt, ticks, limit) == n
+
+
+def test_a_clock_stepped_back_restarts_the_control_loop_with_a_hold_then_tracks() -> None:
+    """The node's clock steps back 30 s (an NTP correction; a recording played again on
+    simulated time). Before, no tick ran until the clock caught up: the drive kept its last
+    command for 30 s. Now the loop restarts on the new clock: it holds from the measured payout
+    (WARN naming the clock), the plant keeps being controlled, and the setpoints stamped on the
+    new clock are followed again after a catch-up."""
+    w, t = _tracking_winch()
+    assert w.mode == Mode.TRACK
+    back = t - 30.0
+    state = w.advance(back)
+    assert w.t == back and w.mode == Mode.HOLD
+    setpoint = {h.name: h for h in state.health}["setpoint"]
+    assert setpoint.level == Level.WARN and "clock stepped back" in setpoint.message
+    # the loop ticks on the new clock: the hold brakes the drum to rest within a second
+    states = run(w, back + 1.0)
+    assert len(states) == 1000 and states[-1].t == pytest.approx(back + 1.0)
+    assert abs(states[-1].true_rate) < 0.01
+    held = states[-1].payout
+    # setpoints on the new clock: accepted (no 'stamp went backwards'), caught up, tracked
+    tn = states[-1].t
+    refs = []
+    for _ in range(150):
+        tn += 0.01
+        refs.extend(s.reference for s in run(w, tn))
+        assert w.command(held + 0.05, 0.0, tn)
+    assert w.mode == Mode.TRACK
+    assert np.max(np.abs(np.diff(refs))) <= w.config.rate_max * 1e-3 + 1e-9  # no jump
+    assert w.advance(tn + 0.001).payout == pytest.approx(held + 0.05, abs=2e-3)
+
+
+def test_a_small_step_back_of_the_clock_is_not_a_new_time_line() -> None:
+    """Within winch.setpoint_timeout the winch waits for the clock (jitter, a late tick)."""
+    w, t = _tracking_winch()
+    w.advance(t - 0.5 * w.config.setpoint_timeout)
+    assert w.t == t and w.mode == Mode.TRACK
