@@ -195,6 +195,44 @@ def check_unit_quaternion(
     return []
 
 
+class FrozenWatch:
+    """A sensor stream whose every value repeats to the last bit while its stamps go on: a stuck
+    sensor, or a driver that republishes its last sample once its serial link is gone. A real
+    MRU or IMU has noise in every field, so the same floats in all of them for ``timeout`` s do
+    not come from a ship at sea; taken as measurements they would be a ship at rest, with every
+    status OK. ``check(stamp, values)`` gives an ERROR (and the caller drops the sample) from the
+    first sample that repeats the run's first for ``timeout`` s or more, until a value changes.
+    ``timeout`` 0: off."""
+
+    def __init__(self, topic: str, timeout: float) -> None:
+        if not (timeout >= 0.0 and math.isfinite(timeout)):
+            raise ValueError(f"{topic}: input.frozen_timeout must be >= 0 s, got {timeout}")
+        self.topic = topic
+        self.timeout = float(timeout)
+        self._values: tuple[float, ...] | None = None
+        self._since = 0.0  # stamp of the first sample of the current run of equal values, s
+        self.frozen = 0  # samples refused
+
+    def check(self, stamp: float, values: tuple[float, ...]) -> Health | None:
+        """None for a sample to take; an ERROR naming the run for a frozen one."""
+        if values != self._values:  # (the usual sample: a new value, one tuple comparison)
+            self._values, self._since = values, stamp
+            return None
+        held = stamp - self._since
+        if not (self.timeout > 0.0 and held >= self.timeout):
+            return None
+        self.frozen += 1
+        return Health(
+            health_name(self.topic), Level.ERROR,
+            f"{self.topic}: every field has repeated to the last bit for {held:.3g} s (since "
+            f"header.stamp = {self._since:.9g}): a stuck sensor, or a driver republishing its last "
+            "sample? A ship at sea is never that still; samples dropped until a value changes "
+            "(input.frozen_timeout)",
+            {"topic": self.topic, "field": "all", "value": "frozen", "since": f"{self._since:.9g}",
+             "held_s": f"{held:.6g}"},
+        )
+
+
 #: Stamps in a row, each newer than the one before, all older than a stream's newest stamp by
 #: more than its stale timeout, that start a new time line (:class:`StreamGuard`): at 100 Hz,
 #: 20 ms of a stepped-back stream are dropped; a lone stray old stamp never restarts it.

@@ -186,6 +186,9 @@ _SPECS: list[KeySpec] = [
        role=NODE, **_POS),
     _k("input.max_rate", "float", "Hz", 1000.0, "an input stream faster than this (over a period or "
        "in a 0.1 s burst) is reported WARN", role=NODE, **_POS),
+    _k("input.frozen_timeout", "float", "s", 2.0, "a live ship sensor stream (/ship/pose, /ship/imu) "
+       "whose every field repeats to the last bit for this long is refused as frozen (ERROR); 0 = "
+       "off; not on simulated time", role=NODE, **_NONNEG),
     _k("heading.mode", "str", "", "input", "mean-heading reference", choices=("input", "fixed", "track")),
     _k("heading.mean_deg", "float", "deg", 0.0, "fixed mean heading"),
     _k("heading.time_constant", "float", "s", 300.0, "mean-heading tracking time constant", **_POS),

@@ -131,3 +131,24 @@ def test_an_imu_quantity_not_provided_is_an_error_naming_its_covariance() -> Non
                                                  "linear_acceleration_covariance[0]"]
     assert all(h.level == Level.ERROR and "REP-145" in h.message for h in bad)
     assert "does not provide orientation" in bad[0].message and "AHRS" in bad[0].message
+
+
+def test_a_stream_repeated_to_the_last_bit_is_frozen_after_the_timeout() -> None:
+    """input_guard.FrozenWatch: the same floats in every field for timeout s (stamps going on)."""
+    from tow_common.input_guard import FrozenWatch
+
+    watch = FrozenWatch("/ship/pose", timeout=2.0)
+    values = (0.1, 0.0, -0.02, 0.0, 0.0, 0.0, 1.0)
+    verdicts = [watch.check(0.01 * k, values) for k in range(0, 301)]  # 3 s of the same sample
+    first = next(k for k, v in enumerate(verdicts) if v is not None)
+    assert first == 200  # 2 s after the first of the run
+    assert all(v is not None for v in verdicts[first:]) and watch.frozen == 101
+    health = verdicts[-1]
+    assert health.level == Level.ERROR and "repeated to the last bit for 3 s" in health.message
+    assert "input.frozen_timeout" in health.message and health.values["since"] == "0"
+    moved = (0.1, 0.0, -0.02 + 1e-12, 0.0, 0.0, 0.0, 1.0)  # one field, one ulp-ish: a live sensor
+    assert watch.check(3.01, moved) is None and watch.check(3.02, values) is None
+    off = FrozenWatch("/ship/pose", timeout=0.0)
+    assert all(off.check(0.01 * k, values) is None for k in range(1000))
+    with pytest.raises(ValueError, match="input.frozen_timeout"):
+        FrozenWatch("/ship/pose", timeout=-1.0)

@@ -18,6 +18,7 @@ stamp.
 from __future__ import annotations
 
 import math
+import random
 import time
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
@@ -47,6 +48,11 @@ RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
                         history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
 
 OK, WARN, ERROR, STALE = 0, 1, 2, 3
+
+#: White noise of the scripted IMU: specific force m/s^2 (20 ug, an MRU-grade accelerometer) and
+#: angular rate rad/s. A real sensor has noise in every field; without it a still IMU repeats
+#: its sample to the last bit, which imu_to_sheave refuses as frozen (input.frozen_timeout).
+IMU_NOISE = (2e-4, 1e-5)
 
 
 def motion(t: float, still: bool = False) -> tuple[tuple[float, float, float], tuple[float, float, float],
@@ -158,12 +164,16 @@ class ShipScript(ProbeNode):
     def __init__(self, topic: str = "/ship/pose", qos: QoSProfile = SENSOR_QOS, *,
                  still: bool = False, gravity: float = STANDARD_GRAVITY,
                  bias: tuple[float, float, float] = (0.0, 0.0, 0.0), rate_hz: float = 100.0,
-                 covariance0: tuple[float, float, float] = (0.0, 0.0, 0.0)) -> None:
+                 covariance0: tuple[float, float, float] = (0.0, 0.0, 0.0),
+                 noise: tuple[float, float] = IMU_NOISE) -> None:
         """``covariance0``: element 0 of the Imu's orientation, angular velocity and linear
-        acceleration covariances (-1: that quantity not provided, REP-145)."""
+        acceleration covariances (-1: that quantity not provided, REP-145). ``noise``: white
+        noise on the IMU's specific force (m/s^2) and angular rate (rad/s), standard deviations."""
         super().__init__("fault_script", spin_period=0.0)
         self.topic = topic
         self.covariance0 = covariance0
+        self.noise = noise
+        self._rng = random.Random(7)  # (the same noise every run)
         self.still = still
         self.gravity = gravity
         self.bias = bias
@@ -215,8 +225,10 @@ class ShipScript(ProbeNode):
             msg = Imu()
             o = msg.orientation
             w, a = msg.angular_velocity, msg.linear_acceleration
-            w.x, w.y, w.z = s.angular_velocity
-            a.x, a.y, a.z = s.linear_acceleration
+            na, nw = self.noise
+            gauss = self._rng.gauss
+            w.x, w.y, w.z = (v + gauss(0.0, nw) for v in s.angular_velocity)
+            a.x, a.y, a.z = (v + gauss(0.0, na) for v in s.linear_acceleration)
             (msg.orientation_covariance[0], msg.angular_velocity_covariance[0],
              msg.linear_acceleration_covariance[0]) = self.covariance0
         o.x, o.y, o.z, o.w = s.orientation

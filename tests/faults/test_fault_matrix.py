@@ -249,6 +249,42 @@ def test_sensor_that_stops_for_good_leaves_a_finite_hold(mru: ShipScript) -> Non
         assert_alive(procs)
 
 
+def test_a_frozen_driver_that_republishes_its_last_sample_is_refused_then_tracks_again(
+        mru: ShipScript) -> None:
+    """The MRU's serial link goes; its driver goes on publishing the last sample with new stamps
+    for 5 s. After input.frozen_timeout (2 s) of values repeated to the last bit: ERROR naming it,
+    nothing taken (the compensator holds on a stale displacement); every status OK never comes
+    with a setpoint off the truth; when the values move again, tracking again."""
+    with live_graph() as procs:
+        start(mru, procs)
+        mru.play(3.0)
+        t_freeze = mru.now()
+        last: list[Sample] = []
+
+        def frozen(t: float, s: Sample) -> Sample:
+            if not last:
+                last.append(s)
+            kept = last[0]
+            return Sample(s.stamp_ns, kept.position, kept.orientation, frame_id=s.frame_id)
+
+        mru.play(5.0, frozen)
+        t_back = mru.play(6.0)
+        rec = mru.record
+        named = [(a, m) for a, n, lv, m in rec.statuses
+                 if lv == ERROR and "repeated to the last bit" in m and a > t_freeze]
+        assert named, f"the frozen stream was not flagged: {rec.messages()[-5:]}"
+        assert named[0][0] < t_freeze + 2.0 + 1.5, f"flagged late, at {named[0][0] - t_freeze:.2f} s"
+        held = [sp for sp in rec.setpoints if t_freeze + 3.5 < sp[0] < t_freeze + 5.0]
+        assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "the winch was not held"
+        # from the ERROR on, no setpoint comes with every status OK but off the truth (the first
+        # input.frozen_timeout of a freeze cannot be told from a ship at rest: that is the delay)
+        worst, _ = rec.worst_error_while_ok(true_setpoint, start=named[0][0])
+        assert worst < BOUND_POSE, worst
+        _, n_after = rec.worst_error_while_ok(true_setpoint, start=t_freeze + 5.0 + 2.0)
+        assert n_after > 200, f"not tracking again after the freeze: {rec.levels_at(t_back)}"
+        assert_alive(procs)
+
+
 # --- limits ---------------------------------------------------------------------------------
 
 
