@@ -202,6 +202,8 @@ class FrozenWatch:
     not come from a ship at sea; taken as measurements they would be a ship at rest, with every
     status OK. ``check(stamp, values)`` gives an ERROR (and the caller drops the sample) from the
     first sample that repeats the run's first for ``timeout`` s or more, until a value changes.
+    A run is samples at most ``timeout / 4`` apart: a sensor silent for a while that comes back
+    with the same value has not been republishing (that is a dropout, the stream guards' matter).
     ``timeout`` 0: off."""
 
     def __init__(self, topic: str, timeout: float) -> None:
@@ -211,11 +213,14 @@ class FrozenWatch:
         self.timeout = float(timeout)
         self._values: tuple[float, ...] | None = None
         self._since = 0.0  # stamp of the first sample of the current run of equal values, s
+        self._last = 0.0  # stamp of the run's newest sample, s
         self.frozen = 0  # samples refused
 
     def check(self, stamp: float, values: tuple[float, ...]) -> Health | None:
         """None for a sample to take; an ERROR naming the run for a frozen one."""
-        if values != self._values:  # (the usual sample: a new value, one tuple comparison)
+        last, self._last = self._last, stamp
+        # (the usual sample: a new value, one tuple comparison)
+        if values != self._values or not 0.0 <= stamp - last <= 0.25 * self.timeout:
             self._values, self._since = values, stamp
             return None
         held = stamp - self._since

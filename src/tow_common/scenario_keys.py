@@ -186,7 +186,7 @@ _SPECS: list[KeySpec] = [
        role=NODE, **_POS),
     _k("input.max_rate", "float", "Hz", 1000.0, "an input stream faster than this (over a period or "
        "in a 0.1 s burst) is reported WARN", role=NODE, **_POS),
-    _k("input.frozen_timeout", "float", "s", 2.0, "a live ship sensor stream (/ship/pose, /ship/imu) "
+    _k("input.frozen_timeout", "float", "s", 2.0, "a live sensor stream (/ship/pose, /ship/imu, /tow/angle) "
        "whose every field repeats to the last bit for this long is refused as frozen (ERROR); 0 = "
        "off; not on simulated time", role=NODE, **_NONNEG),
     _k("heading.mode", "str", "", "input", "mean-heading reference", choices=("input", "fixed", "track")),

@@ -47,7 +47,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import health_name
+from tow_common.input_guard import FrozenWatch, health_name
 from tow_common.joint_state import joint_index
 from tow_common.node_runtime import (
     STREAM_QOS,
@@ -117,6 +117,10 @@ class CompensatorNode(Node):
         self.input_stamps: dict[float, Any] = {}
         self.angle_clock = SampleClock()  # the /tow/angle stream's stamps
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
+        # an angle sensor stuck to the last bit (live only: the simulated one is exact) is not
+        # taken, so the angle goes stale and a law that needs it holds
+        self.frozen_angle = FrozenWatch(ANGLE_TOPIC, 0.0 if self.sim_time else get_float(
+            params, "input.frozen_timeout", 2.0, non_negative=True))
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
         self.last_report_wall = -1e9  # wall time (monotonic s) of the last input-problem report
@@ -238,6 +242,12 @@ class CompensatorNode(Node):
                 {"topic": ANGLE_TOPIC, "field": "name", "value": repr(names)},
             )
             self.publish_diagnostics([self.extra[ANGLE_TOPIC]])
+            return
+        frozen = self.frozen_angle.check(stamp, (msg.position[index], *msg.effort))
+        if frozen is not None:  # an angle sensor stuck to the last bit: not taken, so it goes stale
+            if ANGLE_TOPIC not in self.extra:
+                self.publish_diagnostics([frozen])
+            self.extra[ANGLE_TOPIC] = frozen
             return
         self.extra.pop(ANGLE_TOPIC, None)
         problems = self.core.observe_angle(stamp, float(msg.position[index]), field_name=f"position[{index}]")

@@ -40,6 +40,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tow_common.health import Health, Level
+from tow_common.input_guard import FrozenWatch
 from tow_common.joint_state import joint_value
 from tow_common.node_runtime import (
     STREAM_QOS,
@@ -99,6 +100,11 @@ class WinchDriverNode(Node):
         max_stamp_offset, max_rate = input_limits(params)
         self.stamps = StampCheck(self, max_stamp_offset)
         self.stamp_health: Health | None = None  # the last stamp rejection, until a good sample
+        # a load cell frozen to the last bit (live only: the simulated tension is exact) is
+        # not taken: the feed-forward's tension then ages past winch.tension_timeout
+        self.frozen_tension = FrozenWatch("/tow/angle", 0.0 if self.sim_time else get_float(
+            params, "input.frozen_timeout", 2.0, non_negative=True))
+        self.frozen_health: Health | None = None  # the frozen tension's ERROR, until it moves
         live = not self.sim_time
         # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
         # whichever of the two the executor serves first.
@@ -163,6 +169,13 @@ class WinchDriverNode(Node):
             return
         stamp = stamp_to_seconds(msg.header.stamp)
         if not self.sim_time:
+            frozen = self.frozen_tension.check(stamp, (tension,))
+            if frozen is not None:
+                if self.frozen_health is None:
+                    self.publish_reports([Health("input", frozen.level, frozen.message, frozen.values)])
+                self.frozen_health = Health("input", frozen.level, frozen.message, frozen.values)
+                return
+            self.frozen_health = None
             self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
             self.tension_stamp = stamp  # the load cell's sample time, for the tension feed-forward
             return
@@ -262,6 +275,8 @@ class WinchDriverNode(Node):
         """Every second: the winch's statuses and each input's rate over the period."""
         items = [*self.last_health, *(stream.status() for stream in self.inputs),
                  *self.parameters.statuses()]
+        if self.frozen_health is not None:
+            items = [self.frozen_health, *(h for h in items if h.name != "input")]
         self.pub_diag.publish(diagnostic_array(self, items))
 
 

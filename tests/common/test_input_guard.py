@@ -148,7 +148,11 @@ def test_a_stream_repeated_to_the_last_bit_is_frozen_after_the_timeout() -> None
     assert "input.frozen_timeout" in health.message and health.values["since"] == "0"
     moved = (0.1, 0.0, -0.02 + 1e-12, 0.0, 0.0, 0.0, 1.0)  # one field, one ulp-ish: a live sensor
     assert watch.check(3.01, moved) is None and watch.check(3.02, values) is None
+    # silent for longer than timeout / 4, then the same value: a dropout, not a republishing driver
+    gap = FrozenWatch("/ship/pose", timeout=2.0)
+    assert gap.check(0.0, values) is None and gap.check(0.6, values) is None
+    assert gap.check(2.5, values) is None and gap.check(2.7, values) is None  # runs restart at each gap
     off = FrozenWatch("/ship/pose", timeout=0.0)
     assert all(off.check(0.01 * k, values) is None for k in range(1000))
-    with pytest.raises(ValueError, match="input.frozen_timeout"):
+    with pytest.raises(ValueError, match=r"input\.frozen_timeout"):
         FrozenWatch("/ship/pose", timeout=-1.0)

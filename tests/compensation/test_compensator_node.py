@@ -200,6 +200,43 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
     assert node_process.wait(timeout=15) == 0
 
 
+def test_a_frozen_angle_sensor_is_refused_and_the_rigorous_law_holds(node_process):
+    """Live, the tow-line angle republished to the last bit for input.frozen_timeout (2 s) while
+    the sheave moves: ERROR naming /tow/angle, the angle is not taken, so it goes stale and the
+    rigorous law holds; a moving angle is taken again."""
+    h = Harness()
+    try:
+        assert h.spin_until(lambda: (h.pub_disp.get_subscription_count() > 0
+                                     and h.pub_angle.get_subscription_count() > 0
+                                     and h.node.count_publishers("/winch/setpoint") > 0), 30.0), (
+            f"node did not come up: {node_process.poll()}")
+        theta = math.radians(22.0)
+        start = time.time() + LEAD
+        k = 0
+        while time.time() + LEAD < start + 5.5:  # 5.5 s of one angle, to the bit, at ~50 Hz
+            t = time.time() + LEAD
+            h.sample(t, (0.0, 0.0, 0.01 * math.sin(0.3 * k)), angle=theta)
+            h.spin_until(lambda: False, 0.02)
+            k += 1
+        assert h.spin_until(lambda: h.diag_has("/tow/angle", "repeated to the last bit"), 5.0), (
+            h.diagnostics[-5:])
+        assert h.spin_until(lambda: h.diag_has("/tow/angle", "stale"), 5.0), h.diagnostics[-5:]
+        held_from = start + 2.0 + STALE_TIMEOUT + 0.3  # frozen at 2 s, then the angle goes stale
+        late = [m for m in h.setpoints if stamp_to_seconds(m.header.stamp) > held_from]
+        assert late and len({m.position[0] for m in late}) == 1, "the law did not hold on the frozen angle"
+        # the angle moves again: taken, tracking
+        sent = []
+        for j in range(30):
+            t = time.time() + LEAD
+            sent.append(t)
+            h.sample(t, (0.0, 0.0, 0.2), angle=theta + 1e-4 * j)
+            h.spin_until(lambda: False, 0.02)
+        assert h.spin_until(lambda: any(h.has_setpoint(t) for t in sent[-10:]), 10.0)
+        assert node_process.poll() is None
+    finally:
+        h.close()
+
+
 @pytest.fixture
 def sim_time_node(ros_domain):
     with tow_node("simplified_sheave", "scenario:=preliminary", "use_sim_time:=true") as proc:

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import random
 import subprocess
 import time
 from collections.abc import Callable, Iterator
@@ -165,18 +166,24 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
     """preliminary_winch_undersized's drive on wall time with the tension feed-forward: the load cell
     (/tow/angle effort) feeds it (``tension`` OK); a 4 m catch-up saturates the 2 m/s drive
     (``drive`` WARN naming the speed limit and its time); the load cell stops: ``tension`` WARN
-    stale, the node keeps running."""
+    stale; the load cell freezes to the last bit: ``input`` ERROR naming it, ``tension`` stale; the
+    node keeps running."""
 
     def statuses(since: int, name: str) -> list[tuple[int, str]]:
         return [(s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message)
                 for arr in probe.diags[since:] for s in arr.status if s.name == f"winch_driver: {name}"]
 
-    def run(position: float, until: Callable[[], bool], angle: bool, timeout: float = 20.0) -> bool:
+    noise = random.Random(3)
+
+    def run(position: float, until: Callable[[], bool], angle: bool, timeout: float = 20.0,
+            frozen: bool = False) -> bool:
         end = time.monotonic() + timeout
         msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
         while time.monotonic() < end:
             if angle:
                 msg.header.stamp = seconds_to_stamp(time.time())
+                # a load cell has noise (0.5 N here); a frozen one repeats its value to the bit
+                msg.effort = [950.0 if frozen else 950.0 + noise.gauss(0.0, 0.5)]
                 probe.pub_angle.publish(msg)
             probe.setpoint(position, stamp=time.time())
             if probe.spin_until(until, 0.02):
@@ -194,6 +201,14 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
         n = len(probe.diags)
         assert run(4.0, lambda: any(lv == 1 and "stale" in m and "winch.tension_timeout" in m
                                     for lv, m in statuses(n, "tension")), angle=False), statuses(n, "tension")
+        # a load cell frozen to the last bit (live: input.frozen_timeout, 2 s): ERROR naming it,
+        # and its value is not taken, so the feed-forward's tension goes stale
+        n = len(probe.diags)
+        assert run(4.0, lambda: any(lv == 2 and "repeated to the last bit" in m
+                                    for lv, m in statuses(n, "input")), angle=True, frozen=True), (
+            statuses(n, "input"))
+        assert run(4.0, lambda: any(lv == 1 and "stale" in m for lv, m in statuses(n, "tension")),
+                   angle=True, frozen=True), statuses(n, "tension")
         assert proc.poll() is None, "node died"
         assert all(math.isfinite(s.position[0]) and math.isfinite(s.effort[0]) for s in probe.states)
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
