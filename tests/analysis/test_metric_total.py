@@ -88,15 +88,21 @@ def test_tow_batch_with_a_settle_longer_than_the_run_is_one_line():
     assert len(run.stderr.strip().splitlines()) == 1, run.stderr
 
 
+def _label(bag, key: str, value: str) -> None:
+    """Give the recording ``bag`` the label ``key`` (its metadata.yaml's custom_data), as the
+    recorder of ``tow launch`` writes it."""
+    meta = bag / "metadata.yaml"
+    data = yaml.safe_load(meta.read_text())
+    info = data["rosbag2_bagfile_information"]
+    info["custom_data"] = {**(info.get("custom_data") or {}), key: value}
+    meta.write_text(yaml.safe_dump(data))
+
+
 def test_report_uses_the_settle_the_run_recorded(tmp_path):
     bag = synthetic_run(tmp_path / "run", duration_s=40.0, rate_hz=20.0)
     default = analyse(read_recording(bag))
     assert default.settle_s == DEFAULT_SETTLE_S
-    meta = bag / "metadata.yaml"
-    data = yaml.safe_load(meta.read_text())
-    info = data["rosbag2_bagfile_information"]
-    info["custom_data"] = {**(info.get("custom_data") or {}), "tow.settle_s": "25.0"}
-    meta.write_text(yaml.safe_dump(data))
+    _label(bag, "tow.settle_s", "25.0")
     recorded = analyse(read_recording(bag))
     assert recorded.settle_s == 25.0
     assert recorded.samples < default.samples
@@ -137,11 +143,7 @@ def test_tow_batch_settles_past_the_build_up(tmp_path):
 
 def test_report_settles_past_the_recorded_build_up(tmp_path):
     bag = synthetic_run(tmp_path / "run", duration_s=60.0, rate_hz=20.0)
-    meta = bag / "metadata.yaml"
-    data = yaml.safe_load(meta.read_text())
-    info = data["rosbag2_bagfile_information"]
-    info["custom_data"] = {**(info.get("custom_data") or {}), "tow.build_up_s": "22.0"}
-    meta.write_text(yaml.safe_dump(data))
+    _label(bag, "tow.build_up_s", "22.0")
     result = analyse(read_recording(bag))
     assert result.settle_s == 22.0 and not result.problems
     asked = analyse(read_recording(bag), settle_s=5.0)
