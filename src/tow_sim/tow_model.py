@@ -35,6 +35,7 @@ from collections.abc import Mapping, Sequence
 from dataclasses import asdict, dataclass, replace
 from typing import Any
 
+import numba
 import numpy as np
 
 from tow_common.health import Health, Level
@@ -138,8 +139,8 @@ def _hermite_floats(
     ``p(u) = c0 + c1 u + c2 u^2 + c3 u^3``, i.e. ``c2 = 3 (p1 - p0) - 2 m0 - m1``,
     ``c3 = 2 (p0 - p1) + m0 + m1``. Each element is the same IEEE operations, in the same order,
     as the elementwise numpy expressions it replaced, so the coefficients are bit for bit theirs.
-    The step runs it unrolled (:func:`_sheave_cubic`, :func:`_payout_cubic`); this general form is
-    what those are tested against."""
+    The step runs it compiled, unrolled for its 3-vector and scalar (:func:`_input_cubics`); this
+    general form is what that is tested against."""
     c2, c3 = [], []
     for a, b, u, w in zip(p0, p1, m0, m1, strict=True):
         d = b - a
@@ -168,47 +169,203 @@ def _peak_from_rows(c2: list[float], c3: list[float], span: float) -> float:
     return max(2.0 * a0, a1) / (span * span)
 
 
-def _sheave_cubic(
-    s0: list[float], r0: list[float], p1: list[float], span: float
-) -> tuple[tuple[float, ...], list[float], float]:
-    """The tow point's cubic over one step, unrolled for the 3-vector it always is: the rows
-    ``c0..c3`` flattened (12 floats, for a (4, 3) array), the end rate ``(p1 - s0) / span`` and
-    the peak acceleration. ``s0`` the start position, ``r0`` its rate, ``p1`` the target (m, m/s).
-
-    Bit for bit ``_hermite_floats(s0, p1, [span * r for r in r0], [span * q for q in rate1])``
-    with ``rate1 = [(b - a) / span ...]`` and ``_peak_from_rows(c2, c3, span)``: each component
-    is the very expression of those loops, the same IEEE operations in the same order, and the
-    norms are ``sum`` of the same lists (tests/sim/test_sim_tow_model.py checks it on random
-    inputs). Written out because it runs every lockstep step and the loops, ``zip`` and list
-    building cost more than the arithmetic."""
-    a0, a1, a2 = s0
-    b0, b1, b2 = p1
-    q0, q1, q2 = (b0 - a0) / span, (b1 - a1) / span, (b2 - a2) / span  # the end rate
-    u0, u1, u2 = span * r0[0], span * r0[1], span * r0[2]  # m0 = start velocity x span
-    w0, w1, w2 = span * q0, span * q1, span * q2  # m1 = end velocity x span
-    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
-    e0, e1, e2 = 3.0 * d0 - 2.0 * u0 - w0, 3.0 * d1 - 2.0 * u1 - w1, 3.0 * d2 - 2.0 * u2 - w2
-    f0, f1, f2 = -2.0 * d0 + u0 + w0, -2.0 * d1 + u1 + w1, -2.0 * d2 + u2 + w2
-    start = math.sqrt(sum([e0 * e0, e1 * e1, e2 * e2]))
-    end = math.sqrt(sum([(2.0 * e0 + 6.0 * f0) ** 2, (2.0 * e1 + 6.0 * f1) ** 2,
-                         (2.0 * e2 + 6.0 * f2) ** 2]))
-    peak = max(2.0 * start, end) / (span * span)
-    return (a0, a1, a2, u0, u1, u2, e0, e1, e2, f0, f1, f2), [q0, q1, q2], peak
+#: The exponent of the squares in the end-of-step norms, handed to :func:`_step_plan` as an
+#: argument. Python's ``x ** 2`` (in :func:`_peak_from_rows`, the form the plan stands for) is C
+#: ``pow(x, 2.0)``, which glibc does not always round as ``x * x`` (about one random double in
+#: 1200 differs in the last bit); compiled with a constant exponent, LLVM rewrites ``pow(x, 2.0)``
+#: as ``x * x``, so the kernel takes the exponent at run time and calls the very ``pow`` Python
+#: calls (tests/sim/test_sim_float_paths.py checks it on the doubles where the two differ).
+_SQUARE = 2.0
 
 
-def _payout_cubic(delta: float, rate0: float, span: float) -> tuple[float, float, float, float]:
-    """The payout's cubic over one step, relative to its start, unrolled for the scalar it is:
-    ``(c1, c2, c3, peak)`` (``c0`` is 0) for a payout moving by ``delta`` (m) from rate ``rate0``
-    (m/s) to the difference quotient ``delta / span``. Bit for bit ``_hermite_floats([0.0],
-    [delta], [span * rate0], [span * (delta / span)])`` and ``_peak_from_rows`` of its rows: the
-    same expressions (``delta - 0.0`` is ``delta`` for every float, so that subtraction is left
-    out), and the norms ``sum`` of the same one-element lists."""
+@numba.njit(cache=True, error_model="numpy")
+def _square(x: float, two: float) -> float:
+    """``x ** two``, with ``two`` the run-time :data:`_SQUARE`: libm's ``pow(x, 2.0)``, Python's
+    ``x ** 2`` of a float."""
+    return x**two
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _input_cubics(
+    s0: np.ndarray, r0: np.ndarray, px: float, py: float, pz: float, span: float, delta: float,
+    rate0: float, restore: float, two: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
+    """The step's input cubics (module docstring): ``(S, Q, p1, rate1, accel)``.
+
+    ``S`` (4, 3) the tow point's rows ``c0..c3`` (m) from its start ``s0`` and rate ``r0`` (m/s)
+    to the target ``p1 = (px, py, pz)`` (m) with the end rate ``rate1 = (p1 - s0) / span``
+    (m/s); ``Q`` (4,) the payout's rows relative to its start, for a payout moving by ``delta``
+    (m) from rate ``rate0`` (m/s) to ``delta / span``, with the merge's pay-back ``restore`` (m)
+    added to ``c1``; ``accel`` the sum of the two peak accelerations (m/s^2).
+
+    Bit for bit what the step computed on plain Python floats: ``_hermite_floats`` and
+    ``_peak_from_rows`` (the elementwise numpy expressions before them), each element the same
+    IEEE operations in the same order (no fast-math: LLVM neither reassociates nor fuses a
+    multiply and an add into an FMA); Python's ``sum`` of a list of floats (3.11) is ``0 + x0 +
+    x1 + ...`` from the left, so the norms are sums started at ``0.0``; ``max(a, b)`` is ``b if b
+    > a else a``; the squares of the end norms go through ``pow(x, two)`` (:data:`_SQUARE`).
+    One compiled call instead of the Python arithmetic and four small arrays (it runs every
+    lockstep step). Unlike Python's ``**``, an overflowing square gives inf, not OverflowError
+    (a tow point 1e154 m away)."""
+    S = np.empty((4, 3))
+    p1 = np.empty(3)
+    rate1 = np.empty(3)
+    p1[0] = px
+    p1[1] = py
+    p1[2] = pz
+    start = 0.0
+    end = 0.0
+    for k in range(3):
+        a = s0[k]
+        b = p1[k]
+        q = (b - a) / span  # the end rate
+        u = span * r0[k]  # m0 = start velocity x span
+        w = span * q  # m1 = end velocity x span
+        d = b - a
+        e = 3.0 * d - 2.0 * u - w
+        f = -2.0 * d + u + w
+        start += e * e
+        end += _square(2.0 * e + 6.0 * f, two)
+        S[0, k] = a
+        S[1, k] = u
+        S[2, k] = e
+        S[3, k] = f
+        rate1[k] = q
+    first = 2.0 * math.sqrt(start)
+    last = math.sqrt(end)
+    peak_s = (last if last > first else first) / (span * span)
+    # the payout, relative to its start (delta - 0.0 is delta for every float: left out)
     u = span * rate0
     w = span * (delta / span)
     c2 = 3.0 * delta - 2.0 * u - w
     c3 = -2.0 * delta + u + w
-    peak = max(2.0 * math.sqrt(sum([c2 * c2])), math.sqrt(sum([(2.0 * c2 + 6.0 * c3) ** 2]))) / (span * span)
-    return u, c2, c3, peak
+    first = 2.0 * math.sqrt(0.0 + c2 * c2)
+    last = math.sqrt(0.0 + _square(2.0 * c2 + 6.0 * c3, two))
+    peak_q = (last if last > first else first) / (span * span)
+    Q = np.empty(4)
+    Q[0] = 0.0
+    Q[1] = u + restore  # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
+    Q[2] = c2
+    Q[3] = c3
+    return S, Q, p1, rate1, peak_s + peak_q
+
+
+#: Most elements :func:`_pairwise_block` sums itself (numpy's PW_BLOCKSIZE).
+_PW_BLOCK = 128
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _pairwise_block(a: np.ndarray, lo: int, n: int) -> float:
+    """numpy's pairwise sum of ``a[lo:lo + n]`` for ``n <= 128`` (float64), the loop
+    ``np.add.reduce`` runs on a contiguous array (numpy/_core/src/umath/loops_utils.h.src): a
+    plain sum from 0.0 below 8 elements, else eight running sums, added as a tree, then the
+    remainder one by one."""
+    if n < 8:
+        res = 0.0
+        for i in range(n):
+            res += a[lo + i]
+        return res
+    r0, r1, r2, r3 = a[lo], a[lo + 1], a[lo + 2], a[lo + 3]
+    r4, r5, r6, r7 = a[lo + 4], a[lo + 5], a[lo + 6], a[lo + 7]
+    i = 8
+    while i < n - (n % 8):
+        j = lo + i
+        r0 += a[j]
+        r1 += a[j + 1]
+        r2 += a[j + 2]
+        r3 += a[j + 3]
+        r4 += a[j + 4]
+        r5 += a[j + 5]
+        r6 += a[j + 6]
+        r7 += a[j + 7]
+        i += 8
+    res = ((r0 + r1) + (r2 + r3)) + ((r4 + r5) + (r6 + r7))
+    while i < n:
+        res += a[lo + i]
+        i += 1
+    return res
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _array_sum(a: np.ndarray) -> float:
+    """``float(a.sum())`` of a float64 vector, bit for bit: numpy starts the reduction from 0.0
+    (so ``-0.0`` sums to ``0.0``) and adds the pairwise sum, which above 128 elements is the sum
+    of its two halves (the first a multiple of 8 long), each summed the same way. The halving
+    runs on an explicit stack, not by recursion (a recursive function loaded from numba's cache
+    crashed the process)."""
+    n = a.shape[0]
+    if n <= _PW_BLOCK:
+        return 0.0 + _pairwise_block(a, 0, n)
+    # post-order walk of the halving tree: frames (start, length, children pushed), partial sums
+    los = np.empty(130, np.int64)
+    lens = np.empty(130, np.int64)
+    done = np.empty(130, np.int64)
+    sums = np.empty(130)
+    top = 0
+    los[0], lens[0], done[0] = 0, n, 0
+    count = 0
+    while top >= 0:
+        lo, m = los[top], lens[top]
+        if m <= _PW_BLOCK:
+            sums[count] = _pairwise_block(a, lo, m)
+            count += 1
+            top -= 1
+            continue
+        half = m // 2
+        half -= half % 8
+        if done[top] == 0:  # the first half
+            done[top] = 1
+            top += 1
+            los[top], lens[top], done[top] = lo, half, 0
+        elif done[top] == 1:  # then the second
+            done[top] = 2
+            top += 1
+            los[top], lens[top], done[top] = lo + half, m - half, 0
+        else:  # both summed: first + second
+            count -= 1
+            sums[count - 1] = sums[count - 1] + sums[count]
+            top -= 1
+    return 0.0 + sums[0]
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _stability_under(
+    L: np.ndarray, tension: np.ndarray, steady: np.ndarray, v: np.ndarray, par: np.ndarray,
+    speed: float, mu: float, accel: float,
+) -> float:
+    """:meth:`TowModel.stability_step`'s limit (s) for the tow point and payout accelerating at
+    ``accel`` m/s^2 (``speed`` the flow speed bound m/s, ``mu`` the cable's kg/m): with
+    ``accel > 0`` the reference tensions are ``np.maximum(np.abs(tension), np.abs(steady)) +
+    mass * accel`` (N), ``mass = mu * L.sum() + m_body + max(m_a,ax, m_a,cr)`` (kg), else the
+    settled ``steady``; then ``stability_limit``. The same IEEE operations in the same order as
+    those numpy expressions (``_array_sum`` is numpy's pairwise sum; the maximum of two
+    non-negative values is either one, NaN the one numpy gives), in one compiled call."""
+    if not accel > 0.0:
+        return stability_limit(L, tension, steady, v, par, speed)
+    ax = par[hd.BODY_CA_AX]
+    cr = par[hd.BODY_CA_CR]
+    mass = mu * _array_sum(L) + par[hd.BODY_M] + (cr if cr > ax else ax)
+    extra = mass * accel
+    n = tension.shape[0]
+    ref = np.empty(n)
+    for i in range(n):
+        a = abs(tension[i])
+        b = abs(steady[i])
+        ref[i] = (a if (a >= b or a != a) else b) + extra
+    return stability_limit(L, tension, ref, v, par, speed)
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _step_plan(
+    s0: np.ndarray, r0: np.ndarray, px: float, py: float, pz: float, span: float, delta: float,
+    rate0: float, restore: float, two: float, L: np.ndarray, tension: np.ndarray,
+    steady: np.ndarray, v: np.ndarray, par: np.ndarray, speed: float, mu: float,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
+    """:func:`_input_cubics` and :func:`_stability_under` at its ``accel`` in one call:
+    ``(S, Q, p1, rate1, accel, limit)`` (what :meth:`TowModel.step` needs before integrating)."""
+    S, Q, p1, rate1, accel = _input_cubics(s0, r0, px, py, pz, span, delta, rate0, restore, two)
+    limit = _stability_under(L, tension, steady, v, par, speed, mu, accel)
+    return S, Q, p1, rate1, accel, limit
 
 
 #: The last static solution in this process: (its inputs' shapes and bytes, node positions,
@@ -330,8 +487,6 @@ class TowModel:
         self._tension = np.zeros(n)
         self._steady: SteadyTow | None = None
         self._zeros: dict[int, np.ndarray] = {}  # _zero_noise's
-        #: (the settled tensions, their np.abs): _abs_steady_tension's
-        self._abs_steady: tuple[np.ndarray, np.ndarray] | None = None
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
         self.settle()
@@ -706,26 +861,14 @@ class TowModel:
         over the coming step: the line must follow it, so every link may carry up to
         ``(m_line + m_body + m_added,body) * accel`` (N) more than now, which lowers the
         transverse (zig-zag) limit ``2/sqrt(2 (T_a/L_a + T_b/L_b)/m_j)``."""
-        cfg, par = self.cfg, self._par
-        speed = self._speed.max_speed + 3.0 * cfg.turbulence_intensity * cfg.flow_speed
-        ref = self._steady_tension
-        if accel > 0.0:
-            # plain floats (item: the float of one element, as tolist gives; the same arithmetic
-            # as numpy scalars), and the cable out as the cable_out property reads it
-            mass = cfg.mass_per_length * float(self._L.sum()) + par.item(hd.BODY_M) + max(
-                par.item(hd.BODY_CA_AX), par.item(hd.BODY_CA_CR))
-            ref = np.maximum(np.abs(self._tension), self._abs_steady_tension()) + mass * accel
-        return stability_limit(self._L, self._tension, ref, self._v, par, speed)
+        return _stability_under(self._L, self._tension, self._steady_tension, self._v, self._par,
+                                self._stability_speed(), self.cfg.mass_per_length, accel)
 
-    def _abs_steady_tension(self) -> np.ndarray:
-        """``np.abs`` of the settled tensions, made once per array: ``_steady_tension`` is only
-        ever replaced (settle, re-mesh, restore, set_node_positions), never changed in place, and
-        the array kept here is held, so a new array is never taken for the old one."""
-        steady = self._steady_tension
-        kept = self._abs_steady
-        if kept is None or kept[0] is not steady:
-            kept = self._abs_steady = (steady, np.abs(steady))
-        return kept[1]
+    def _stability_speed(self) -> float:
+        """The flow speed the stability limit bounds the relative water speed with, m/s: the
+        schedule's largest plus three turbulence standard deviations."""
+        cfg = self.cfg
+        return self._speed.max_speed + 3.0 * cfg.turbulence_intensity * cfg.flow_speed
 
     def step(
         self,
@@ -760,29 +903,27 @@ class TowModel:
             raise ValueError(f"t_end {t_end} s is before the model time {self._t} s")
         if span <= 1e-12:
             return
-        p1 = [px, py, pz]
-        # C1 inputs over the step: cubic Hermite from (position, velocity) at the start to the
-        # target with the step's difference quotient as the end velocity (module docstring);
-        # on plain floats (this runs every step; _sheave_cubic says why it is the same as the
-        # elementwise numpy expressions, _hermite_floats and _peak_from_rows)
-        S_flat, rate1, peak_s = _sheave_cubic(self._sheave.tolist(), self._sheave_rate.tolist(), p1, span)
-        S = np.array(S_flat).reshape(4, 3)  # (a flat tuple converts faster than rows)
         delta = payout - self._payout
         payout_rate_dq = delta / span
         restore = min(self._pending, RESTORE_RATE * span)
-        q1, q2, q3, peak_q = _payout_cubic(delta, self._payout_rate_dq, span)
-        # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
-        Q = np.array((0.0, q1 + restore, q2, q3))
-        # stability: the tensions now plus the inertia the step's input accelerations add
-        accel = peak_s + peak_q
-        dt_max = min(self.cfg.dt, self.cfg.stability_safety * self.stability_step(accel))
+        # C1 inputs over the step: cubic Hermite from (position, velocity) at the start to the
+        # target with the step's difference quotient as the end velocity (module docstring), for
+        # the tow point (S) and the payout (Q), and the stability limit under the inertia the
+        # step's input accelerations add to the tensions now: one compiled call (_step_plan: the
+        # same operations as _hermite_floats, _peak_from_rows and stability_step's arrays)
+        cfg = self.cfg
+        S, Q, p1, rate1, accel, limit = _step_plan(
+            self._sheave, self._sheave_rate, px, py, pz, span, delta, self._payout_rate_dq,
+            restore, _SQUARE, self._L, self._tension, self._steady_tension, self._v, self._par,
+            self._stability_speed(), cfg.mass_per_length)
+        dt_max = min(cfg.dt, cfg.stability_safety * limit)
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         if nsteps > MAX_SUBSTEPS:
             raise SimulationBlowUp(
                 self._t,
                 f"the step to t={t_end:.6f} s asks the tow point and payout for "
                 f"{accel:.3g} m/s^2, which needs {nsteps} integrator steps of {dt_max:.2e} s "
-                f"(limit {MAX_SUBSTEPS}): sheave {np.array2string(np.array(p1), precision=3)} m, "
+                f"(limit {MAX_SUBSTEPS}): sheave {np.array2string(p1, precision=3)} m, "
                 f"payout {payout:.3f} m",
             )
         dt = span / nsteps
@@ -800,8 +941,8 @@ class TowModel:
             self._restore(saved)
             raise
         self._t = t_end
-        self._sheave = np.array(p1)
-        self._sheave_rate = np.array(rate1)
+        self._sheave = p1  # (new arrays of the plan's, nobody else holds)
+        self._sheave_rate = rate1
         self._payout_rate_dq = payout_rate_dq
         self._pending -= restore
         self._l0_base = self._L.item(0) - payout + self._pending  # (item: float() of it)

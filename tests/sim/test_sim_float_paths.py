@@ -1,8 +1,9 @@
-"""The plain-float fast paths of the sim's step equal the general forms they stand for, bit for bit.
+"""The fast paths of the sim's step equal the general forms they stand for, bit for bit.
 
-Each fast path (written out for the 3-vectors and scalars of one lockstep step) claims to be the
-same IEEE operations, in the same order, as a general form kept beside it; these draw random
-inputs (signed zeros, tiny and huge values included) and compare the bit patterns.
+Each fast path (written out for the 3-vectors and scalars of one lockstep step, on plain floats
+or compiled) claims to be the same IEEE operations, in the same order, as a general form kept
+beside it; these draw random inputs (signed zeros, tiny and huge values included) and compare
+the bit patterns.
 """
 
 from __future__ import annotations
@@ -14,8 +15,18 @@ import numpy as np
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
+from tow_sim import hydrodynamics as hd
+from tow_sim.cable_dynamics import stability_limit
 from tow_sim.lockstep import SheaveTrack
-from tow_sim.tow_model import _hermite_floats, _payout_cubic, _peak_from_rows, _sheave_cubic
+from tow_sim.tow_model import (
+    _SQUARE,
+    _array_sum,
+    _hermite_floats,
+    _input_cubics,
+    _peak_from_rows,
+    _square,
+    _stability_under,
+)
 
 FLOATS = st.floats(min_value=-1e6, max_value=1e6, allow_nan=False, allow_infinity=False)
 SMALL = st.one_of(FLOATS, st.sampled_from([0.0, -0.0, 1e-300, -5e-324, 0.1, -0.3]))
@@ -27,6 +38,50 @@ def bits(values: object) -> bytes:
     """The bit patterns of a float or a (nested) sequence of floats."""
     flat = np.asarray(values, dtype=np.float64).reshape(-1).tolist()
     return struct.pack(f"={len(flat)}d", *flat)
+
+
+def _sheave_cubic(s0: list[float], r0: list[float], p1: list[float], span: float):
+    """The plain-float form TowModel.step ran before the compiled _input_cubics (verbatim)."""
+    a0, a1, a2 = s0
+    b0, b1, b2 = p1
+    q0, q1, q2 = (b0 - a0) / span, (b1 - a1) / span, (b2 - a2) / span  # the end rate
+    u0, u1, u2 = span * r0[0], span * r0[1], span * r0[2]  # m0 = start velocity x span
+    w0, w1, w2 = span * q0, span * q1, span * q2  # m1 = end velocity x span
+    d0, d1, d2 = b0 - a0, b1 - a1, b2 - a2
+    e0, e1, e2 = 3.0 * d0 - 2.0 * u0 - w0, 3.0 * d1 - 2.0 * u1 - w1, 3.0 * d2 - 2.0 * u2 - w2
+    f0, f1, f2 = -2.0 * d0 + u0 + w0, -2.0 * d1 + u1 + w1, -2.0 * d2 + u2 + w2
+    start = math.sqrt(sum([e0 * e0, e1 * e1, e2 * e2]))
+    end = math.sqrt(sum([(2.0 * e0 + 6.0 * f0) ** 2, (2.0 * e1 + 6.0 * f1) ** 2,
+                         (2.0 * e2 + 6.0 * f2) ** 2]))
+    peak = max(2.0 * start, end) / (span * span)
+    return (a0, a1, a2, u0, u1, u2, e0, e1, e2, f0, f1, f2), [q0, q1, q2], peak
+
+
+def _payout_cubic(delta: float, rate0: float, span: float):
+    """The payout's plain-float form before _input_cubics (verbatim)."""
+    u = span * rate0
+    w = span * (delta / span)
+    c2 = 3.0 * delta - 2.0 * u - w
+    c3 = -2.0 * delta + u + w
+    peak = max(2.0 * math.sqrt(sum([c2 * c2])), math.sqrt(sum([(2.0 * c2 + 6.0 * c3) ** 2]))) / (span * span)
+    return u, c2, c3, peak
+
+
+def _plan_reference(s0, r0, p1, span, delta, rate0, restore):
+    """What TowModel.step built from the plain-float forms: S, Q, p1, rate1, accel."""
+    flat, rate1, peak_s = _sheave_cubic(s0, r0, p1, span)
+    u, c2, c3, peak_q = _payout_cubic(delta, rate0, span)
+    return (np.array(flat).reshape(4, 3), np.array((0.0, u + restore, c2, c3)), np.array(p1),
+            np.array(rate1), peak_s + peak_q)
+
+
+def _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, restore) -> None:
+    ref = _plan_reference(s0, r0, p1, span, delta, rate0, restore)
+    got = _input_cubics(np.array(s0), np.array(r0), *p1, span, delta, rate0, restore, _SQUARE)
+    for r, g in zip(ref, got, strict=True):
+        assert bits(g) == bits(r)
+    for g in got[:4]:  # what integrate is compiled for
+        assert g.dtype == np.float64 and g.flags.c_contiguous and g.flags.writeable
 
 
 @settings(max_examples=400, deadline=None)
@@ -52,6 +107,95 @@ def test_payout_cubic_is_hermite_floats_and_peak(start, delta, rate0, span) -> N
     assert bits([u, c2, c3]) == bits([rows[1][0], rows[2][0], rows[3][0]])
     assert rows[0] == [0.0]
     assert bits(peak) == bits(_peak_from_rows(rows[2], rows[3], span))
+
+
+@settings(max_examples=600, deadline=None)
+@given(s0=VEC, r0=VEC, p1=VEC, span=SPANS, delta=SMALL, rate0=SMALL,
+       restore=st.one_of(st.just(0.0), st.floats(min_value=0.0, max_value=0.05)))
+def test_compiled_input_cubics_are_the_plain_float_forms(s0, r0, p1, span, delta, rate0,
+                                                         restore) -> None:
+    _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, restore)
+
+
+def test_compiled_square_is_pythons_pow() -> None:
+    """Python's ``x ** 2`` is libm's ``pow(x, 2.0)``, not always ``x * x``; the kernel's squares
+    (_square with the run-time _SQUARE) are the former, on the doubles where the two differ."""
+    rng = np.random.default_rng(11)
+    xs = [*rng.uniform(-30.0, 30.0, 200000).tolist(), 1e-160, -1e-160, 1e150, -0.0, 0.0, 5e-324]
+    hard = [x for x in xs if x**2 != x * x]
+    assert len(hard) > 20  # (such doubles are common)
+    for x in hard + xs[:2000]:
+        assert bits(_square(x, _SQUARE)) == bits(x**2)
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(min_value=0, max_value=700), seed=st.integers(min_value=0, max_value=2**32 - 1),
+       zeros=st.booleans())
+def test_array_sum_is_numpys(n, seed, zeros) -> None:
+    rng = np.random.default_rng(seed)
+    a = rng.standard_normal(n) * 10.0 ** rng.integers(-12, 12, n)
+    if zeros:
+        a[rng.random(n) < 0.5] = -0.0
+    assert bits(_array_sum(a)) == bits(float(a.sum()))
+
+
+def test_array_sum_of_large_and_signed_zero_arrays() -> None:
+    rng = np.random.default_rng(3)
+    for n in (1023, 1024, 1025, 4099, 9000, 20001, 100003):
+        a = rng.standard_normal(n) * 10.0 ** rng.integers(-12, 12, n)
+        assert bits(_array_sum(a)) == bits(float(a.sum()))
+    for n in (0, 1, 7, 8, 9, 129, 300):
+        a = np.full(n, -0.0)
+        assert bits(_array_sum(a)) == bits(float(a.sum()))  # 0.0, as numpy's
+
+
+def _stability_reference(L, tension, steady, v, par, speed, mu, accel) -> float:
+    """TowModel.stability_step as it was, on numpy arrays."""
+    ref = steady
+    if accel > 0.0:
+        mass = mu * float(L.sum()) + par.item(hd.BODY_M) + max(
+            par.item(hd.BODY_CA_AX), par.item(hd.BODY_CA_CR))
+        ref = np.maximum(np.abs(tension), np.abs(steady)) + mass * accel
+    return stability_limit(L, tension, ref, v, par, speed)
+
+
+@settings(max_examples=300, deadline=None)
+@given(n=st.integers(min_value=1, max_value=160), seed=st.integers(min_value=0, max_value=2**32 - 1),
+       accel=st.one_of(st.sampled_from([0.0, -0.0, -1.0, 1e-300, 5e-324, 1e300]),
+                       st.floats(min_value=0.0, max_value=1e4)),
+       zeros=st.booleans())
+def test_compiled_stability_is_the_numpy_form(n, seed, accel, zeros) -> None:
+    rng = np.random.default_rng(seed)
+    L = rng.uniform(0.01, 5.0, n)
+    tension = rng.standard_normal(n) * 10.0 ** rng.integers(-3, 6, n)
+    steady = rng.standard_normal(n) * 10.0 ** rng.integers(-3, 6, n)
+    if zeros:
+        tension[rng.random(n) < 0.3] = -0.0
+        steady[rng.random(n) < 0.3] = -0.0
+        steady[: n // 2] = np.abs(tension[: n // 2])  # ties
+    v = rng.standard_normal((n + 1, 3))
+    par = np.abs(rng.standard_normal(hd.NPAR)) + 0.1
+    par[hd.BODY_CA_CR] = par[hd.BODY_CA_AX] if zeros else par[hd.BODY_CA_CR]
+    par[hd.PIN_BODY] = 0.0
+    speed, mu = float(rng.uniform(0.0, 3.0)), float(rng.uniform(0.01, 2.0))
+    ref = _stability_reference(L, tension, steady, v, par, speed, mu, accel)
+    assert bits(_stability_under(L, tension, steady, v, par, speed, mu, accel)) == bits(ref)
+
+
+def test_stability_step_of_a_running_model_is_the_numpy_form() -> None:
+    from tow_common.scenario import load_scenario
+    from tow_sim.tow_model import TowModel
+
+    model = TowModel.from_params(load_scenario("preliminary").params("tow_sim"))
+    sheave = model._sheave.copy()
+    for k in range(1, 30):
+        model.step(0.01 * k, sheave + np.array([0.01 * k, 0.0, 0.02 * math.sin(k)]), [0.0, 0.0, 0.0],
+                   0.001 * k, 0.1)
+        for accel in (0.0, 0.5, 30.0):
+            ref = _stability_reference(model._L, model._tension, model._steady_tension, model._v,
+                                       model._par, model._stability_speed(),
+                                       model.cfg.mass_per_length, accel)
+            assert bits(model.stability_step(accel)) == bits(ref)
 
 
 @settings(max_examples=300, deadline=None)
