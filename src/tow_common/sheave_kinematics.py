@@ -146,21 +146,42 @@ def rotation_from_quaternion(q: ArrayLike) -> Matrix:
     Raises ValueError for a quaternion of (near) zero norm or with non-finite components.
 
     The last valid quaternion's matrix is kept: one ``/ship/pose`` goes through this twice per
-    step in ``tow batch`` (``ImuToSheave`` and the sim's ``SheaveTrack``). The memo is exact: the
-    key is the quaternion's bit pattern and the function is pure, so a hit returns (a copy of)
-    the very matrix a recomputation would give; invalid input is never memoised, so it raises
-    every time.
+    step in ``tow batch`` (``ImuToSheave`` here and the sim's ``SheaveTrack`` through
+    :func:`shared_rotation_from_quaternion`). The memo is exact: the key is the quaternion's bit
+    pattern and the function is pure, so a hit returns (a copy of) the very matrix a
+    recomputation would give; invalid input is never memoised, so it raises every time.
     """
     global _last_rotation
     key = _quaternion_key(q)
     last = _last_rotation  # (one read: another thread may replace it; each tuple is consistent)
     if key is not None and last is not None and last[0] == key:
         return last[1].copy()  # a copy, as each call returns a matrix of its own
-    r0, r1, r2 = rotation_rows_from_quaternion(q)
-    R = np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
+    R = _rotation_array(q)
     if key is not None:
         _last_rotation = (key, R.copy())
     return R
+
+
+def shared_rotation_from_quaternion(q: ArrayLike) -> Matrix:
+    """:func:`rotation_from_quaternion` for a caller that only reads the matrix and does not keep
+    it: the same values (the same memo, the same computation), but a memoised matrix is handed
+    out itself, not copied (the sim's ``SheaveTrack`` reads it once per pose). The caller must
+    not change it: :func:`rotation_from_quaternion` copies from it."""
+    global _last_rotation
+    key = _quaternion_key(q)
+    last = _last_rotation
+    if key is not None and last is not None and last[0] == key:
+        return last[1]
+    R = _rotation_array(q)
+    if key is not None:
+        _last_rotation = (key, R)
+    return R
+
+
+def _rotation_array(q: ArrayLike) -> Matrix:
+    """The (3, 3) array of :func:`rotation_rows_from_quaternion` (ValueError as it raises)."""
+    r0, r1, r2 = rotation_rows_from_quaternion(q)
+    return np.array((*r0, *r1, *r2)).reshape(3, 3)  # (a flat tuple converts faster than rows)
 
 
 def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:
@@ -177,18 +198,21 @@ def rotation_rows_from_quaternion(q: ArrayLike) -> Rows:
 def _quat(q: ArrayLike) -> tuple[float, float, float, float]:
     """The unit quaternion of ``q`` (x, y, z, w), in plain floats (this runs for every sample)."""
     if isinstance(q, (tuple, list)) and len(q) == 4:
-        comps = [float(c) for c in q]
+        x, y, z, w = q
+        if not (type(x) is float and type(y) is float and type(z) is float and type(w) is float):
+            x, y, z, w = float(x), float(y), float(z), float(w)  # (float() of a float is itself)
     else:
         arr = np.asarray(q, dtype=float).reshape(-1)
         if arr.shape != (4,):
             raise ValueError(f"quaternion must have 4 components (x, y, z, w), got shape {np.shape(q)}")
-        comps = arr.tolist()
-    if not all(map(math.isfinite, comps)):
-        raise ValueError(f"quaternion has non-finite components: {comps}")
-    norm = math.sqrt(sum([c * c for c in comps]))
+        x, y, z, w = arr.tolist()
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z) and math.isfinite(w)):
+        raise ValueError(f"quaternion has non-finite components: {[x, y, z, w]}")
+    # sum([x * x, ...]) written out: sum starts from the int 0, and 0 + a is a for every square
+    # (never -0.0), so it is these three additions from the left
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
     if norm < 1e-9:
         raise ValueError("quaternion has zero norm")
-    x, y, z, w = comps
     return x / norm, y / norm, z / norm, w / norm
 
 

@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from tow_common.health import Health, Level
 from tow_common.scenario import get_bool, get_float, get_vector
-from tow_common.sheave_kinematics import rotation_from_quaternion
+from tow_common.sheave_kinematics import shared_rotation_from_quaternion
 from tow_common.stream_sync import STAMP_TOLERANCE_S
 from tow_sim.build_up import built_up
 
@@ -187,7 +187,8 @@ class SheaveTrack:
 
     offset: Vector
     _stamps: list[float] = field(default_factory=list)
-    _disp: list[Vector] = field(default_factory=list)
+    #: the last two displacements, m, as (x, y, z) plain floats
+    _disp: list[tuple[float, float, float]] = field(default_factory=list)
 
     @staticmethod
     def with_offset(offset: tuple[float, float, float]) -> SheaveTrack:
@@ -196,16 +197,16 @@ class SheaveTrack:
     def update(self, stamp: float, position: Vector, quaternion: Vector) -> Health | None:
         """Take a pose (CG displacement m, quaternion x,y,z,w); a Health if it is refused."""
         pos = np.asarray(position, dtype=float)
-        if (pos.shape != (3,) or not all(map(math.isfinite, pos.tolist()))
-                or not math.isfinite(stamp)):
+        p = pos.tolist()
+        if pos.shape != (3,) or not all(map(math.isfinite, p)) or not math.isfinite(stamp):
             return Health(
                 "ship pose",
                 Level.WARN,
-                f"{SHIP_POSE}: refused pose.position {pos.tolist()} (not finite); holding the sheave",
+                f"{SHIP_POSE}: refused pose.position {p} (not finite); holding the sheave",
                 {"stamp": f"{stamp:.3f}"},
             )
         try:
-            R = rotation_from_quaternion(quaternion)
+            R = shared_rotation_from_quaternion(quaternion)  # (read here, never changed)
         except ValueError as exc:
             return Health(
                 "ship pose",
@@ -215,9 +216,13 @@ class SheaveTrack:
             )
         if self._stamps and stamp <= self._stamps[-1]:
             return None  # duplicate or out of order: the newer one is kept
-        disp = pos + R @ self.offset - self.offset
+        # d = pos + R @ offset - offset: the product stays numpy's (BLAS), the sum and difference
+        # are elementwise, so component by component on plain floats they are its very values
+        rx, ry, rz = (R @ self.offset).tolist()
+        ox, oy, oz = self.offset.tolist()
+        px, py, pz = p
         self._stamps = [*self._stamps[-1:], stamp]
-        self._disp = [*self._disp[-1:], disp]
+        self._disp = [*self._disp[-1:], (px + rx - ox, py + ry - oy, pz + rz - oz)]
         return None
 
     @property
@@ -226,7 +231,7 @@ class SheaveTrack:
 
     def displacement(self) -> Vector:
         """Latest tow-point displacement from nominal, m (zero before the first pose)."""
-        return self._disp[-1].copy() if self._disp else np.zeros(3)
+        return np.array(self._disp[-1]) if self._disp else np.zeros(3)
 
     def state(self, fresh: bool = True) -> tuple[Vector, Vector]:
         """Absolute sheave position ``offset + d`` m and velocity m/s for the next step.
@@ -243,15 +248,16 @@ class SheaveTrack:
         component (each element of a numpy add, subtract or divide is the one IEEE operation on
         those two floats, so these are its very values)."""
         ox, oy, oz = self.offset.tolist()
-        if self._disp:
-            dx, dy, dz = self._disp[-1].tolist()
+        disp = self._disp
+        if disp:
+            dx, dy, dz = disp[-1]
             position = (ox + dx, oy + dy, oz + dz)
         else:  # offset + zeros(3): x + 0.0 is x but for -0.0, whose sum is +0.0 (as numpy's)
             position = (ox + 0.0, oy + 0.0, oz + 0.0)
         if not fresh or len(self._stamps) < 2:
             return position, (0.0, 0.0, 0.0)
         dt = self._stamps[1] - self._stamps[0]
-        (ax, ay, az), (bx, by, bz) = self._disp[0].tolist(), self._disp[1].tolist()
+        (ax, ay, az), (bx, by, bz) = disp
         return position, ((bx - ax) / dt, (by - ay) / dt, (bz - az) / dt)
 
 

@@ -205,3 +205,36 @@ def test_rotation_memo_is_exact_and_returns_own_matrices() -> None:
         for _ in range(2):
             with pytest.raises(ValueError):
                 sk.rotation_from_quaternion(bad)
+
+
+def _quat_before(q: list[float]) -> tuple[float, float, float, float]:
+    """sk._quat as it was (list comprehension of float(), sum() of the squares), for a list."""
+    comps = [float(c) for c in q]
+    if not all(map(math.isfinite, comps)):
+        raise ValueError(f"quaternion has non-finite components: {comps}")
+    norm = math.sqrt(sum([c * c for c in comps]))
+    if norm < 1e-9:
+        raise ValueError("quaternion has zero norm")
+    x, y, z, w = comps
+    return x / norm, y / norm, z / norm, w / norm
+
+
+def test_quat_is_the_summed_form_bit_for_bit() -> None:
+    """_quat's norm written as three additions is sum()'s (which starts from the int 0), and the
+    float() it skips for floats is the identity: the same unit quaternion, bit for bit."""
+    rng = np.random.default_rng(5)
+    awkward = [0.0, -0.0, 5e-324, -1e-310, 1e-160, 1e150, -1e154, 1.0, -1.0]
+    quats = rng.standard_normal((20000, 4)) * 10.0 ** rng.integers(-5, 5, (20000, 1))
+    cases = [q.tolist() for q in quats] + [list(rng.choice(awkward, 4)) for _ in range(2000)]
+    cases += [[1, 0, 0, 0], [np.float64(0.1), 0.2, 0.3, 0.9], (0.0, -0.0, 0.6, 0.8)]
+    for q in cases:
+        try:
+            ref = _quat_before(list(q))
+        except (ValueError, OverflowError) as exc:
+            with pytest.raises(type(exc)):
+                sk._quat(q)
+            continue
+        got = sk._quat(q)
+        assert np.array(got).tobytes() == np.array(ref).tobytes()
+        assert all(type(c) is float for c in got)
+        assert np.array(sk._quat(np.array(q, dtype=float))).tobytes() == np.array(ref).tobytes()

@@ -204,7 +204,7 @@ def test_stability_step_of_a_running_model_is_the_numpy_form() -> None:
 def test_sheave_track_state_floats_are_the_array_arithmetic(offset, d0, d1, gap, fresh, poses) -> None:
     track = SheaveTrack.with_offset((offset[0], offset[1], offset[2]))
     disp = [np.array(d0), np.array(d1)][:poses]
-    track._disp = disp
+    track._disp = [tuple(d0), tuple(d1)][:poses]  # (the track keeps them as plain floats)
     track._stamps = [0.0, gap][:poses]
     position, velocity = track.state_floats(fresh)
     # the numpy form state() had before the float path
@@ -225,3 +225,46 @@ def test_signed_zero_offset_without_a_pose() -> None:
     position, _ = track.state_floats()
     assert bits(position) == (track.offset + np.zeros(3)).tobytes()
     assert all(math.copysign(1.0, p) == 1.0 for p in position)
+
+
+QUATS = st.lists(st.one_of(st.floats(min_value=-1.0, max_value=1.0), st.sampled_from([0.0, -0.0])),
+                 min_size=4, max_size=4).filter(lambda q: math.sqrt(sum(c * c for c in q)) > 1e-3)
+POSITIONS = st.lists(st.one_of(FLOATS, st.sampled_from([0.0, -0.0, 1e-300, -5e-324, 1e300])),
+                     min_size=3, max_size=3)
+
+
+@settings(max_examples=400, deadline=None)
+@given(offset=VEC, positions=st.lists(POSITIONS, min_size=1, max_size=3),
+       quats=st.lists(QUATS, min_size=3, max_size=3))
+def test_sheave_track_update_is_the_array_expression(offset, positions, quats) -> None:
+    """SheaveTrack keeps ``pos + R @ offset - offset`` as plain floats: the numpy expression's
+    bits (the product numpy's own), whatever the memo of the rotation held before."""
+    from tow_common import sheave_kinematics as sk
+
+    track = SheaveTrack.with_offset((offset[0], offset[1], offset[2]))
+    refs = []
+    for k, (pos, q) in enumerate(zip(positions, quats, strict=False)):
+        if k % 2:  # the memo filled by the public function first (as ImuToSheave does in tow batch)
+            sk.rotation_from_quaternion(list(q))
+        assert track.update(0.01 * k, np.array(pos), np.array(q)) is None
+        R = sk.rotation_rows_from_quaternion(q)
+        R = np.array((*R[0], *R[1], *R[2])).reshape(3, 3)
+        refs.append(np.array(pos) + R @ track.offset - track.offset)
+        assert track.displacement().tobytes() == refs[-1].tobytes()
+    position, velocity = track.state(True)
+    assert position.tobytes() == (track.offset + refs[-1]).tobytes()
+    if len(refs) >= 2:
+        gap = 0.01 * (len(refs) - 1) - 0.01 * (len(refs) - 2)
+        assert velocity.tobytes() == ((refs[-1] - refs[-2]) / gap).tobytes()
+
+
+def test_shared_rotation_is_the_memo_read_only() -> None:
+    from tow_common import sheave_kinematics as sk
+
+    q = [0.1, -0.2, 0.3, 0.9]
+    own = sk.rotation_from_quaternion(q)
+    shared = sk.shared_rotation_from_quaternion(np.array(q))
+    assert shared.tobytes() == own.tobytes()
+    assert sk.rotation_from_quaternion(q) is not shared  # the public function still copies
+    fresh = sk.shared_rotation_from_quaternion([0.3, 0.1, -0.2, 0.9])  # a miss, then memoised
+    assert fresh.tobytes() == sk.rotation_from_quaternion([0.3, 0.1, -0.2, 0.9]).tobytes()
