@@ -451,15 +451,23 @@ class SimLoop:
         events, self._events = self._events, []
         if self.failure is not None:
             return StepOutputs(t, None, None, None, None, events)
-        body = np.array(self.model.body_position, dtype=float)  # (np.array: always a copy)
-        vel = np.array(self.model.body_velocity, dtype=float)
-        top_angle = float(self.model.top_angle)
+        model = self.model
+        readouts = getattr(model, "readouts", None)  # the four in one call (TowModel.readouts)
+        if readouts is not None:  # new float64 arrays and floats, as the properties give them
+            body, vel, top_angle, tension = readouts()
+        else:
+            body = np.array(model.body_position, dtype=float)  # (np.array: always a copy)
+            vel = np.array(model.body_velocity, dtype=float)
+            top_angle = float(model.top_angle)
+            tension = None
         angle = self.sensor.measure(t, top_angle)
         cable = None
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:
-            cable = tow_line_marker_points(self.model.node_positions)
+            cable = tow_line_marker_points(model.node_positions)
             self._next_cable_t = t + self.config.cable_period
-        return StepOutputs(t, body, vel, angle, cable, events, float(self.model.top_tension), top_angle)
+        if tension is None:
+            tension = float(model.top_tension)
+        return StepOutputs(t, body, vel, angle, cable, events, tension, top_angle)
 
     def pending_events(self) -> list[Health]:
         """Diagnostics raised since the last :meth:`outputs` (and clears them)."""

@@ -459,6 +459,18 @@ def _build_up_hint(model: TowModel, motion: Any, offset: np.ndarray, build_up: f
             "line or a smaller sea)")
 
 
+def _top_tension(top: list[float], second: list[float], load: list[float], mean: float) -> float:
+    """:attr:`TowModel.top_tension` (N) from node 0 and node 1 (m), the loads on node 0 (N) and
+    the first link's mean tension (N)."""
+    # component by component on plain floats: the same operations, in the same order, as a
+    # loop over the three (and the same sum() of the three squares), without its iterators
+    (ax, ay, az), (bx, by, bz) = top, second
+    fx, fy, fz = load
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    k = mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+    return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
+
+
 class TowModel:
     """Lumped-mass cable from the sheave to the towed body; see the module docstring."""
 
@@ -625,19 +637,23 @@ class TowModel:
         half the first link's weight, buoyancy and drag). ``T_0`` is the mean over the last
         :meth:`step` (its constraint impulse / duration), so the inertia of the line and body
         under the tow point's motion is in it; it refers to mid-step."""
-        # component by component on plain floats: the same operations, in the same order, as a
-        # loop over the three (and the same sum() of the three squares), without its iterators
-        (ax, ay, az), (bx, by, bz) = self._x[:2].tolist()
-        fx, fy, fz = self._F[0].tolist()
-        dx, dy, dz = bx - ax, by - ay, bz - az
-        k = self._top_mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
-        return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
+        top, second = self._x[:2].tolist()
+        return _top_tension(top, second, self._F[0].tolist(), self._top_mean)
 
     @property
     def top_angle(self) -> float:
         """Tow-line angle at the sheave below horizontal, going aft, rad (x-z plane)."""
         x0, x1 = self._x[:2].tolist()
         return math.atan2(x0[2] - x1[2], x0[0] - x1[0])
+
+    def readouts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
+        """``(body_position, body_velocity, top_angle, top_tension)`` (m, m/s, rad, N): the four
+        properties a lockstep step publishes, in one call (the first two nodes read once): new
+        arrays and the very floats the properties give."""
+        top, second = self._x[:2].tolist()
+        angle = math.atan2(top[2] - second[2], top[0] - second[0])  # top_angle's
+        tension = _top_tension(top, second, self._F[0].tolist(), self._top_mean)
+        return self._x[-1].copy(), self._v[-1].copy(), angle, tension
 
     @property
     def flow_speed(self) -> float:

@@ -268,3 +268,57 @@ def test_shared_rotation_is_the_memo_read_only() -> None:
     assert sk.rotation_from_quaternion(q) is not shared  # the public function still copies
     fresh = sk.shared_rotation_from_quaternion([0.3, 0.1, -0.2, 0.9])  # a miss, then memoised
     assert fresh.tobytes() == sk.rotation_from_quaternion([0.3, 0.1, -0.2, 0.9]).tobytes()
+
+
+def _top_tension_before(model) -> float:
+    """TowModel.top_tension as the property computed it before _top_tension (verbatim)."""
+    (ax, ay, az), (bx, by, bz) = model._x[:2].tolist()
+    fx, fy, fz = model._F[0].tolist()
+    dx, dy, dz = bx - ax, by - ay, bz - az
+    k = model._top_mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
+    return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
+
+
+def test_readouts_are_the_properties_and_outputs_the_fallbacks() -> None:
+    """TowModel.readouts gives the four properties' values (new arrays), and SimLoop.outputs
+    publishes the same with it as through the properties of a model without it."""
+    from tow_common.scenario import load_scenario
+    from tow_sim.angle_sensor import AngleSensor
+    from tow_sim.lockstep import SimLoop, SimNodeConfig
+    from tow_sim.tow_model import SimulationBlowUp, TowModel
+
+    class PropertiesOnly:  # the model through its properties alone
+        def __init__(self, model: TowModel) -> None:
+            self._m = model
+
+        def __getattr__(self, name: str):
+            if name == "readouts":
+                raise AttributeError(name)
+            return getattr(self._m, name)
+
+    params = load_scenario("preliminary").params("tow_sim")
+    loops = [SimLoop(TowModel.from_params(params), AngleSensor.from_params(params),
+                     SimNodeConfig.from_params(params), SimulationBlowUp) for _ in range(2)]
+    loops[1].model = PropertiesOnly(loops[1].model)
+    for k in range(40):
+        outs = []
+        for loop in loops:
+            loop.on_pose(loop.t, np.array([0.01 * k, 0.0, 0.02 * math.sin(k)]),
+                         np.array([0.0, 0.01 * math.cos(k), 0.0, 1.0]))
+            outs.append(loop.outputs())
+            loop.on_winch(loop.t, 0.001 * k, 0.1)
+        model = loops[0].model
+        body, vel, angle, tension = model.readouts()
+        assert body.tobytes() == model.body_position.tobytes()
+        assert vel.tobytes() == model.body_velocity.tobytes()
+        body[0] = vel[0] = math.inf  # new arrays: the model's state is not theirs
+        assert math.isfinite(model.body_position[0]) and math.isfinite(model.body_velocity[0])
+        assert bits(angle) == bits(model.top_angle)
+        assert bits(tension) == bits(model.top_tension) == bits(_top_tension_before(model))
+        a, b = outs
+        assert a.body_position.tobytes() == b.body_position.tobytes()
+        assert a.body_velocity.tobytes() == b.body_velocity.tobytes()
+        assert bits([a.top_angle, a.tension, a.t]) == bits([b.top_angle, b.tension, b.t])
+        assert a.angle == b.angle and a.cable == b.cable
+        for loop in loops:
+            assert loop.step()
