@@ -188,9 +188,11 @@ def _square(x: float, two: float) -> float:
 @numba.njit(cache=True, error_model="numpy")
 def _input_cubics(
     s0: np.ndarray, r0: np.ndarray, px: float, py: float, pz: float, span: float, delta: float,
-    rate0: float, restore: float, two: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float]:
-    """The step's input cubics (module docstring): ``(S, Q, p1, rate1, accel)``.
+    rate0: float, restore: float, two: float, S: np.ndarray, Q: np.ndarray, p1: np.ndarray,
+    rate1: np.ndarray,
+) -> float:
+    """The step's input cubics (module docstring), written into ``S``, ``Q``, ``p1`` and
+    ``rate1`` (none of them ``s0`` or ``r0``); returns ``accel``.
 
     ``S`` (4, 3) the tow point's rows ``c0..c3`` (m) from its start ``s0`` and rate ``r0`` (m/s)
     to the target ``p1 = (px, py, pz)`` (m) with the end rate ``rate1 = (p1 - s0) / span``
@@ -205,11 +207,9 @@ def _input_cubics(
     x1 + ...`` from the left, so the norms are sums started at ``0.0``; ``max(a, b)`` is ``b if b
     > a else a``; the squares of the end norms go through ``pow(x, two)`` (:data:`_SQUARE`).
     One compiled call instead of the Python arithmetic and four small arrays (it runs every
-    lockstep step). Unlike Python's ``**``, an overflowing square gives inf, not OverflowError
+    lockstep step); the arrays are the caller's (a compiled function's new arrays cost more to
+    hand back than the arithmetic). Unlike Python's ``**``, an overflowing square gives inf, not OverflowError
     (a tow point 1e154 m away)."""
-    S = np.empty((4, 3))
-    p1 = np.empty(3)
-    rate1 = np.empty(3)
     p1[0] = px
     p1[1] = py
     p1[2] = pz
@@ -242,12 +242,11 @@ def _input_cubics(
     first = 2.0 * math.sqrt(0.0 + c2 * c2)
     last = math.sqrt(0.0 + _square(2.0 * c2 + 6.0 * c3, two))
     peak_q = (last if last > first else first) / (span * span)
-    Q = np.empty(4)
     Q[0] = 0.0
     Q[1] = u + restore  # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
     Q[2] = c2
     Q[3] = c3
-    return S, Q, p1, rate1, peak_s + peak_q
+    return peak_s + peak_q
 
 
 #: Most elements :func:`_pairwise_block` sums itself (numpy's PW_BLOCKSIZE).
@@ -358,14 +357,16 @@ def _stability_under(
 @numba.njit(cache=True, error_model="numpy")
 def _step_plan(
     s0: np.ndarray, r0: np.ndarray, px: float, py: float, pz: float, span: float, delta: float,
-    rate0: float, restore: float, two: float, L: np.ndarray, tension: np.ndarray,
-    steady: np.ndarray, v: np.ndarray, par: np.ndarray, speed: float, mu: float,
-) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, float, float]:
-    """:func:`_input_cubics` and :func:`_stability_under` at its ``accel`` in one call:
-    ``(S, Q, p1, rate1, accel, limit)`` (what :meth:`TowModel.step` needs before integrating)."""
-    S, Q, p1, rate1, accel = _input_cubics(s0, r0, px, py, pz, span, delta, rate0, restore, two)
+    rate0: float, restore: float, two: float, S: np.ndarray, Q: np.ndarray, p1: np.ndarray,
+    rate1: np.ndarray, L: np.ndarray, tension: np.ndarray, steady: np.ndarray, v: np.ndarray,
+    par: np.ndarray, speed: float, mu: float,
+) -> tuple[float, float]:
+    """:func:`_input_cubics` (into ``S``, ``Q``, ``p1``, ``rate1``) and :func:`_stability_under`
+    at its ``accel`` in one call: ``(accel, limit)`` (what :meth:`TowModel.step` needs before
+    integrating)."""
+    accel = _input_cubics(s0, r0, px, py, pz, span, delta, rate0, restore, two, S, Q, p1, rate1)
     limit = _stability_under(L, tension, steady, v, par, speed, mu, accel)
-    return S, Q, p1, rate1, accel, limit
+    return accel, limit
 
 
 #: The last static solution in this process: (its inputs' shapes and bytes, node positions,
@@ -499,6 +500,8 @@ class TowModel:
         self._tension = np.zeros(n)
         self._steady: SteadyTow | None = None
         self._zeros: dict[int, np.ndarray] = {}  # _zero_noise's
+        self._S = np.empty((4, 3))  # the step's tow point cubic, m (_step_plan writes it)
+        self._Q = np.empty(4)  # the step's payout cubic, m
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
         self.settle()
@@ -928,10 +931,13 @@ class TowModel:
         # step's input accelerations add to the tensions now: one compiled call (_step_plan: the
         # same operations as _hermite_floats, _peak_from_rows and stability_step's arrays)
         cfg = self.cfg
-        S, Q, p1, rate1, accel, limit = _step_plan(
+        # S and Q: the model's, rewritten each step (the integrator only reads them, during the
+        # step); p1 and rate1: new, they become the sheave's state
+        S, Q, p1, rate1 = self._S, self._Q, np.empty(3), np.empty(3)
+        accel, limit = _step_plan(
             self._sheave, self._sheave_rate, px, py, pz, span, delta, self._payout_rate_dq,
-            restore, _SQUARE, self._L, self._tension, self._steady_tension, self._v, self._par,
-            self._stability_speed(), cfg.mass_per_length)
+            restore, _SQUARE, S, Q, p1, rate1, self._L, self._tension, self._steady_tension,
+            self._v, self._par, self._stability_speed(), cfg.mass_per_length)
         dt_max = min(cfg.dt, cfg.stability_safety * limit)
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         if nsteps > MAX_SUBSTEPS:

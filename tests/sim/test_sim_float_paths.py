@@ -77,11 +77,11 @@ def _plan_reference(s0, r0, p1, span, delta, rate0, restore):
 
 def _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, restore) -> None:
     ref = _plan_reference(s0, r0, p1, span, delta, rate0, restore)
-    got = _input_cubics(np.array(s0), np.array(r0), *p1, span, delta, rate0, restore, _SQUARE)
-    for r, g in zip(ref, got, strict=True):
+    out = [np.full((4, 3), np.nan), np.full(4, np.nan), np.full(3, np.nan), np.full(3, np.nan)]
+    accel = _input_cubics(np.array(s0), np.array(r0), *p1, span, delta, rate0, restore, _SQUARE,
+                          *out)
+    for r, g in zip(ref, [*out, accel], strict=True):
         assert bits(g) == bits(r)
-    for g in got[:4]:  # what integrate is compiled for
-        assert g.dtype == np.float64 and g.flags.c_contiguous and g.flags.writeable
 
 
 @settings(max_examples=400, deadline=None)
