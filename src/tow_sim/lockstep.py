@@ -300,9 +300,25 @@ class PayoutGuard:
 
     def extrapolate(self, delta: float) -> float:
         """The last valid payout moved by ``delta`` m, kept within the limits (m)."""
-        lo = max(self.limits[0], -self.max_payout, self.min_cable_length - self.cable_length)
-        hi = min(self.limits[1], self.max_payout)
-        return min(max(self.payout + delta, lo), hi)
+        # max(a, b, c) and min(a, b) written out (this runs every step): the builtins keep the
+        # first extreme, replacing it only by a later item that compares > (max) or < (min),
+        # which is what these tests do, in the same order (NaN included)
+        low, high = self.limits
+        lo = low
+        b = -self.max_payout
+        if b > lo:
+            lo = b
+        c = self.min_cable_length - self.cable_length
+        if c > lo:
+            lo = c
+        hi = high
+        b = self.max_payout
+        if b < hi:
+            hi = b
+        value = self.payout + delta
+        if lo > value:  # min(max(value, lo), hi)
+            value = lo
+        return hi if hi < value else value
 
     def update(self, payout: float, rate: float) -> Health | None:
         """Accept the value or keep the last valid one; a Health naming the refused value."""
@@ -508,9 +524,10 @@ class SimLoop:
         if stale:
             self.stale_steps += 1
             self._events.append(stale_health(self.t, stale, waited))
-        (px, py, pz), vel = self.track.state_floats(fresh=SHIP_POSE not in stale)
-        t_next = step_time(self.k + 1, self.config.step_period)
-        span = t_next - self.t
+        (px, py, pz), vel = self.track.state_floats(SHIP_POSE not in stale)
+        k, period = self.k, self.config.step_period
+        t_next = (k + 1) * period  # step_time(k + 1), and self.t's k * period, written out
+        span = t_next - k * period
         vx, vy, vz = vel
         # tow point at t_{k+1}: position + velocity * span, elementwise (state_floats: the same
         # IEEE operations as on the arrays); handed to the model as three floats each (it takes

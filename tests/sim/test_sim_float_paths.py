@@ -322,3 +322,20 @@ def test_readouts_are_the_properties_and_outputs_the_fallbacks() -> None:
         assert a.angle == b.angle and a.cable == b.cable
         for loop in loops:
             assert loop.step()
+
+
+ANY = st.one_of(st.floats(allow_nan=True, allow_infinity=True),
+                st.sampled_from([0.0, -0.0, math.inf, -math.inf, math.nan, 1e-300]))
+
+
+@settings(max_examples=1000, deadline=None)
+@given(low=ANY, high=ANY, max_payout=ANY, min_length=ANY, length=ANY, payout=ANY, delta=ANY)
+def test_payout_extrapolate_is_the_min_max_form(low, high, max_payout, min_length, length, payout,
+                                                delta) -> None:
+    from tow_sim.lockstep import PayoutGuard
+
+    guard = PayoutGuard(max_payout, length, min_length, (low, high), payout, 0.0)
+    lo = max(guard.limits[0], -guard.max_payout, guard.min_cable_length - guard.cable_length)
+    hi = min(guard.limits[1], guard.max_payout)
+    ref = min(max(guard.payout + delta, lo), hi)  # the expression before it was written out
+    assert bits(guard.extrapolate(delta)) == bits(ref)
