@@ -472,6 +472,36 @@ def _top_tension(top: list[float], second: list[float], load: list[float], mean:
     return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
 
 
+@numba.njit(cache=True, error_model="numpy")
+def _overflows(v: float, square: float) -> bool:
+    """True when Python's ``v ** 2`` raises OverflowError: ``v`` finite, its square inf."""
+    return square == math.inf and abs(v) != math.inf
+
+
+@numba.njit(cache=True, error_model="numpy")
+def _top_tension_compiled(x: np.ndarray, F: np.ndarray, mean: float, two: float) -> float:
+    """:func:`_top_tension` of nodes ``x[0]``, ``x[1]`` (m), loads ``F[0]`` (N) and the mean
+    tension (N), compiled: the same IEEE operations in the same order (the squares through
+    libm's ``pow`` with the run-time exponent ``two``, :data:`_SQUARE`; ``sum`` of the list
+    from 0.0). NaN where Python raises (coincident nodes: ZeroDivisionError; a finite value
+    whose square overflows: OverflowError); a caller goes to :func:`_top_tension` for any
+    result that is not finite, which then raises or gives the very same value."""
+    ax, ay, az = x[0, 0], x[0, 1], x[0, 2]
+    dx, dy, dz = x[1, 0] - ax, x[1, 1] - ay, x[1, 2] - az
+    sx, sy, sz = _square(dx, two), _square(dy, two), _square(dz, two)
+    if _overflows(dx, sx) or _overflows(dy, sy) or _overflows(dz, sz):
+        return math.nan
+    root = math.sqrt(sx + sy + sz)
+    if root == 0.0:
+        return math.nan
+    k = mean / root
+    ex, ey, ez = k * dx + F[0, 0], k * dy + F[0, 1], k * dz + F[0, 2]
+    tx, ty, tz = _square(ex, two), _square(ey, two), _square(ez, two)
+    if _overflows(ex, tx) or _overflows(ey, ty) or _overflows(ez, tz):
+        return math.nan
+    return math.sqrt(0.0 + tx + ty + tz)
+
+
 class TowModel:
     """Lumped-mass cable from the sheave to the towed body; see the module docstring."""
 
@@ -653,10 +683,13 @@ class TowModel:
         """``(body_position, body_velocity, top_angle, top_tension)`` (m, m/s, rad, N): the four
         properties a lockstep step publishes, in one call (the first two nodes read once): new
         arrays and the very floats the properties give."""
-        top, second = self._x[:2].tolist()
+        x = self._x
+        top, second = x[:2].tolist()
         angle = math.atan2(top[2] - second[2], top[0] - second[0])  # top_angle's
-        tension = _top_tension(top, second, self._F[0].tolist(), self._top_mean)
-        return self._x[-1].copy(), self._v[-1].copy(), angle, tension
+        tension = _top_tension_compiled(x, self._F, self._top_mean, _SQUARE)
+        if not math.isfinite(tension):  # (as the property raises or gives it)
+            tension = _top_tension(top, second, self._F[0].tolist(), self._top_mean)
+        return x[-1].copy(), self._v[-1].copy(), angle, tension
 
     @property
     def flow_speed(self) -> float:

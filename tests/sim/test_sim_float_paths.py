@@ -339,3 +339,27 @@ def test_payout_extrapolate_is_the_min_max_form(low, high, max_payout, min_lengt
     hi = min(guard.limits[1], guard.max_payout)
     ref = min(max(guard.payout + delta, lo), hi)  # the expression before it was written out
     assert bits(guard.extrapolate(delta)) == bits(ref)
+
+
+NODE = st.one_of(st.floats(min_value=-1e3, max_value=1e3),
+                 st.sampled_from([0.0, -0.0, 1e-300, -5e-324, 1e-8, 1e150, -1e160]))
+
+
+@settings(max_examples=1500, deadline=None)
+@given(top=st.lists(NODE, min_size=3, max_size=3), second=st.lists(NODE, min_size=3, max_size=3),
+       load=st.lists(NODE, min_size=3, max_size=3), mean=NODE)
+def test_compiled_top_tension_is_the_float_form(top, second, load, mean) -> None:
+    """Bit for bit where it is finite; where it is not, readouts goes to the float form, which
+    gives or raises what the property did (this checks the kernel never hides one of those)."""
+    from tow_sim.tow_model import _top_tension, _top_tension_compiled
+
+    x = np.array([top, second, [0.0, 0.0, 0.0]])
+    F = np.array([load, [0.0, 0.0, 0.0]])
+    got = _top_tension_compiled(x, F, mean, _SQUARE)
+    try:
+        ref = _top_tension(top, second, load, mean)
+    except (ZeroDivisionError, OverflowError):
+        assert not math.isfinite(got)
+        return
+    if math.isfinite(got):
+        assert bits(got) == bits(ref)
