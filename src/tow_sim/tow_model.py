@@ -186,6 +186,12 @@ def _square(x: float, two: float) -> float:
 
 
 @numba.njit(cache=True, error_model="numpy")
+def _overflows(v: float, square: float) -> bool:
+    """True when Python's ``v ** 2`` raises OverflowError: ``v`` finite, its square inf."""
+    return square == math.inf and abs(v) != math.inf
+
+
+@numba.njit(cache=True, error_model="numpy")
 def _input_cubics(
     s0: np.ndarray, r0: np.ndarray, px: float, py: float, pz: float, span: float, delta: float,
     rate0: float, restore: float, two: float, S: np.ndarray, Q: np.ndarray, p1: np.ndarray,
@@ -208,8 +214,9 @@ def _input_cubics(
     > a else a``; the squares of the end norms go through ``pow(x, two)`` (:data:`_SQUARE`).
     One compiled call instead of the Python arithmetic and four small arrays (it runs every
     lockstep step); the arrays are the caller's (a compiled function's new arrays cost more to
-    hand back than the arithmetic). Unlike Python's ``**``, an overflowing square gives inf, not OverflowError
-    (a tow point 1e154 m away)."""
+    hand back than the arithmetic). -1.0 (never an acceleration) where Python's ``**`` raised
+    OverflowError (a finite value whose square overflows: a tow point some 1e153 m away); the
+    step raises it then."""
     p1[0] = px
     p1[1] = py
     p1[2] = pz
@@ -225,7 +232,11 @@ def _input_cubics(
         e = 3.0 * d - 2.0 * u - w
         f = -2.0 * d + u + w
         start += e * e
-        end += _square(2.0 * e + 6.0 * f, two)
+        g = 2.0 * e + 6.0 * f
+        square = _square(g, two)
+        if _overflows(g, square):
+            return -1.0  # (Python's ** raised OverflowError here)
+        end += square
         S[0, k] = a
         S[1, k] = u
         S[2, k] = e
@@ -240,7 +251,11 @@ def _input_cubics(
     c2 = 3.0 * delta - 2.0 * u - w
     c3 = -2.0 * delta + u + w
     first = 2.0 * math.sqrt(0.0 + c2 * c2)
-    last = math.sqrt(0.0 + _square(2.0 * c2 + 6.0 * c3, two))
+    g = 2.0 * c2 + 6.0 * c3
+    square = _square(g, two)
+    if _overflows(g, square):
+        return -1.0
+    last = math.sqrt(0.0 + square)
     peak_q = (last if last > first else first) / (span * span)
     Q[0] = 0.0
     Q[1] = u + restore  # c1 plus the merge's pay-back, linear (at most RESTORE_RATE)
@@ -470,12 +485,6 @@ def _top_tension(top: list[float], second: list[float], load: list[float], mean:
     dx, dy, dz = bx - ax, by - ay, bz - az
     k = mean / math.sqrt(dx ** 2 + dy ** 2 + dz ** 2)
     return math.sqrt(sum([(k * dx + fx) ** 2, (k * dy + fy) ** 2, (k * dz + fz) ** 2]))
-
-
-@numba.njit(cache=True, error_model="numpy")
-def _overflows(v: float, square: float) -> bool:
-    """True when Python's ``v ** 2`` raises OverflowError: ``v`` finite, its square inf."""
-    return square == math.inf and abs(v) != math.inf
 
 
 @numba.njit(cache=True, error_model="numpy")
@@ -971,6 +980,8 @@ class TowModel:
             self._sheave, self._sheave_rate, px, py, pz, span, delta, self._payout_rate_dq,
             restore, _SQUARE, S, Q, p1, rate1, self._L, self._tension, self._steady_tension,
             self._v, self._par, self._stability_speed(), cfg.mass_per_length)
+        if accel < 0.0:  # a square too large for a float, as Python's ** said it
+            raise OverflowError(34, "Numerical result out of range")
         dt_max = min(cfg.dt, cfg.stability_safety * limit)
         nsteps = max(1, math.ceil(span / dt_max - 1e-9))
         if nsteps > MAX_SUBSTEPS:

@@ -76,10 +76,15 @@ def _plan_reference(s0, r0, p1, span, delta, rate0, restore):
 
 
 def _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, restore) -> None:
-    ref = _plan_reference(s0, r0, p1, span, delta, rate0, restore)
     out = [np.full((4, 3), np.nan), np.full(4, np.nan), np.full(3, np.nan), np.full(3, np.nan)]
     accel = _input_cubics(np.array(s0), np.array(r0), *p1, span, delta, rate0, restore, _SQUARE,
                           *out)
+    try:
+        ref = _plan_reference(s0, r0, p1, span, delta, rate0, restore)
+    except OverflowError:  # Python's ** of a finite value too large: the kernel says -1.0
+        assert accel == -1.0
+        return
+    assert not accel < 0.0
     for r, g in zip(ref, [*out, accel], strict=True):
         assert bits(g) == bits(r)
 
@@ -115,6 +120,17 @@ def test_payout_cubic_is_hermite_floats_and_peak(start, delta, rate0, span) -> N
 def test_compiled_input_cubics_are_the_plain_float_forms(s0, r0, p1, span, delta, rate0,
                                                          restore) -> None:
     _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, restore)
+
+
+HUGE = st.one_of(SMALL, st.sampled_from([1e150, -1e153, 3e153, 1e200, -1e300, 1.7e308]))
+
+
+@settings(max_examples=600, deadline=None)
+@given(s0=st.lists(HUGE, min_size=3, max_size=3), r0=st.lists(HUGE, min_size=3, max_size=3),
+       p1=st.lists(HUGE, min_size=3, max_size=3), span=SPANS, delta=HUGE, rate0=HUGE)
+def test_compiled_input_cubics_overflow_where_python_did(s0, r0, p1, span, delta, rate0) -> None:
+    with np.errstate(all="ignore"):
+        _assert_plan_is_reference(s0, r0, p1, span, delta, rate0, 0.0)
 
 
 def test_compiled_square_is_pythons_pow() -> None:
