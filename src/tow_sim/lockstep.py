@@ -54,7 +54,7 @@ from numpy.typing import NDArray
 
 from tow_common.health import Health, Level
 from tow_common.scenario import get_bool, get_float, get_vector
-from tow_common.sheave_kinematics import rotation_from_quaternion
+from tow_common.sheave_kinematics import shared_rotation_from_quaternion
 from tow_common.stream_sync import STAMP_TOLERANCE_S
 from tow_sim.build_up import built_up
 
@@ -187,7 +187,8 @@ class SheaveTrack:
 
     offset: Vector
     _stamps: list[float] = field(default_factory=list)
-    _disp: list[Vector] = field(default_factory=list)
+    #: the last two displacements, m, as (x, y, z) plain floats
+    _disp: list[tuple[float, float, float]] = field(default_factory=list)
 
     @staticmethod
     def with_offset(offset: tuple[float, float, float]) -> SheaveTrack:
@@ -196,16 +197,16 @@ class SheaveTrack:
     def update(self, stamp: float, position: Vector, quaternion: Vector) -> Health | None:
         """Take a pose (CG displacement m, quaternion x,y,z,w); a Health if it is refused."""
         pos = np.asarray(position, dtype=float)
-        if (pos.shape != (3,) or not all(map(math.isfinite, pos.tolist()))
-                or not math.isfinite(stamp)):
+        p = pos.tolist()
+        if pos.shape != (3,) or not all(map(math.isfinite, p)) or not math.isfinite(stamp):
             return Health(
                 "ship pose",
                 Level.WARN,
-                f"{SHIP_POSE}: refused pose.position {pos.tolist()} (not finite); holding the sheave",
+                f"{SHIP_POSE}: refused pose.position {p} (not finite); holding the sheave",
                 {"stamp": f"{stamp:.3f}"},
             )
         try:
-            R = rotation_from_quaternion(quaternion)
+            R = shared_rotation_from_quaternion(quaternion)  # (read here, never changed)
         except ValueError as exc:
             return Health(
                 "ship pose",
@@ -215,9 +216,13 @@ class SheaveTrack:
             )
         if self._stamps and stamp <= self._stamps[-1]:
             return None  # duplicate or out of order: the newer one is kept
-        disp = pos + R @ self.offset - self.offset
+        # d = pos + R @ offset - offset: the product stays numpy's (BLAS), the sum and difference
+        # are elementwise, so component by component on plain floats they are its very values
+        rx, ry, rz = (R @ self.offset).tolist()
+        ox, oy, oz = self.offset.tolist()
+        px, py, pz = p
         self._stamps = [*self._stamps[-1:], stamp]
-        self._disp = [*self._disp[-1:], disp]
+        self._disp = [*self._disp[-1:], (px + rx - ox, py + ry - oy, pz + rz - oz)]
         return None
 
     @property
@@ -226,7 +231,7 @@ class SheaveTrack:
 
     def displacement(self) -> Vector:
         """Latest tow-point displacement from nominal, m (zero before the first pose)."""
-        return self._disp[-1].copy() if self._disp else np.zeros(3)
+        return np.array(self._disp[-1]) if self._disp else np.zeros(3)
 
     def state(self, fresh: bool = True) -> tuple[Vector, Vector]:
         """Absolute sheave position ``offset + d`` m and velocity m/s for the next step.
@@ -243,15 +248,16 @@ class SheaveTrack:
         component (each element of a numpy add, subtract or divide is the one IEEE operation on
         those two floats, so these are its very values)."""
         ox, oy, oz = self.offset.tolist()
-        if self._disp:
-            dx, dy, dz = self._disp[-1].tolist()
+        disp = self._disp
+        if disp:
+            dx, dy, dz = disp[-1]
             position = (ox + dx, oy + dy, oz + dz)
         else:  # offset + zeros(3): x + 0.0 is x but for -0.0, whose sum is +0.0 (as numpy's)
             position = (ox + 0.0, oy + 0.0, oz + 0.0)
         if not fresh or len(self._stamps) < 2:
             return position, (0.0, 0.0, 0.0)
         dt = self._stamps[1] - self._stamps[0]
-        (ax, ay, az), (bx, by, bz) = self._disp[0].tolist(), self._disp[1].tolist()
+        (ax, ay, az), (bx, by, bz) = disp
         return position, ((bx - ax) / dt, (by - ay) / dt, (bz - az) / dt)
 
 
@@ -294,9 +300,25 @@ class PayoutGuard:
 
     def extrapolate(self, delta: float) -> float:
         """The last valid payout moved by ``delta`` m, kept within the limits (m)."""
-        lo = max(self.limits[0], -self.max_payout, self.min_cable_length - self.cable_length)
-        hi = min(self.limits[1], self.max_payout)
-        return min(max(self.payout + delta, lo), hi)
+        # max(a, b, c) and min(a, b) written out (this runs every step): the builtins keep the
+        # first extreme, replacing it only by a later item that compares > (max) or < (min),
+        # which is what these tests do, in the same order (NaN included)
+        low, high = self.limits
+        lo = low
+        b = -self.max_payout
+        if b > lo:
+            lo = b
+        c = self.min_cable_length - self.cable_length
+        if c > lo:
+            lo = c
+        hi = high
+        b = self.max_payout
+        if b < hi:
+            hi = b
+        value = self.payout + delta
+        if lo > value:  # min(max(value, lo), hi)
+            value = lo
+        return hi if hi < value else value
 
     def update(self, payout: float, rate: float) -> Health | None:
         """Accept the value or keep the last valid one; a Health naming the refused value."""
@@ -445,15 +467,23 @@ class SimLoop:
         events, self._events = self._events, []
         if self.failure is not None:
             return StepOutputs(t, None, None, None, None, events)
-        body = np.array(self.model.body_position, dtype=float)  # (np.array: always a copy)
-        vel = np.array(self.model.body_velocity, dtype=float)
-        top_angle = float(self.model.top_angle)
+        model = self.model
+        readouts = getattr(model, "readouts", None)  # the four in one call (TowModel.readouts)
+        if readouts is not None:  # new float64 arrays and floats, as the properties give them
+            body, vel, top_angle, tension = readouts()
+        else:
+            body = np.array(model.body_position, dtype=float)  # (np.array: always a copy)
+            vel = np.array(model.body_velocity, dtype=float)
+            top_angle = float(model.top_angle)
+            tension = None
         angle = self.sensor.measure(t, top_angle)
         cable = None
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:
-            cable = tow_line_marker_points(self.model.node_positions)
+            cable = tow_line_marker_points(model.node_positions)
             self._next_cable_t = t + self.config.cable_period
-        return StepOutputs(t, body, vel, angle, cable, events, float(self.model.top_tension), top_angle)
+        if tension is None:
+            tension = float(model.top_tension)
+        return StepOutputs(t, body, vel, angle, cable, events, tension, top_angle)
 
     def pending_events(self) -> list[Health]:
         """Diagnostics raised since the last :meth:`outputs` (and clears them)."""
@@ -494,9 +524,10 @@ class SimLoop:
         if stale:
             self.stale_steps += 1
             self._events.append(stale_health(self.t, stale, waited))
-        (px, py, pz), vel = self.track.state_floats(fresh=SHIP_POSE not in stale)
-        t_next = step_time(self.k + 1, self.config.step_period)
-        span = t_next - self.t
+        (px, py, pz), vel = self.track.state_floats(SHIP_POSE not in stale)
+        k, period = self.k, self.config.step_period
+        t_next = (k + 1) * period  # step_time(k + 1), and self.t's k * period, written out
+        span = t_next - k * period
         vx, vy, vz = vel
         # tow point at t_{k+1}: position + velocity * span, elementwise (state_floats: the same
         # IEEE operations as on the arrays); handed to the model as three floats each (it takes
