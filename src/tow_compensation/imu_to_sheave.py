@@ -83,6 +83,7 @@ from tow_common.sheave_kinematics import (
     rot_z,
     rotation_from_quaternion,
     rotation_rows_from_quaternion,
+    shared_rotation_from_quaternion,
 )
 from tow_compensation.heave_estimator import (
     MAX_SPECIFIC_FORCE,
@@ -230,7 +231,7 @@ class ImuToSheave:
         bad = self._admit(stamp, fields, q, "pose.orientation")
         if bad:
             return self._reject(stamp, bad)
-        R_in = rotation_from_quaternion(q)
+        R_in = shared_rotation_from_quaternion(q)  # (read here, never kept or changed)
         ref = self._heading(stamp, R_in)
         # Rz(-heading): made once when the heading reference is a constant (modes input, fixed)
         Rh = self._rh_fixed if self._rh_fixed is not None else rot_z(-ref)
