@@ -29,6 +29,7 @@ import os
 import statistics
 import time
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -62,7 +63,7 @@ def cpu_timed_cell(cell: Callable[..., dict], *args: object) -> dict:
     return {**out, "cpu_s": time.thread_time() - cpu}
 
 
-def cluster_run(workers: int, todo: list[tuple[dict, str]]) -> dict[str, float]:
+def cluster_run(workers: int, todo: list[tuple[dict, str]]) -> dict[str, Any]:
     """Start a cluster, warm it, time the cells; figures of that run."""
     t0 = time.perf_counter()
     with connect(workers) as client:
@@ -80,7 +81,11 @@ def cluster_run(workers: int, todo: list[tuple[dict, str]]) -> dict[str, float]:
     if bad:
         raise SystemExit(f"a cell failed: {bad[0]}")
     walls = [o["wall_s"] for o in outcomes]
+    by_method: dict[str, list[float]] = {}
+    for (_, method), o in zip(todo, outcomes, strict=True):
+        by_method.setdefault(method, []).append(o["wall_s"])
     return {"workers": workers, "start_s": started, "span_s": span, "cells": len(todo),
+            "by_method": by_method,
             "per_min": 60.0 * len(todo) / span, "median_cell_s": statistics.median(walls),
             "dask_s": span * workers / len(todo) - statistics.mean(walls),
             "cpu_share": sum(o["cpu_s"] for o in outcomes) / (span * workers),
@@ -129,6 +134,9 @@ def main() -> int:
               f"{r['span_s']:.2f} s; median cell {r['median_cell_s']:.3f} s on the worker = "
               f"{DURATION / r['median_cell_s']:.0f}x real time); cluster start + warm-up "
               f"{r['start_s']:.1f} s; load {r['load_before']:.2f} -> {r['load_after']:.2f}")
+        print("    a cell on a warm worker, by method (fastest / median of the tow speeds): " + "; ".join(
+            f"{m} {min(w):.3f} / {statistics.median(w):.3f} s = {DURATION / min(w):.0f}x / "
+            f"{DURATION / statistics.median(w):.0f}x" for m, w in r["by_method"].items()))
         print(f"    Dask's own cost per cell (worker-seconds per cell minus the cells' mean wall): "
               f"{1e3 * r['dask_s']:.0f} ms; each worker got {100 * r['cpu_share']:.0f}% of a core "
               f"(CPU / wall); at a full core each: {r['cpu_per_min']:.1f} cells/min")

@@ -154,8 +154,14 @@ def connect(workers: int | None = None, scheduler: str | None = None) -> Iterato
     try:
         # the scheduler's HTTP routes always listen: on a free local port, not 8787 of all hosts;
         # no statistical profiler in the workers (it samples the cell's thread every 10 ms for a
-        # dashboard the embedded cluster does not serve: 0.81 -> 0.77 s a warm cell, measured)
-        with dask.config.set({"distributed.worker.profile.enabled": False}):
+        # dashboard the embedded cluster does not serve: 0.81 -> 0.77 s a warm cell, measured);
+        # and glibc's malloc left to its own trimming: Dask's MALLOC_TRIM_THRESHOLD_ of 64 KiB
+        # hands every freed array of the metric's 5000 points back to the kernel, to fault it in
+        # again at the next (a warm cell 0.58-0.60 -> 0.55 s, fastest of 8, three alternations)
+        spawn_env = {k: v for k, v in dask.config.get("distributed.nanny.pre-spawn-environ").items()
+                     if k != "MALLOC_TRIM_THRESHOLD_"}
+        with dask.config.set({"distributed.worker.profile.enabled": False,
+                              "distributed.nanny.pre-spawn-environ": spawn_env}):
             cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host=LOCALHOST,
                                    dashboard_address=f"{LOCALHOST}:0", worker_dashboard_address=None,
                                    silence_logs=logging.CRITICAL)
