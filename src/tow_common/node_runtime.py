@@ -23,7 +23,7 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, ClassVar
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import InputCounter, check_stamp_offset, health_name, problem
+from tow_common.input_guard import FrozenWatch, InputCounter, check_stamp_offset, health_name, problem
 from tow_common.middleware import apply_host_only
 from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import ScenarioError, get_float, load_scenario
@@ -74,6 +74,8 @@ SENSOR_TOPICS = ("/ship/imu", "/ship/pose", "/tow/angle")
 #: Defaults of ``input.max_stamp_offset`` (s) and ``input.max_rate`` (Hz).
 DEFAULT_MAX_STAMP_OFFSET = 1.0
 DEFAULT_MAX_RATE = 1000.0
+#: Default of ``input.frozen_timeout`` (s).
+DEFAULT_FROZEN_TIMEOUT = 2.0
 #: A live input processes a backlog of up to this many samples whole (their duplicated or
 #: out-of-order stamps reach the core's guard and are reported as such); a longer one is thinned.
 BACKLOG_WHOLE = 10
@@ -112,6 +114,14 @@ def input_limits(params: Mapping[str, Any]) -> tuple[float, float]:
     """``(input.max_stamp_offset s, input.max_rate Hz)`` of a node's input streams."""
     return (get_float(params, "input.max_stamp_offset", DEFAULT_MAX_STAMP_OFFSET, positive=True),
             get_float(params, "input.max_rate", DEFAULT_MAX_RATE, positive=True))
+
+
+def frozen_watch(node: Node, params: Mapping[str, Any], topic: str) -> FrozenWatch:
+    """The node's :class:`FrozenWatch` for a sensor stream on ``topic``: ``input.frozen_timeout``
+    live, off on simulated time (the simulated ship and sensors are exact: a still one repeats its
+    sample to the bit)."""
+    timeout = get_float(params, "input.frozen_timeout", DEFAULT_FROZEN_TIMEOUT, non_negative=True)
+    return FrozenWatch(topic, 0.0 if node.get_parameter("use_sim_time").value else timeout)
 
 
 class StampCheck:

@@ -47,7 +47,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import FrozenWatch, health_name
+from tow_common.input_guard import health_name
 from tow_common.joint_state import joint_index
 from tow_common.node_runtime import (
     STREAM_QOS,
@@ -55,6 +55,7 @@ from tow_common.node_runtime import (
     StampCheck,
     deserialize_fallback,
     diagnostic_array,
+    frozen_watch,
     guarded_callback,
     input_limits,
     input_qos,
@@ -119,8 +120,7 @@ class CompensatorNode(Node):
         self.extra: dict[str, Health] = {}  # malformed-message reports, per topic
         # an angle sensor stuck to the last bit (live only: the simulated one is exact) is not
         # taken, so the angle goes stale and a law that needs it holds
-        self.frozen_angle = FrozenWatch(ANGLE_TOPIC, 0.0 if self.sim_time else get_float(
-            params, "input.frozen_timeout", 2.0, non_negative=True))
+        self.frozen_angle = frozen_watch(self, params, ANGLE_TOPIC)
         self.core_health: list[Health] = []
         self.last_key: tuple[tuple[str, int], ...] = ()
         self.last_report_wall = -1e9  # wall time (monotonic s) of the last input-problem report

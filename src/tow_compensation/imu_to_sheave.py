@@ -337,10 +337,7 @@ class ImuToSheave:
             except OverflowError:
                 fine = False
             if fine:
-                verdict = self.guard.accept(float(stamp), fields)
-                if self.guard.restarts != self._time_lines:
-                    self._on_time_line()
-                return verdict
+                return self._accept(stamp, fields, ())
         extra = list(extra or [])
         if all(map(math.isfinite, q)):
             if max(map(abs, q)) > _MAX_QUATERNION_COMPONENT:  # v**2 would raise
@@ -355,6 +352,11 @@ class ImuToSheave:
                 Health(h.name, h.level, h.message + "; holding the last valid displacement", h.values)
                 for h in extra
             ]
+        return self._accept(stamp, fields, extra)
+
+    def _accept(self, stamp: float, fields: dict[str, float] | None, extra: list[Health] | tuple[()]
+                ) -> list[Health]:
+        """The guard's verdict on the sample, after :meth:`_on_time_line` if it started a new one."""
         verdict = self.guard.accept(float(stamp), fields, extra)
         if self.guard.restarts != self._time_lines:
             self._on_time_line()

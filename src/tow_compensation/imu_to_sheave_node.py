@@ -36,13 +36,14 @@ from rclpy.qos import ReliabilityPolicy
 from sensor_msgs.msg import Imu
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import FrozenWatch, check_imu_provided, health_name
+from tow_common.input_guard import check_imu_provided, health_name
 from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
     StampCheck,
     deserialize_fallback,
     diagnostic_array,
+    frozen_watch,
     guarded_callback,
     input_limits,
     input_qos,
@@ -58,7 +59,7 @@ from tow_common.ros_cdr import (
     encode_vector3_stamped,
     header_frame_id,
 )
-from tow_common.scenario import get_float, get_str
+from tow_common.scenario import get_str
 from tow_compensation.imu_to_sheave import ImuToSheave, SheaveSample
 
 DIAGNOSTICS_PERIOD = 1.0  #: s, wall
@@ -75,10 +76,7 @@ class ImuToSheaveNode(Node):
         cfg = self.core.config
         max_stamp_offset, max_rate = input_limits(params)
         sim_time = bool(self.get_parameter("use_sim_time").value)
-        # a frozen sensor is a fault of real ones: the simulated ship on /clock is exact, and a
-        # still one repeats its pose to the bit
-        frozen_after = get_float(params, "input.frozen_timeout", 2.0, non_negative=True)
-        self.frozen = FrozenWatch(cfg.topic, 0.0 if sim_time else frozen_after)
+        self.frozen = frozen_watch(self, params, cfg.topic)
         self.stamps = StampCheck(self, max_stamp_offset)
         self.pub_disp = self.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
         self.pub_vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)

@@ -40,13 +40,13 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import FrozenWatch
 from tow_common.joint_state import joint_value
 from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
     StampCheck,
     diagnostic_array,
+    frozen_watch,
     guarded_callback,
     input_limits,
     input_qos,
@@ -102,8 +102,7 @@ class WinchDriverNode(Node):
         self.stamp_health: Health | None = None  # the last stamp rejection, until a good sample
         # a load cell frozen to the last bit (live only: the simulated tension is exact) is
         # not taken: the feed-forward's tension then ages past winch.tension_timeout
-        self.frozen_tension = FrozenWatch("/tow/angle", 0.0 if self.sim_time else get_float(
-            params, "input.frozen_timeout", 2.0, non_negative=True))
+        self.frozen_tension = frozen_watch(self, params, "/tow/angle")
         self.frozen_health: Health | None = None  # the frozen tension's ERROR, until it moves
         live = not self.sim_time
         # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
@@ -171,9 +170,10 @@ class WinchDriverNode(Node):
         if not self.sim_time:
             frozen = self.frozen_tension.check(stamp, (tension,))
             if frozen is not None:
-                if self.frozen_health is None:
-                    self.publish_reports([Health("input", frozen.level, frozen.message, frozen.values)])
+                first = self.frozen_health is None
                 self.frozen_health = Health("input", frozen.level, frozen.message, frozen.values)
+                if first:
+                    self.publish_reports([self.frozen_health])
                 return
             self.frozen_health = None
             self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
