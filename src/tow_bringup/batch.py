@@ -40,7 +40,7 @@ from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.lockstep import SimLoop, SimNodeConfig
-from tow_sim.recorded_motion import RecordedMotion, bag_path
+from tow_sim.recorded_motion import RecordedMotion
 from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
@@ -106,7 +106,7 @@ def simulate(
     config = SimNodeConfig.from_params(sim_params)
     motion = _motion_for(scenario)
     if isinstance(motion, RecordedMotion):
-        motion.check_covers(duration, bag_path(scenario.params("ship_motion"), base=scenario.source))
+        motion.check_covers(duration)
     loop = SimLoop(TowModel.from_params(sim_params), AngleSensor.from_params(sim_params), config,
                    SimulationBlowUp)
     steady = loop.steady

@@ -25,7 +25,7 @@ from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.imu_model import ImuModel
 from tow_sim.lockstep import SimNodeConfig
-from tow_sim.recorded_motion import RecordedMotion, bag_path
+from tow_sim.recorded_motion import RecordedMotion
 from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import TowModel
 
@@ -73,7 +73,7 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     if motion.get("motion.type") == "bag":
         recorded = RecordedMotion.from_params(motion, base=scenario.source)
         if duration is not None:
-            recorded.check_covers(duration, bag_path(motion, base=scenario.source))
+            recorded.check_covers(duration)
     else:
         ShipMotion.from_params(motion)
         ImuModel.from_params(motion)

@@ -55,6 +55,8 @@ class RecordedMotion:
     t: NDArray[np.float64]
     position: NDArray[np.float64]
     attitude: NDArray[np.float64]
+    #: Where the poses came from (the recording's path, for messages).
+    source: str = "the recording"
 
     def __post_init__(self) -> None:
         if self.t.size < 4:
@@ -90,20 +92,20 @@ class RecordedMotion:
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")
         data = np.asarray(rows)
-        return cls(data[:, 0] - data[0, 0], data[:, 1:4], data[:, 4:7])
+        return cls(data[:, 0] - data[0, 0], data[:, 1:4], data[:, 4:7], str(path))
 
     @property
     def duration(self) -> float:
         """Seconds from the first to the last recorded pose."""
         return float(self.t[-1])
 
-    def check_covers(self, duration: float, source: str | Path = "the recording") -> None:
+    def check_covers(self, duration: float) -> None:
         """Refuse (ScenarioError naming ``--duration``) a run of ``duration`` s that outlasts the
         recording (by more than 1 ms): the ship would stand still for the rest of it, and the
         metric would measure that. ``tow launch``'s player ends at the recording's end too."""
         if duration > self.duration + 1e-3:
             raise ScenarioError(
-                f"{duration:g} s is longer than the ship motion recorded in {source} "
+                f"{duration:g} s is longer than the ship motion recorded in {self.source} "
                 f"({self.duration:.3f} s of /ship/pose): run at most {self.duration:.3f} s "
                 "(motion.type: bag)", key="--duration")
 
