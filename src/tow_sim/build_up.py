@@ -3,7 +3,7 @@
 The tow is settled at rest where the motion starts (``TowModel.start_at``), but a motion that
 starts *moving* (a sinusoid at its zero crossing, a spectrum sea at any instant) then meets a line
 at rest: in the first step the tow point jumps from rest to the motion's speed, an impulse that a
-light or straight line cannot take (``TowModel.check_taut_under_motion`` refuses it). Offshore
+light or straight line cannot take (``TowModel.slack_under_motion`` refuses it). Offshore
 simulation codes start the same way for the same reason: OrcaFlex, for one, ramps wave and vessel
 motion in over a build-up stage. Here the tow point's displacement from where the motion starts,
 ``d(t) - d0``, is scaled by the smoothstep

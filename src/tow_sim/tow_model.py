@@ -59,7 +59,7 @@ from tow_sim.tow_config import TowConfig
 
 SPLIT_AT = 1.6  # first link split when longer than this many nominal link lengths
 MERGE_AT = 0.35  # first link merged with the next when shorter than this
-TAUT_CHECK_S = 60.0  # s of generated ship motion checked by TowModel.check_taut_under_motion
+TAUT_CHECK_S = 60.0  # s of generated ship motion checked by TowModel.slack_under_motion
 TAUT_CHECK_DT = 0.01  # s, its sampling (the sim step)
 MAX_SUBSTEPS = 200_000  # integrator steps per step() call before the input is refused
 RESTORE_RATE = 0.05  # m/s at which length lost to a merge's chord is paid back into link 0
@@ -418,7 +418,7 @@ _last_track: tuple[tuple[Any, ...], np.ndarray] | None = None
 
 
 def _check_track(motion: Any, offset: np.ndarray, build_up: float) -> np.ndarray:
-    """The tow-point displacements (K, 3) m that :meth:`TowModel.check_taut_under_motion` checks:
+    """The tow-point displacements (K, 3) m that :meth:`TowModel.slack_under_motion` checks:
     ``motion`` (a ``ShipMotion``) sampled every ``TAUT_CHECK_DT`` s over ``TAUT_CHECK_S`` s at the
     sheave ``offset``, faded in over ``build_up`` s as the sim applies it (tow_sim.build_up).
 
@@ -564,7 +564,7 @@ class TowModel:
     def from_params(cls, p: Mapping[str, Any]) -> TowModel:
         """Build from flat scenario keys (raises ScenarioError naming key and value). With a
         generated ship motion among the keys (``motion.type`` sinusoid or spectrum) the tow is
-        first checked to stay taut under it (:meth:`check_taut_under_motion`)."""
+        first checked to stay taut under it (:meth:`slack_under_motion`)."""
         model = cls(TowConfig.from_params(p))
         build_up = model.cfg.build_up_time  # tow_sim.build_up
         if p.get("motion.type") in ("sinusoid", "spectrum"):
@@ -580,15 +580,6 @@ class TowModel:
                     why = replace(why, hint=_build_up_hint(model, motion, offset, build_up))
                 raise ScenarioError(why.message, key="motion.type")
         return model
-
-    def check_taut_under_motion(self, displacement: np.ndarray, dt: float) -> None:
-        """Refuse (ScenarioError, one line, key ``motion.type``) a tow point motion the line
-        cannot follow taut: :meth:`slack_under_motion`."""
-        why = self.slack_under_motion(displacement, dt)
-        if why is not None:
-            from tow_common.scenario import ScenarioError
-
-            raise ScenarioError(why.message, key="motion.type")
 
     def slack_under_motion(self, displacement: np.ndarray, dt: float) -> Slack | None:
         """Why the line cannot follow a tow point motion taut (:class:`Slack`), else None.
@@ -823,7 +814,7 @@ class TowModel:
         first step). So the settled shape is translated rigidly to put node 0 at
         ``sheave_position`` (m, absolute, seakeeping): the inextensible line's constraints hold
         exactly (the same link vectors), the tensions are the settled ones, and the tow starts at
-        rest there, as :meth:`check_taut_under_motion` assumes (a motion that starts *moving* is
+        rest there, as :meth:`slack_under_motion` assumes (a motion that starts *moving* is
         still a jolt from rest: one ship pose carries no velocity). The still water does not
         move: a vertical shift changes every node's depth by the same amount. Only at t = 0
         (ValueError after a step); :class:`tow_sim.lockstep.SimLoop` calls it with each ship pose

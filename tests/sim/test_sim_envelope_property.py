@@ -30,7 +30,7 @@ from tow_common.errors import TowError
 
 WATER = 1025.0  #: kg/m^3, the preliminary scenario's water
 #: The model starts the tow settled at rest, so a motion that starts moving is a jolt, which the
-#: taut-line check refuses for light or straight lines (``TowModel.check_taut_under_motion``):
+#: taut-line check refuses for light or straight lines (``TowModel.slack_under_motion``):
 #: every axis starts at its turning point (phase 90 deg: velocity 0 at t = 0), so the check judges
 #: the motion itself.
 PHASES = {f"motion.{axis}.phase_deg": 90.0 for axis in ("surge", "heave", "roll", "pitch")}

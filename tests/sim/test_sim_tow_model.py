@@ -11,7 +11,7 @@ from tow_common.scenario import ScenarioError, load_scenario
 from tow_sim.tow_model import SimulationBlowUp, SteadyTow, TowModel
 
 #: for models built from the preliminary keys but not driven by its Table 2 motion: a straight
-#: (hanging or weightless) line under that motion is refused (TowModel.check_taut_under_motion)
+#: (hanging or weightless) line under that motion is refused (TowModel.slack_under_motion)
 STILL_SHIP = {"motion.type": "stationary"}
 
 
