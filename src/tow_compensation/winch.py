@@ -68,6 +68,7 @@ from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_
 from tow_compensation.dc_motor import DcMotorBackend, MotorParams
 from tow_compensation.drive import LIMITS, DriveBackend, DriveParams
 from tow_compensation.winch_backend import WinchBackend
+from tow_compensation.winch_stability import dc_motor_plant, drive_plant, largest_stable_kp, position_loop
 
 MODELS = ("dc_motor", "ideal", "drive")
 #: ``winch.feedforward``: the paper's PD only, + setpoint rate, + setpoint rate and acceleration.
@@ -155,7 +156,8 @@ class WinchConfig:
 
     @staticmethod
     def from_params(p: Params) -> WinchConfig:
-        """Read the ``winch.*`` keys; unknown values raise ScenarioError naming the key."""
+        """Read the ``winch.*`` keys; unknown values, and gains that make the position loop
+        unstable (:func:`check_position_loop`), raise ScenarioError naming the key."""
         d = WinchConfig()
         gain_set = get_str(p, "winch.gain_set", d.gain_set, choices=tuple(GAIN_SETS))
         kp0, kd0 = GAIN_SETS[gain_set]
@@ -167,7 +169,7 @@ class WinchConfig:
         else:
             ff = get_float(p, "winch.velocity_feedforward", ff_default, non_negative=True)
         payout_min, payout_max = payout_limits(p)
-        return WinchConfig(
+        config = WinchConfig(
             model=get_str(p, "winch.model", d.model, choices=MODELS),
             motor=MotorParams.from_params(p),
             gain_set=gain_set,
@@ -190,11 +192,43 @@ class WinchConfig:
                                           non_negative=True),
             drive=DriveParams.from_params(p),
         )
+        check_position_loop(config)
+        return config
 
     @property
     def dt(self) -> float:
         """Control period, s."""
         return 1.0 / self.control_rate
+
+
+def check_position_loop(config: WinchConfig) -> None:
+    """ScenarioError (one line, key ``winch.kp`` or ``winch.drive.kp``) if the PD position loop of
+    ``config`` is unstable (:mod:`tow_compensation.winch_stability`): the drum would oscillate by
+    itself. The message gives the oscillation and the gain below which the loop is stable."""
+    if config.model == "ideal":
+        return
+    tau = config.derivative_filter
+    if config.model == "drive":
+        d = config.drive
+        plant = drive_plant(d, config.dt)
+        kp, kd, kp_key, kd_key, unit = d.kp, d.kd, "winch.drive.kp", "winch.drive.kd", "1/s"
+        context = (f"winch.drive.kd {d.kd:g}, winch.drive.delay {d.delay:g} s, winch.drive.bandwidth "
+                   f"{d.bandwidth:g} Hz ({d.velocity_loop}), winch.control_rate {config.control_rate:g} Hz")
+    else:
+        plant = dc_motor_plant(config.motor, config.dt)
+        kp, kd, kp_key, kd_key, unit = config.kp, config.kd, "winch.kp", "winch.kd", "duty/count"
+        context = (f"winch.kd {config.kd:g} duty/(count/s), winch.derivative_filter {tau:g} s, "
+                   f"winch.control_rate {config.control_rate:g} Hz and the motor's winch.* keys")
+    poles = position_loop(plant, kp, kd, tau)
+    if poles.stable:
+        return
+    limit = largest_stable_kp(plant, kp, kd, tau)
+    way_out = (f"it is stable for {kp_key} below {limit:.3g} {unit}" if limit > 0.0
+               else f"no {kp_key} makes it stable with {kd_key} {kd:g}: lower {kd_key}")
+    raise ScenarioError(
+        f"{kp:g} {unit} makes the winch's position loop unstable: the drum would oscillate by itself "
+        f"at {poles.frequency:.3g} Hz, doubling every {math.log(2.0) / poles.growth:.3g} s (with "
+        f"{context}); {way_out}", key=kp_key)
 
 
 @dataclass(frozen=True)

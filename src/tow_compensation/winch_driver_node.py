@@ -59,7 +59,7 @@ from tow_common.node_runtime import (
     timer_clock,
 )
 from tow_common.ros_parameters import LIVE_KEYS, declare_parameters
-from tow_common.scenario import get_float
+from tow_common.scenario import ScenarioError, get_float
 from tow_common.stream_sync import SampleClock
 from tow_compensation.winch import Winch, WinchConfig, WinchState
 
@@ -133,8 +133,15 @@ class WinchDriverNode(Node):
 
     def retune(self, params: Mapping[str, Any]) -> Callable[[], None]:
         """A live change of the PD gains: checked as at start-up (ScenarioError naming key and
-        value); the returned action makes the loop use them from its next tick."""
+        value, or that the gains make the loop unstable); refused for a winch model they do not
+        act on; the returned action makes the loop use them from its next tick."""
         new = WinchConfig.from_params(params)
+        model = self.winch.config.model
+        if model != "dc_motor":
+            raise ScenarioError(
+                f"has no effect with winch.model {model} (the PD gains of the DC-motor loop"
+                + ("; the drive's position gains are winch.drive.kp and winch.drive.kd, read-only)"
+                   if model == "drive" else ")"))
 
         def apply() -> None:
             self.winch.config = replace(self.winch.config, kp=new.kp, kd=new.kd)

@@ -177,6 +177,9 @@ def test_set_parameters_refuses_bad_values_with_a_reason(winch_probe: ParamProbe
         read_only = p.set("winch.model", "dc_motor")
         assert not read_only.successful and "read-only" in read_only.reason
         assert "winch.model" in read_only.reason
+        no_effect = p.set("winch.kp", 0.01)  # a valid gain the ideal winch has no loop for
+        assert not no_effect.successful and "no effect with winch.model ideal" in no_effect.reason, \
+            no_effect.reason
         unknown = p.set("winch.kpp", 0.01)
         assert not unknown.successful and "did you mean winch.kp" in unknown.reason, unknown.reason
         assert p.values(["winch.kp", "winch.kd", "winch.model"]) == {
@@ -225,6 +228,11 @@ def test_live_gain_is_applied_and_reported(ros_domain: int) -> None:
             assert after[-1] == pytest.approx(0.02, abs=0.002), after[-10:]
             assert p.spin_until(lambda: p.change_reported("winch.kp", "0.0067"), 5.0), \
                 [(s.name, s.message) for s in p.diagnostics]
+            # a gain that would make the loop oscillate is refused, with the gain that would not
+            unstable = p.set("winch.kp", 1.0)
+            assert not unstable.successful and "unstable" in unstable.reason, unstable.reason
+            assert "stable for winch.kp below" in unstable.reason, unstable.reason
+            assert p.values(["winch.kp"])["winch.kp"] == 0.0067
     finally:
         p.close()
 
