@@ -35,6 +35,7 @@ from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
 from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator, CompensatorConfig
+from tow_compensation.dc_motor import DcMotorBackend, motor_demand, motor_shortfalls
 from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
@@ -238,24 +239,33 @@ UNDERSIZED = "payout demand exceeds the drive"
 
 
 def undersized(winch: Winch, trace: RunTrace) -> list[str]:
-    """``[line]`` when the run's payout setpoints asked the ``drive`` model for more speed,
-    acceleration, line pull or power than its limits (docs/winch.md, "Sizing"), naming each and how
-    long the drive was at a limit; ``[]`` otherwise or for another winch model. The demand is the
-    setpoint history's (``tow_compensation.drive.payout_demand``, with the run's top tension), so
-    it says what the law asked, whatever the drive then managed."""
+    """``[line]`` when the run's payout setpoints asked the winch for more than its limits
+    (docs/winch.md, "Sizing"), naming each and how long the winch was at a limit; ``[]``
+    otherwise or for the ``ideal`` model. The ``drive`` model: speed, acceleration, line pull,
+    power (``tow_compensation.drive.payout_demand``); the DC motor: speed, armature current and
+    voltage (``tow_compensation.dc_motor.motor_demand``). The demand is the setpoint history's,
+    with the run's top tension, so it says what the law asked, whatever the winch then managed."""
     backend = winch.backend
-    if not isinstance(backend, DriveBackend) or len(trace.t) < 3:
+    if backend is None or len(trace.t) < 3:
         return []
-    params = winch.config.drive
-    demand = payout_demand(np.asarray(trace.t), np.asarray(trace.setpoint),
-                           np.asarray(trace.tension), params.mass)
-    short = shortfalls(demand, params)
+    t, setpoint, tension = np.asarray(trace.t), np.asarray(trace.setpoint), np.asarray(trace.tension)
+    if isinstance(backend, DriveBackend):
+        params = winch.config.drive
+        short = shortfalls(payout_demand(t, setpoint, tension, params.mass), params)
+        limited = {k: total for k, (total, _) in backend.saturation().items() if total > 0.0}
+        run, what = backend.time, "the drive was"
+    elif isinstance(backend, DcMotorBackend):
+        cfg = winch.config
+        short = motor_shortfalls(motor_demand(t, setpoint, tension, cfg.motor), cfg.motor,
+                                 cfg.current_max, cfg.rate_max)
+        limited, run, what = winch.limited_seconds(), winch.t, "the motor was"
+    else:
+        return []
     if not short:
         return []
-    limited = {k: total for k, (total, _) in backend.saturation().items() if total > 0.0}
-    run = max(backend.time, 1e-12)
+    run = max(run, 1e-12)
     at_limit = ", ".join(f"{k.replace('_', ' ')} {100 * v / run:.0f}%" for k, v in limited.items())
-    tail = f"; the drive was at its limits: {at_limit} of the run" if at_limit else ""
+    tail = f"; {what} at its limits: {at_limit} of the run" if at_limit else ""
     return [f"{UNDERSIZED} (the winch is undersized for this motion; docs/winch.md, \"Sizing\"): "
             f"{'; '.join(short)}{tail}"]
 

@@ -29,7 +29,7 @@ import numpy as np
 from scipy.linalg import expm
 
 from tow_common.scenario import Params, get_float, get_int
-from tow_compensation.winch_backend import BackendTruth, WinchBackend
+from tow_compensation.winch_backend import DEMAND_STEP_S, BackendTruth, WinchBackend, payout_rates
 
 #: Table 3 of the paper.
 TABLE3_BACK_EMF_CONSTANT = 1.4e-3  # V s/rad (= N m/A)
@@ -170,3 +170,52 @@ class DcMotorBackend(WinchBackend):
             torque=self.params.torque_constant * self._current,
             voltage=self._voltage,
         )
+
+
+# --- payout demand against the motor's limits (is the DC-motor winch sized for the motion?) ------
+
+
+@dataclass(frozen=True)
+class MotorDemand:
+    """What a payout history asks of the DC motor, peaks over the history.
+
+    ``speed`` m/s = max |dp/dt| (drum surface); ``current`` A = max |i| and ``voltage`` V = max |V|
+    of the steady armature circuit that gives the rotor the payout's motion against the line
+    tension ``F`` (module docstring, ``L di/dt`` neglected: ``L / R`` = 1 ms for Table 3)::
+
+        w = v G / r,  alpha = a G / r,  i = (J alpha + b w - F r / G) / Kt,  V = R i + Ke w
+    """
+
+    speed: float
+    current: float
+    voltage: float
+
+
+def motor_demand(t: np.ndarray, payout: np.ndarray, tension: np.ndarray, params: MotorParams,
+                 step_s: float = DEMAND_STEP_S) -> MotorDemand:
+    """The :class:`MotorDemand` of the payout history ``payout`` (m at ``t`` s, uniformly sampled)
+    with line tension ``tension`` (N), by central differences over ``step_s`` s."""
+    k, v, a = payout_rates(t, payout, step_s)
+    f_t = np.asarray(tension, dtype=float)
+    if k == 0:  # a still drum holding the largest tension
+        i = float(np.max(f_t, initial=0.0)) * params.metres_per_motor_rad / params.torque_constant
+        return MotorDemand(0.0, abs(i), abs(params.resistance * i))
+    per_rad = params.metres_per_motor_rad
+    w, alpha = v / per_rad, a / per_rad
+    i = (params.inertia * alpha + params.friction * w - f_t[k:-k] * per_rad) / params.torque_constant
+    volts = params.resistance * i + params.back_emf_constant * w
+    return MotorDemand(speed=float(np.max(np.abs(v))), current=float(np.max(np.abs(i))),
+                       voltage=float(np.max(np.abs(volts))))
+
+
+def motor_shortfalls(demand: MotorDemand, params: MotorParams, current_max: float,
+                     rate_max: float) -> list[str]:
+    """One phrase per limit the demand exceeds (empty: the motor is sized for it), e.g.
+    ``current 1.2 A > winch.current_max = 0.95 A``."""
+    rows = (
+        ("speed", demand.speed, rate_max, "winch.rate_max", "m/s"),
+        ("current", demand.current, current_max, "winch.current_max", "A"),
+        ("voltage", demand.voltage, params.supply_voltage, "winch.supply_voltage", "V"),
+    )
+    return [f"{name} {need:.3g} {unit} > {key} = {limit:g} {unit}"
+            for name, need, limit, key, unit in rows if need > limit]

@@ -51,7 +51,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from tow_common.scenario import Params, get_float, get_str
-from tow_compensation.winch_backend import BackendTruth, WinchBackend
+from tow_compensation.winch_backend import DEMAND_STEP_S, BackendTruth, WinchBackend, payout_rates
 
 VELOCITY_LOOPS = ("second_order", "first_order")
 
@@ -266,28 +266,15 @@ class PayoutDemand:
     mass: float
 
 
-#: Differencing step for :func:`payout_demand`, s: central differences over +-50 ms, so that the
-#: angle sensor's quantisation steps in a rigorous law's setpoint (< 1 mm) do not read as
-#: accelerations of ~10 m/s^2 (a step d over h^2), while a 0.7 Hz wave's second derivative is
-#: under-read by only (w h)^2 / 12 = 0.4 %.
-DEMAND_STEP_S = 0.05
-
-
 def payout_demand(t: np.ndarray, payout: np.ndarray, tension: np.ndarray, mass: float,
                   step_s: float = DEMAND_STEP_S) -> PayoutDemand:
     """Peaks of speed, acceleration, motor line pull and power that the payout history ``payout``
     (m, at times ``t`` s, uniformly sampled) with line tension ``tension`` (N) asks of a drum of
-    reflected inertia ``mass`` (kg): central differences over ``step_s`` (rounded to samples)."""
-    t = np.asarray(t, dtype=float)
-    p = np.asarray(payout, dtype=float)
+    reflected inertia ``mass`` (kg): central differences over ``step_s`` (:func:`payout_rates`)."""
     f_t = np.asarray(tension, dtype=float)
-    if t.size < 3:
+    k, v, a = payout_rates(t, payout, step_s)
+    if k == 0:
         return PayoutDemand(0.0, 0.0, 0.0, 0.0, float(np.max(f_t, initial=0.0)), mass)
-    dt = float(np.median(np.diff(t)))
-    k = max(1, min(round(step_s / dt), (t.size - 1) // 2))
-    h = k * dt
-    v = (p[2 * k:] - p[:-2 * k]) / (2.0 * h)  # at samples k .. n-k-1
-    a = (p[2 * k:] - 2.0 * p[k:-k] + p[:-2 * k]) / (h * h)
     force = mass * a - f_t[k:-k]
     return PayoutDemand(
         speed=float(np.max(np.abs(v))),

@@ -315,6 +315,7 @@ class Winch:
         self._duty = 0.0
         # events since the last advance() (for health)
         self._events: dict[str, int] = {}
+        self._event_totals: dict[str, int] = {}  # the same, over the whole run
         self._refused = math.nan  # the last setpoint refused for the envelope, m
         self._tension = 0.0
 
@@ -359,11 +360,15 @@ class Winch:
                 f"line pull {pull:.3g} N < settled tension {tension:.4g} N: the drive cannot hold the "
                 "line (winch.drive.line_pull_max); give the scenario a winch that can", key="winch.model")
         if tension > pull:
+            m = self.motor
+            stall = m.supply_voltage / m.resistance
+            current = (f"winch.current_max {self.config.current_max:g} A" if self.config.current_max <= stall
+                       else f"the stall current winch.supply_voltage / winch.resistance = "
+                            f"{m.supply_voltage:g} V / {m.resistance:g} ohm = {stall:.3g} A")
             raise ScenarioError(
                 f"stall pull {pull:.3g} N < settled tension {tension:.4g} N: the drum cannot hold the "
-                f"line (motor model with winch.drum_radius {self.motor.drum_radius:g} m, "
-                f"winch.gear_ratio {self.motor.gear_ratio:g}, winch.current_max "
-                f"{self.config.current_max:g} A); give the scenario a winch that can",
+                f"line (motor model with winch.drum_radius {m.drum_radius:g} m, "
+                f"winch.gear_ratio {m.gear_ratio:g}, {current}); give the scenario a winch that can",
                 key="winch.model",
             )
 
@@ -595,6 +600,14 @@ class Winch:
 
     def _event(self, name: str) -> None:
         self._events[name] = self._events.get(name, 0) + 1
+        self._event_totals[name] = self._event_totals.get(name, 0) + 1
+
+    def limited_seconds(self) -> dict[str, float]:
+        """Seconds of the run (control ticks times ``dt``) the DC-motor loop spent at each of its
+        limits: ``duty`` saturated, ``current`` limited, ``rate`` limited (only those reached)."""
+        names = {"duty_saturated": "duty", "current_limited": "current", "rate_limited": "rate"}
+        return {label: self._event_totals[event] * self._dt
+                for event, label in names.items() if self._event_totals.get(event)}
 
     def _measured(self) -> tuple[float, float]:
         """Measured payout (m) and rate (m/s) the controller sees."""

@@ -28,6 +28,31 @@ import math
 from abc import ABC, abstractmethod
 from dataclasses import dataclass
 
+import numpy as np
+
+#: Differencing step for :func:`payout_rates`, s: central differences over +-50 ms, so that the
+#: angle sensor's quantisation steps in a rigorous law's setpoint (< 1 mm) do not read as
+#: accelerations of ~10 m/s^2 (a step d over h^2), while a 0.7 Hz wave's second derivative is
+#: under-read by only (w h)^2 / 12 = 0.4 %.
+DEMAND_STEP_S = 0.05
+
+
+def payout_rates(t: np.ndarray, payout: np.ndarray,
+                 step_s: float = DEMAND_STEP_S) -> tuple[int, np.ndarray, np.ndarray]:
+    """``(k, v, a)``: the payout rate ``v`` (m/s) and acceleration ``a`` (m/s^2) of the uniformly
+    sampled history ``payout`` (m, at ``t`` s) by central differences over ``step_s`` (rounded to
+    ``k`` samples), at samples ``k .. n-k-1``; ``k = 0`` and empty arrays under 3 samples."""
+    t = np.asarray(t, dtype=float)
+    p = np.asarray(payout, dtype=float)
+    if t.size < 3:
+        return 0, np.empty(0), np.empty(0)
+    dt = float(np.median(np.diff(t)))
+    k = max(1, min(round(step_s / dt), (t.size - 1) // 2))
+    h = k * dt
+    v = (p[2 * k:] - p[:-2 * k]) / (2.0 * h)
+    a = (p[2 * k:] - 2.0 * p[k:-k] + p[:-2 * k]) / (h * h)
+    return k, v, a
+
 
 @dataclass(frozen=True)
 class BackendTruth:

@@ -37,6 +37,12 @@ def test_stall_pull_is_the_motor_torque_at_the_current_limit_through_the_drum():
     with pytest.raises(ScenarioError, match=r"stall pull 0\.28 N < settled tension 955\.9 N"):
         winch.check_holds(955.9)
     winch.check_holds(0.12)  # the flume tow's own tension
+    # a supply too low for the current limit: the stall current is the supply's, and named so
+    weak = Winch.from_params({**load_scenario("flume_46cm").params("winch_driver"),
+                              "winch.supply_voltage": 3.0})
+    with pytest.raises(ScenarioError,
+                       match=r"winch\.supply_voltage / winch\.resistance = 3 V / 5 ohm = 0\.6 A"):
+        weak.check_holds(0.12)
 
 
 @pytest.mark.parametrize("command", ["batch", "launch"])

@@ -1,5 +1,6 @@
-"""Payout demand against the drive's limits (tow_compensation.drive.payout_demand, shortfalls), the
-batch's undersized-winch line, and the sizing of preliminary_winch (scripts/size_winch.py)."""
+"""Payout demand against the drive's limits (tow_compensation.drive.payout_demand, shortfalls) and
+the DC motor's (tow_compensation.dc_motor.motor_demand, motor_shortfalls), the batch's
+undersized-winch line, and the sizing of preliminary_winch (scripts/size_winch.py)."""
 
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ import pytest
 
 from tow_bringup.batch import UNDERSIZED, simulate
 from tow_common.scenario import load_scenario
+from tow_compensation.dc_motor import MotorParams, motor_demand, motor_shortfalls
 from tow_compensation.drive import DriveParams, payout_demand, shortfalls
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -60,6 +62,41 @@ def test_batch_says_when_the_winch_is_undersized_and_not_when_it_is_sized() -> N
     assert len(line) == 1
     assert "winch.drive.accel_max = 5 m/s^2" in line[0] and "the drive was at its limits" in line[0]
     _, trace = simulate(load_scenario("preliminary_winch"), "simplified_sheave", 6.0)
+    assert not [p for p in trace.problems if p.startswith(UNDERSIZED)]
+
+
+def test_motor_demand_of_a_sinusoid_is_the_analytic_armature_peaks() -> None:
+    """p = A sin(w t) against a constant tension F0 on the Table 3 motor: shaft speed
+    ``W = A w cos / (r/G)``, ``i = (J alpha + b W - F0 r/G) / Kt``, ``V = R i + Ke W``; their peaks
+    evaluated on a fine phase grid, against the central differences over +-50 ms."""
+    m = MotorParams()
+    amp, w, f0 = 0.01, 2 * math.pi * 0.7, 0.12
+    t = np.arange(0.0, 20.0, 0.01)
+    d = motor_demand(t, amp * np.sin(w * t), np.full_like(t, f0), m)
+    per_rad = m.metres_per_motor_rad
+    phase = np.linspace(0.0, 2 * math.pi, 200001)
+    speed = amp * w * np.cos(phase) / per_rad
+    current = (m.inertia * -amp * w * w * np.sin(phase) / per_rad + m.friction * speed
+               - f0 * per_rad) / m.torque_constant
+    volts = m.resistance * current + m.back_emf_constant * speed
+    tol = (w * 0.05) ** 2 / 6 + 1e-4
+    assert d.speed == pytest.approx(amp * w, rel=tol)
+    assert d.current == pytest.approx(np.max(np.abs(current)), rel=tol)
+    assert d.voltage == pytest.approx(np.max(np.abs(volts)), rel=tol)
+    short = motor_shortfalls(d, m, current_max=0.5 * d.current, rate_max=10.0)
+    assert short == [f"current {d.current:.3g} A > winch.current_max = {0.5 * d.current:g} A"]
+    assert motor_shortfalls(d, m, current_max=2.0 * d.current, rate_max=10.0) == []
+
+
+def test_batch_says_when_the_dc_motor_is_undersized() -> None:
+    """flume_46cm with a 0.95 A current limit: the motor still holds the settled 0.12 N, but
+    not the law's motion with the turbulent tension; the line names the current and its key."""
+    _, trace = simulate(load_scenario("flume_46cm", {"winch.current_max": 0.95}),
+                        "simplified_sheave", 10.0)
+    [line] = [p for p in trace.problems if p.startswith(UNDERSIZED)]
+    assert "> winch.current_max = 0.95 A" in line and "the motor was at its limits" in line, line
+    _, trace = simulate(load_scenario("flume_46cm", {"winch.model": "ideal"}),
+                        "simplified_sheave", 10.0)
     assert not [p for p in trace.problems if p.startswith(UNDERSIZED)]
 
 
