@@ -116,6 +116,7 @@ def simulate(
     to_sheave = ImuToSheave.from_params(scenario.params("imu_to_sheave"))  # what the compensator sees
     winch = Winch.from_params(scenario.params("winch_driver"))
     winch.check_holds(steady.top_tension_n)  # refused before the run, not dragged out in it
+    check_drum_line_coupling(winch, loop.model.line_inertia)
 
     trace = RunTrace()
     steps = round(duration / config.step_period)
@@ -172,6 +173,43 @@ def simulate(
         "top_tension_n": steady.top_tension_n,
     }
     return steady_keys, trace
+
+
+#: Largest ratio of the line's inertia along the payout to the simulated drive's reflected inertia
+#: that the lockstep coupling of drum and line represents (docs/simulator.md, "Known limits").
+#: Measured on preliminary_winch (600 kg drive, line pull and power tripled so that no limit
+#: acts), Simplified Sheave against the ideal winch on the same line: 0.67-0.74 within 0.9x, 0.83
+#: 1.8x, 0.99 4.7x; `none` itself 3.3x at 0.87 (a zero setpoint), blow-ups from about 1.
+DRUM_LINE_RATIO_MAX = 0.8
+
+
+def check_drum_line_coupling(winch: Winch, line_inertia: float) -> None:
+    """ScenarioError (one line, key ``winch.drive.mass``) if the line's inertia along the payout
+    (``line_inertia`` kg, :attr:`TowModel.line_inertia` of the settled tow) is
+    :data:`DRUM_LINE_RATIO_MAX` or more of the ``drive`` model's reflected inertia: the simulated
+    drum moves on the tension of the last lockstep step, and against a line that heavy the two
+    oscillate against each other, which a real drum and line, moving as one, do not. The DC motor
+    is not refused: its back-EMF damps the exchange (the flume's motor ran at 4x the ratio to
+    within 0.8x of the ideal winch's area)."""
+    if not winch.is_drive:
+        return
+    drum = winch.reflected_mass
+    ratio = line_inertia / drum
+    if ratio < DRUM_LINE_RATIO_MAX:
+        return
+    raise ScenarioError(
+        f"the line's inertia along the payout ({line_inertia:.4g} kg, cable and body) is {ratio:.2f}x "
+        f"the drive's reflected {drum:.4g} kg: the simulator couples drum and line one step apart, "
+        f"and from {DRUM_LINE_RATIO_MAX:g}x they oscillate against each other, which a real winch "
+        "does not (docs/simulator.md, \"Known limits\"); give the drive winch.drive.mass >= "
+        f"{_round_up(line_inertia / DRUM_LINE_RATIO_MAX):g} kg (with winch.drive.line_pull_max and "
+        ".power_max to match), or use winch.model: ideal", key="winch.drive.mass")
+
+
+def _round_up(x: float, digits: int = 3) -> float:
+    """``x`` > 0 rounded up to ``digits`` significant digits (a suggested value that passes)."""
+    unit = 10.0 ** (math.floor(math.log10(x)) - digits + 1)
+    return math.ceil(x / unit * (1.0 + 1e-12)) * unit
 
 
 def yielding_drum(winch: Winch, model: TowModel, rate: float) -> str:

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from tow_bringup.batch import nominal_angle_off, with_settled_angle
+from tow_bringup.batch import check_drum_line_coupling, nominal_angle_off, with_settled_angle
 from tow_common.methods import node_for
 from tow_common.scenario import Params, Scenario
 from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator
@@ -52,7 +52,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
                 duration: float | None = None) -> Preflight:
     """Raise ScenarioError (one line, the key and value) if a node of the graph of ``methods`` on
     ``scenario`` would refuse its configuration; for a simulated graph (``live`` False) also if
-    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`), or if a recorded
+    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`) or is too light for
+    its line (:func:`tow_bringup.batch.check_drum_line_coupling`), or if a recorded
     ship motion is shorter than the run's ``duration`` s (:meth:`RecordedMotion.check_covers`;
     None: not checked). The warnings are
     those of a law whose nominal tow angle is not the settled tow's
@@ -61,7 +62,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
     law_params = {m: scenario.params(node_for(m)) for m in methods}
     auto = any(p.get(NOMINAL_KEY) == AUTO_ANGLE for p in law_params.values())
-    steady = TowModel.from_params(scenario.params("tow_sim")).settle() if auto or not live else None
+    model = TowModel.from_params(scenario.params("tow_sim")) if auto or not live else None
+    steady = None if model is None else model.settle()
     settled = None if steady is None else steady.top_angle_deg
     # (without a settled tow no law asks for auto: its parameters are used as they are)
     laws = [Compensator.from_params(p if settled is None else with_settled_angle(p, settled), m)
@@ -80,8 +82,9 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     sim = scenario.params("tow_sim")
     SimNodeConfig.from_params(sim)
     AngleSensor.from_params(sim)
-    assert steady is not None and settled is not None
+    assert model is not None and steady is not None and settled is not None
     winch.check_holds(steady.top_tension_n)
+    check_drum_line_coupling(winch, model.line_inertia)
     warnings = [f"{law.method}: {line}" for law in laws
                 for line in nominal_angle_off(law.config, settled)]
     return Preflight(warnings, resolved)

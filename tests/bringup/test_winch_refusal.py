@@ -12,8 +12,10 @@ from pathlib import Path
 import pytest
 import yaml
 
+from tow_bringup.batch import check_drum_line_coupling
 from tow_common.scenario import ScenarioError, load_scenario
 from tow_compensation.winch import Winch
+from tow_sim.tow_model import TowModel
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -71,27 +73,47 @@ def test_reflected_mass_and_speed_limit_of_each_winch_model():
     assert ideal.reflected_mass == math.inf and ideal.speed_limit == math.inf
 
 
-def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line():
-    """A 1500 m line on the 600 kg drive of preliminary_winch: the start's jolt and the line's
-    inertia (2.6x the drum's) drive the one-step winch-cable coupling into oscillation (a known
-    limit, docs/simulator.md). The run fails in one line that names the cause and the ways out."""
-    done = subprocess.run(
-        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method", "none",
-         "--duration", "4", "--settle", "1", "-p", "cable.length:=1500"],
-        capture_output=True, text=True, timeout=120,
-    )
+def _batch(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run([sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch",
+                           "--method", "none", "--duration", "4", "--settle", "1", *args],
+                          capture_output=True, text=True, timeout=120)
+
+
+def _one_line(done: subprocess.CompletedProcess) -> str:
     assert done.returncode == 2
     assert "Traceback" not in done.stderr
     lines = [line for line in done.stderr.splitlines() if line.startswith("tow")]  # (not progress)
     assert len(lines) == 1, done.stderr
-    assert "simulation blew up" in lines[0]
-    assert "the line drove the drum out at" in lines[0]
-    assert "past the winch's 3.7 m/s" in lines[0]
-    assert "winch.model: ideal" in lines[0] and "sim.build_up_time" in lines[0]
+    return lines[0]
+
+
+def test_a_drive_too_light_for_its_line_is_refused_before_the_run():
+    """A 1500 m line on the 600 kg drive of preliminary_winch: the line's inertia is 2.6x the
+    drum's, where the one-step drum-line coupling of the simulator oscillates (docs/simulator.md,
+    "Known limits"). Refused before the run, naming the key and a mass that is accepted."""
+    line = _one_line(_batch("-p", "cable.length:=1500"))
+    assert line.startswith("tow batch: winch.drive.mass: the line's inertia along the payout"), line
+    assert "2.58x the drive's reflected 600 kg" in line and "winch.model: ideal" in line, line
+    assert "simulation blew up" not in line
+    mass = float(line.split("winch.drive.mass >= ")[1].split()[0])
+    scale = mass / 600.0
+    scenario = load_scenario("preliminary_winch", {
+        "cable.length": 1500.0, "winch.drive.mass": mass, "winch.drive.line_pull_max": 9200.0 * 3 * scale,
+        "winch.drive.power_max": 12700.0 * 3 * scale})
+    model = TowModel.from_params(scenario.params("tow_sim"))
+    model.settle()
+    check_drum_line_coupling(Winch.from_params(scenario.params("winch_driver")), model.line_inertia)
     # the same line on the ideal winch (the drum holds whatever the line does) runs
-    ok = subprocess.run(
-        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method", "none",
-         "--duration", "4", "--settle", "1", "-p", "cable.length:=1500", "-p", "winch.model:=ideal"],
-        capture_output=True, text=True, timeout=120,
-    )
+    ok = _batch("-p", "cable.length:=1500", "-p", "winch.model:=ideal")
     assert ok.returncode == 0, ok.stderr[-500:]
+
+
+def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line():
+    """800 m on a 1200 kg drive (inertia ratio 0.77, accepted): the start's jolt drives the
+    one-step coupling into oscillation. The run fails in one line that names the cause and the
+    ways out."""
+    line = _one_line(_batch("-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"))
+    assert "simulation blew up" in line
+    assert "the line drove the drum out at" in line
+    assert "past the winch's 3.7 m/s" in line
+    assert "winch.model: ideal" in line and "sim.build_up_time" in line
