@@ -130,10 +130,11 @@ def test_composed_graph_gives_the_same_result(
 def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
     """A node that fails while the graph runs (a key a node refuses is refused before any node
     starts: tow_bringup.preflight, test_cli_bad_input). Here tow_sim's simulation blows up at
-    0.05 s: a 1500 m line on preliminary_winch's 600 kg drive (docs/simulator.md, "Known
-    limits"), which passes the preflight."""
+    2.7 s: an 800 m line on a 1200 kg drive, which the start's jolt drives into the one-step
+    drum-line oscillation (docs/simulator.md, "Known limits"); its inertia ratio (0.77) passes
+    the preflight."""
     cmd = [sys.executable, "-m", "tow_bringup.cli", "launch", "preliminary_winch", "--method", "none",
-           "--duration", "5", "-p", "cable.length:=1500"]
+           "--duration", "5", "-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert proc.returncode != 0
     assert "node tow_sim exited" in proc.stderr, proc.stderr[-2000:]
