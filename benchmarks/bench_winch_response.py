@@ -10,7 +10,10 @@ Prints, for the Table 3 gains and the tuned set ``tuned_0p12s`` (docs/winch.md):
 - the frequency response of payout against a sinusoidal setpoint (with its velocity field),
   0.05 to 5 Hz: gain in dB and phase lag in degrees;
 - the Table 3 small-step rise time against the supply voltage (the one assumption that sets it);
-- the wall time per simulated second (the 1 kHz loop in Python).
+- the wall time per simulated second (the 1 kHz loop in Python);
+- the position-loop stability check (``winch_stability``): the critical gain of the Table 3 motor
+  and of ``preliminary_winch``'s drive at several delays, and the time the check and the search
+  for the stable gain take.
 Setpoints are direct commands every 1 ms (no setpoint guard), no line tension.
 """
 
@@ -19,12 +22,21 @@ from __future__ import annotations
 import argparse
 import math
 import time
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
 import yaml
 
-from tow_compensation.winch import GAIN_SETS, Winch
+from tow_common.scenario import load_scenario
+from tow_compensation.winch import GAIN_SETS, Winch, WinchConfig
+from tow_compensation.winch_stability import (
+    analysis_tick,
+    dc_motor_plant,
+    drive_plant,
+    largest_stable_kp,
+    position_loop,
+)
 
 SMALL_STEP = 0.005  # m (29 counts: linear range for both gain sets)
 MEDIUM_STEP = 0.02  # m (115 counts: tuned set saturates, Table 3 just does not)
@@ -185,7 +197,33 @@ def main() -> int:
     print(
         f"\nspeed: {wall * 1e3:.1f} ms wall per simulated second ({wall * 1e6 / 1000:.1f} us per 1 ms tick)"
     )
+    stability()
     return 0
+
+
+def stability() -> None:
+    """The critical position gain of each loop and what the check costs (fresh caches each)."""
+    print("\nposition-loop stability (winch_stability): critical gain, check time, search time")
+    motor = WinchConfig.from_params({})
+    drive = WinchConfig.from_params(load_scenario("preliminary_winch").params("winch_driver"))
+    loops = [("Table 3 motor", "duty/count", lambda: dc_motor_plant(motor.motor, motor.dt),
+              motor.kp, motor.kd, 10.0)]
+    loops += [(f"drive, delay {d:g} s", "1/s",
+               lambda d=d: drive_plant(replace(drive.drive, delay=d), analysis_tick(drive.dt, d)),
+               drive.drive.kp, 0.0, 1e4)
+              for d in (0.01, 0.1, 0.3, 1.0)]
+    for name, unit, plant_of, kp, kd, above in loops:
+        position_loop.cache_clear()
+        t0 = time.perf_counter()
+        plant = plant_of()
+        poles = position_loop(plant, kp, kd, 0.0)
+        check = time.perf_counter() - t0
+        t0 = time.perf_counter()
+        limit = largest_stable_kp(plant, above, kd, 0.0)
+        search = time.perf_counter() - t0
+        print(f"  {name:20s} kp {kp:g} {unit}: {'stable' if poles.stable else 'UNSTABLE'} "
+              f"(|z| {poles.radius:.6f}); critical kp {limit:.4g} {unit}; check {check * 1e3:.2f} ms, "
+              f"search {search * 1e3:.0f} ms")
 
 
 if __name__ == "__main__":

@@ -68,7 +68,13 @@ from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_
 from tow_compensation.dc_motor import DcMotorBackend, MotorParams
 from tow_compensation.drive import LIMITS, DriveBackend, DriveParams
 from tow_compensation.winch_backend import WinchBackend
-from tow_compensation.winch_stability import dc_motor_plant, drive_plant, largest_stable_kp, position_loop
+from tow_compensation.winch_stability import (
+    analysis_tick,
+    dc_motor_plant,
+    drive_plant,
+    largest_stable_kp,
+    position_loop,
+)
 
 MODELS = ("dc_motor", "ideal", "drive")
 #: ``winch.feedforward``: the paper's PD only, + setpoint rate, + setpoint rate and acceleration.
@@ -210,7 +216,7 @@ def check_position_loop(config: WinchConfig) -> None:
     tau = config.derivative_filter
     if config.model == "drive":
         d = config.drive
-        plant = drive_plant(d, config.dt)
+        plant = drive_plant(d, analysis_tick(config.dt, d.delay))
         kp, kd, kp_key, kd_key, unit = d.kp, d.kd, "winch.drive.kp", "winch.drive.kd", "1/s"
         context = (f"winch.drive.kd {d.kd:g}, winch.drive.delay {d.delay:g} s, winch.drive.bandwidth "
                    f"{d.bandwidth:g} Hz ({d.velocity_loop}), winch.control_rate {config.control_rate:g} Hz")

@@ -61,6 +61,8 @@ from tow_compensation.drive import DRIVE_RATE, DriveParams
 #: Spectral radius above which the loop counts as unstable (round-off in the eigenvalues of a
 #: free integrator, ``kp = 0``, stays far below it).
 UNSTABLE_RADIUS = 1.0 + 1e-9
+#: Most ticks of transport delay analysed at the control rate (:func:`analysis_tick`).
+MAX_DELAY_TICKS = 200
 #: Relative resolution of the stable-gain search of :func:`largest_stable_kp`, and how many
 #: halvings of the gain it tries before it says no gain is stable.
 KP_SEARCH_TOLERANCE = 1e-2
@@ -104,6 +106,19 @@ def dc_motor_plant(motor: MotorParams, h: float) -> SampledPlant:
     counts_per_rad = motor.encoder_counts_per_rev / (2.0 * math.pi * motor.gear_ratio)
     return SampledPlant(A=Ad, B_new=b, B_old=(0.0, 0.0, 0.0), c=(counts_per_rad, 0.0, 0.0),
                         delay_ticks=0, h=h)
+
+
+def analysis_tick(h: float, delay: float) -> float:
+    """The tick (s) a loop with control period ``h`` s and transport delay ``delay`` s is analysed
+    on: ``h``, or for a delay of more than :data:`MAX_DELAY_TICKS` ticks a multiple of ``h`` that
+    it spans that many (the eigenvalue problem grows as the cube of the delay's ticks: 7 s for a
+    1 s delay at 1 kHz). The loop behind such a delay turns unstable below about
+    ``pi / (2 delay)`` rad/s (0.25 Hz for 1 s), where the longer sampling (5 ms for 1 s) lags by
+    under a degree: the critical gain moves by under 1 % (``test_winch_stability``)."""
+    ticks = delay / h
+    if ticks <= MAX_DELAY_TICKS:
+        return h
+    return h * math.ceil(ticks / MAX_DELAY_TICKS)
 
 
 def drive_plant(drive: DriveParams, h: float) -> SampledPlant:

@@ -14,6 +14,7 @@ import pytest
 from tow_common.scenario import ScenarioError, load_scenario
 from tow_compensation.winch import Winch, WinchConfig, check_position_loop
 from tow_compensation.winch_stability import (
+    analysis_tick,
     closed_loop_matrix,
     dc_motor_plant,
     drive_plant,
@@ -140,3 +141,15 @@ def test_no_position_gain_is_a_free_drum_not_an_unstable_one() -> None:
     config = WinchConfig.from_params({"winch.kp": 0.0, "winch.kd": 0.0})
     poles = position_loop(dc_motor_plant(config.motor, config.dt), 0.0, 0.0, 0.0)
     assert poles.stable and poles.radius == pytest.approx(1.0, abs=1e-12)
+
+
+def test_a_long_delay_is_analysed_on_a_longer_tick_to_the_same_critical_gain() -> None:
+    """0.5 s of delay: exact at 1 kHz (500 delay ticks) and on the 3 ms tick of analysis_tick
+    (167 ticks) give the critical gain to 1 %."""
+    config = WinchConfig.from_params({**DRIVE_KEYS, "winch.drive.delay": 0.5, "winch.drive.kp": 2.0})
+    tick = analysis_tick(config.dt, 0.5)
+    assert tick == pytest.approx(3e-3)
+    exact = largest_stable_kp(drive_plant(config.drive, config.dt), 6.0, 0.0, 0.0)
+    coarse = largest_stable_kp(drive_plant(config.drive, tick), 6.0, 0.0, 0.0)
+    assert coarse == pytest.approx(exact, rel=0.01)
+    assert analysis_tick(config.dt, 0.01) == config.dt  # the shipped 10 ms: exact
