@@ -35,13 +35,17 @@ class _Player:
         self.plan, self.args = plan, args
         self.node = Node("bag_player")
         self.typestore = get_typestore(Stores.ROS2_JAZZY)
-        try:
-            self.pubs = {
-                topic: self.node.create_publisher(message_class(t), topic, STREAM_QOS)
-                for topic, t in plan.types.items() if topic != "/clock"
-            }
-        except ValueError as exc:
-            raise BagError(str(exc)) from exc
+        self.pubs = {}
+        for topic, t in plan.types.items():
+            if topic == "/clock":
+                continue
+            try:  # a type this ROS install lacks cannot be published: that topic alone is left out
+                self.pubs[topic] = self.node.create_publisher(message_class(t), topic, STREAM_QOS)
+            except ValueError as exc:
+                print(f"tow bag play: warning: {plan.path}: {topic}: {exc}; not replayed",
+                      file=sys.stderr)
+        if plan.types and not self.pubs and set(plan.types) != {"/clock"}:
+            raise BagError(f"{plan.path}: none of its topics can be published here")
         self.clock_pub = self.node.create_publisher(Clock, "/clock", 10)
         self.clock_type = Clock
         self.index = 0

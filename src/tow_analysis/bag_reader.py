@@ -43,6 +43,7 @@ from tow_analysis.cdr_columns import decode_diagnostics, decode_series
 from tow_analysis.errors import RecordingError
 from tow_analysis.mcap_scan import McapScan
 from tow_analysis.recording_model import RawMessages, Recording, TopicStats
+from tow_common.bag_replay import is_ros1_bag, ros1_refusal
 
 #: Which series the analysis decodes: name -> (topic, expected type, fields).
 SERIES_TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
@@ -84,6 +85,8 @@ def locate(path: Path) -> BagFiles:
     if path.is_file():
         if path.name == "metadata.yaml":
             return locate(path.parent)
+        if is_ros1_bag(path):
+            raise RecordingError(ros1_refusal(path).split(": ", 1)[1], source=str(path))
         storage = "sqlite3" if path.suffix == ".db3" else "mcap"
         return BagFiles([path], storage, None, problems, damage)
     meta_file = path / "metadata.yaml"
@@ -123,7 +126,8 @@ def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     try:
-        with AnyReader([folder]) as reader:
+        # A Humble bag stores no message definitions: ROS 2 Jazzy's decode its standard types.
+        with AnyReader([folder], default_typestore=typestore()) as reader:
             for c in reader.connections:
                 fmt = str(getattr(c.ext, "serialization_format", "cdr"))
                 stats.setdefault(c.topic, TopicStats(c.topic, normalise_type(c.msgtype),

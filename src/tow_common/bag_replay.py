@@ -55,6 +55,8 @@ class ReplayPlan:
     start_ns: int
     duration: float
     warnings: list[str] = field(default_factory=list)
+    #: Every topic of the recording, selected or not, sorted.
+    recorded_topics: list[str] = field(default_factory=list)
 
 
 def _has_non_finite(value: Any) -> bool:
@@ -91,41 +93,95 @@ def check_stream(topic: str, times: np.ndarray, rate_hz: float = GRAPH_RATE_HZ) 
     return warnings
 
 
+#: First bytes of a ROS 1 bag (rosbag format 2.0).
+ROS1_MAGIC = b"#ROSBAG V2.0"
+
+
+def is_ros1_bag(path: Path) -> bool:
+    """Whether ``path`` is a ROS 1 ``.bag`` file (by its magic, else by the ``.bag`` suffix)."""
+    if not path.is_file():
+        return False
+    try:
+        with path.open("rb") as f:
+            head = f.read(len(ROS1_MAGIC))
+    except OSError:
+        return path.suffix == ".bag"
+    return head == ROS1_MAGIC or (path.suffix == ".bag" and not head.startswith(b"\x89MCAP"))
+
+
+def ros1_refusal(path: Path) -> str:
+    """The one line refusing a ROS 1 bag: its messages are ROS 1 serialised, not the CDR every
+    reader and publisher here expects, so it is converted first."""
+    return (f"{path}: a ROS 1 bag; convert it to rosbag2 first: rosbags-convert --src {path} "
+            f"--dst {path.with_suffix('')}")
+
+
 def load_plan(path: str | Path, topics: Sequence[str] | None = None,
               expected: Iterable[str] = SHIP_TOPICS) -> ReplayPlan:
-    """Read ``path`` (rosbag2 folder or .mcap) into a :class:`ReplayPlan`; BagError if unreadable."""
+    """Read ``path`` (rosbag2 folder or .mcap) into a :class:`ReplayPlan`; BagError if unreadable.
+
+    ``topics`` keeps only those topics (a requested topic the bag does not hold is a warning and
+    nothing else is read in its place). A topic whose messages cannot be decoded (a custom type
+    whose definition is neither in the bag nor in rosbags' ROS 2 Jazzy store) is left out of the
+    plan with one warning, so the rest of the bag still plays. A ROS 1 bag and a file that is not
+    closed (an MCAP cut short) are BagErrors naming the tool that makes them playable.
+    """
     bag = Path(path)
     if not bag.exists():
         raise BagError(f"{bag}: no such recording")
+    if is_ros1_bag(bag):
+        raise BagError(ros1_refusal(bag))
     typestore = get_typestore(Stores.ROS2_JAZZY)
+    undecodable: dict[str, str] = {}
     try:
         with AnyReader([bag], default_typestore=typestore) as reader:
+            present = sorted({c.topic for c in reader.connections})
             conns = [c for c in reader.connections if topics is None or c.topic in topics]
             types = {c.topic: c.msgtype for c in conns}
+            # rosbags reads every connection when given none: an empty selection reads nothing.
             raw: list[tuple[int, str, str, bytes]] = [
                 (ts, c.topic, c.msgtype, bytes(data)) for c, ts, data in reader.messages(connections=conns)
-            ]
+            ] if conns else []
             start_ns = reader.start_time
             nan_counts: dict[str, tuple[int, float]] = {}
+            kept: list[tuple[int, str, str, bytes]] = []
             for ts, topic, msgtype, data in raw:
+                if topic in undecodable:
+                    continue
                 try:
                     msg = reader.deserialize(data, msgtype)
+                except KeyError as exc:  # no definition of the type anywhere: the topic goes
+                    undecodable[topic] = (f"{topic}: type {msgtype} has no message definition in "
+                                          f"the recording nor in ROS 2 Jazzy ({exc}); not replayed")
+                    continue
                 except Exception as exc:  # a corrupt message is named, not fatal for the rest
                     raise BagError(f"{bag}: message on {topic} at {ts} ns cannot be decoded: {exc}") from exc
+                kept.append((ts, topic, msgtype, data))
                 if _has_non_finite(msg):
                     count, first = nan_counts.get(topic, (0, (ts - start_ns) * 1e-9))
                     nan_counts[topic] = (count + 1, first)
+            raw = kept
     except BagError:
         raise
     except Exception as exc:
-        raise BagError(f"{bag}: cannot read recording: {exc}") from exc
+        hint = ""
+        if "magic" in str(exc).lower() and bag.suffix != ".db3":
+            hint = f"; if it was not closed, recover it with: tow bag repair {bag} -o NEW"
+        raise BagError(f"{bag}: cannot read recording: {str(exc).rstrip('.')}{hint}") from exc
+    for topic in undecodable:
+        del types[topic]
     raw.sort(key=lambda m: m[0])
     messages = [BagMessage((ts - start_ns) * 1e-9, topic, msgtype, data) for ts, topic, msgtype, data in raw]
     duration = messages[-1].t if messages else 0.0
-    plan = ReplayPlan(bag, messages, types, start_ns, duration)
-    for topic in expected:
-        if topic not in types:
-            plan.warnings.append(f"{topic}: not in the recording (topics: {', '.join(sorted(types))})")
+    plan = ReplayPlan(bag, messages, types, start_ns, duration, recorded_topics=present)
+    plan.warnings.extend(undecodable.values())
+    listed = ", ".join(present) or "none"
+    for topic in topics or ():
+        if topic not in present:
+            plan.warnings.append(f"{topic}: requested but not in the recording (topics: {listed})")
+    for topic in expected:  # with a selection, only those asked for (named just above)
+        if topic not in present and topics is None:
+            plan.warnings.append(f"{topic}: not in the recording (topics: {listed})")
     for topic in sorted(types):
         times = np.array([m.t for m in messages if m.topic == topic])
         plan.warnings.extend(check_stream(topic, times))

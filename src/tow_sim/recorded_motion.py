@@ -30,6 +30,8 @@ from tow_common.sheave_kinematics import (
 from tow_sim.ship_motion import ShipState
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
+#: The type of the recorded ship poses (docs/design.md, ``/ship/pose``).
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 
 
 def bag_path(p: Params, base: str | Path | None = None) -> Path:
@@ -77,6 +79,17 @@ class RecordedMotion:
         from tow_common.bag_replay import load_plan
 
         plan = load_plan(path, [topic], expected=(topic,))
+        msgtype = plan.types.get(topic)
+        if msgtype is None:
+            listed = ", ".join(plan.recorded_topics) or "none"
+            raise ScenarioError(
+                f"{path}: no {topic} in the recording (topics: {listed}); motion.type: bag reads "
+                f"the ship's motion from {topic} ({POSE_TYPE}); an IMU-only recording is played "
+                "to a live graph instead (tow bag play, imu_to_sheave input:=imu)", key="motion.bag")
+        if msgtype != POSE_TYPE:
+            raise ScenarioError(
+                f"{path}: {topic} has type {msgtype}, the recorded motion needs {POSE_TYPE}",
+                key="motion.bag")
         from rosbags.typesys import Stores, get_typestore
 
         ts = get_typestore(Stores.ROS2_JAZZY)

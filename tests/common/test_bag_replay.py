@@ -84,3 +84,102 @@ def test_restamp_sets_header_only() -> None:
                              "geometry_msgs/msg/PoseStamped")
     assert (out.header.stamp.sec, out.header.stamp.nanosec) == (2, 999999999)
     assert out.pose.position.z == 0.5
+
+
+def _write_imu_and_custom(path: Path, storage: StoragePlugin = StoragePlugin.MCAP) -> Path:
+    """A bag with /ship/imu only plus a topic of a custom type (definition in the bag)."""
+    import numpy as np
+    from rosbags.typesys import get_types_from_msg
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg("float64 foo", "acme_msgs/msg/Thing"))
+    vec = store.types["geometry_msgs/msg/Vector3"]
+    imu_msg = store.types["sensor_msgs/msg/Imu"](
+        header=_pose(0.0, 0.0).header, orientation=_pose(0.0, 0.0).pose.orientation,
+        orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+        angular_velocity_covariance=np.zeros(9), linear_acceleration=vec(x=0.0, y=0.0, z=9.81),
+        linear_acceleration_covariance=np.zeros(9))
+    with Writer(path, version=8 if storage == StoragePlugin.SQLITE3 else 9,
+                storage_plugin=storage) as writer:
+        imu = writer.add_connection("/ship/imu", "sensor_msgs/msg/Imu", typestore=store)
+        thing = writer.add_connection("/acme/thing", "acme_msgs/msg/Thing", typestore=store)
+        for k in range(50):
+            t_ns = round((100.0 + 0.01 * k) * 1e9)
+            writer.write(imu, t_ns, TS.serialize_cdr(imu_msg, "sensor_msgs/msg/Imu"))
+            writer.write(thing, t_ns, store.serialize_cdr(store.types["acme_msgs/msg/Thing"](foo=1.0),
+                                                          "acme_msgs/msg/Thing"))
+    return path
+
+
+def test_selecting_absent_topics_reads_nothing(tmp_path: Path) -> None:
+    """rosbags reads every connection when given none: a selection of topics the bag does not
+    hold used to replay the whole bag (and ``motion.type: bag`` to decode an IMU as a pose)."""
+    plan = load_plan(_write(tmp_path / "bag", [0.01 * k for k in range(20)], [0.0] * 20),
+                     ["/mru/pose"])
+    assert plan.messages == [] and plan.types == {}
+    assert any("/mru/pose: requested but not in the recording (topics: /ship/pose)" in w
+               for w in plan.warnings)
+    assert not any(w.startswith("/ship/imu") for w in plan.warnings)  # not asked for
+
+
+def test_recorded_motion_without_ship_pose_is_one_line(tmp_path: Path) -> None:
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    bag = _write_imu_and_custom(tmp_path / "imu_only")
+    with pytest.raises(ScenarioError, match=r"no /ship/pose in the recording \(topics: "
+                       r"/acme/thing, /ship/imu\)") as err:
+        RecordedMotion.from_bag(bag)
+    assert err.value.key == "motion.bag"
+
+
+def test_topic_without_definition_is_left_out_not_fatal(tmp_path: Path) -> None:
+    """A Humble-era SQLite3 bag stores no message definitions: its standard topics still play,
+    a custom type is left out with one warning naming it."""
+    import sqlite3
+
+    bag = _write_imu_and_custom(tmp_path / "humble", StoragePlugin.SQLITE3)
+    db = next(bag.glob("*.db3"))
+    with sqlite3.connect(db) as con:
+        con.execute("DELETE FROM message_definitions")
+    plan = load_plan(bag)
+    assert set(plan.types) == {"/ship/imu"} and len(plan.messages) == 50
+    assert any("/acme/thing: type acme_msgs/msg/Thing has no message definition" in w
+               and "not replayed" in w for w in plan.warnings)
+    from tow_analysis.bag_reader import read_recording
+
+    rec = read_recording(bag)  # the analysis reads it too (it refused it: no type definitions)
+    assert rec.topics["/ship/imu"].count == 50 and rec.topics["/acme/thing"].count == 50
+
+
+def test_ros1_bag_is_refused_naming_the_converter(tmp_path: Path) -> None:
+    """A ROS 1 bag's messages are not CDR: played as they are they would be garbage."""
+    from rosbags.rosbag1 import Writer as Ros1Writer
+
+    from tow_analysis.bag_reader import read_recording
+    from tow_analysis.errors import RecordingError
+
+    ros1 = get_typestore(Stores.ROS1_NOETIC)
+    bag = tmp_path / "ship.bag"
+    with Ros1Writer(bag) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=ros1)
+        msg = ros1.types["geometry_msgs/msg/PoseStamped"](
+            header=ros1.types["std_msgs/msg/Header"](
+                seq=0, stamp=ros1.types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="x"),
+            pose=ros1.types["geometry_msgs/msg/Pose"](
+                position=ros1.types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                orientation=ros1.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+        writer.write(conn, 1_000_000_000, ros1.serialize_ros1(msg, "geometry_msgs/msg/PoseStamped"))
+    with pytest.raises(BagError, match=r"a ROS 1 bag; convert it to rosbag2 first: rosbags-convert"):
+        load_plan(bag)
+    with pytest.raises(RecordingError, match=r"ship\.bag.*rosbags-convert"):
+        read_recording(bag)
+
+
+def test_unclosed_mcap_names_repair(tmp_path: Path) -> None:
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(200)], [0.0] * 200)
+    mcap = next(bag.glob("*.mcap"))
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    with pytest.raises(BagError, match=r"tow bag repair .*cut\.mcap -o NEW"):
+        load_plan(cut)
