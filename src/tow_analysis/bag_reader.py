@@ -59,6 +59,15 @@ SERIES_TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
 }
 
 
+#: Other types a body or ship position may come as (a USBL driver's, a navigation filter's):
+#: their position is read as that of the PoseStamped of :data:`SERIES_TOPICS` would be.
+POSITION_TYPES: frozenset[str] = frozenset({
+    "geometry_msgs/msg/PointStamped",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "nav_msgs/msg/Odometry",
+})
+
+
 class BagFiles(NamedTuple):
     """Where a recording's data is: its data files, storage id (``mcap`` or ``sqlite3``), the
     ``rosbag2_bagfile_information`` of its ``metadata.yaml`` (None without one), problems and
@@ -303,7 +312,8 @@ def _decode_all(rec: Recording, raws: dict[str, RawMessages], wanted: set[str] |
         st = rec.topics.get(topic)
         if st is None:
             continue
-        if st.msgtype != expected:
+        alternative = expected == "geometry_msgs/msg/PoseStamped" and st.msgtype in POSITION_TYPES
+        if st.msgtype != expected and not alternative:
             known = "" if st.msgtype in store.types else " (unknown type)"
             rec.problems.append(
                 f"{where}: topic {topic} has type {st.msgtype}{known}, expected {expected}; "

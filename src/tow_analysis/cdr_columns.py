@@ -8,6 +8,9 @@ by one:
   end (then the orientation quaternion);
 * ``geometry_msgs/Vector3Stamped``: stamp, vector x y z in the last 24 bytes;
 * ``rosgraph_msgs/Clock``: 12 bytes, the stamp;
+* the body position also as ``geometry_msgs/PointStamped``, ``PoseWithCovarianceStamped`` or
+  ``nav_msgs/Odometry`` (a USBL's types, :data:`tow_analysis.bag_reader.POSITION_TYPES`): through
+  rosbags, :func:`position_of`;
 * ``sensor_msgs/JointState``: the offsets of element ``k`` (the joint named in
   :data:`JOINT_NAMES`, else the first) of position, velocity and effort are found by walking the
   first message, and every message of the group is checked to have the same sequence counts.
@@ -101,6 +104,19 @@ def _joint_layout(msg: bytes, want: str | None) -> tuple[list[int], list[int], i
     return data_offsets, count_offsets, k
 
 
+def position_of(msg: object) -> object | None:
+    """The point (x, y, z, m) a message carries: ``vector`` of a Vector3Stamped, ``point`` of a
+    PointStamped, ``pose.position`` of a PoseStamped, ``pose.pose.position`` of a
+    PoseWithCovarianceStamped or nav_msgs/Odometry (what a USBL driver publishes); None if none."""
+    for path in (("pose", "position"), ("pose", "pose", "position"), ("point",), ("vector",)):
+        value: object | None = msg
+        for name in path:
+            value = getattr(value, name, None)
+        if value is not None and hasattr(value, "x"):
+            return value
+    return None
+
+
 def decode_series(
     raw: RawMessages, fields: tuple[str, ...], problems: list[str], where: Path
 ) -> Series:
@@ -167,7 +183,7 @@ def decode_series(
                     if k is not None and len(arr_f) > k:
                         cols[f][i] = float(arr_f[k])
             else:
-                vec = getattr(getattr(msg, "pose", None), "position", None) or getattr(msg, "vector", None)
+                vec = position_of(msg)
                 if vec is not None:
                     for f in fields:
                         cols[f][i] = float(getattr(vec, f))

@@ -302,3 +302,42 @@ def test_foxglove_mcap_stack_decodes_our_bag(run_bag: Path) -> None:
     assert n == summary.statistics.message_count == read_recording(run_bag).message_count
     assert last["/towfish/pose"].header.frame_id == "seakeeping"
     assert last["/winch/state"].name == ["winch"]
+
+
+@pytest.mark.parametrize("msgtype", ["geometry_msgs/msg/PointStamped",
+                                     "geometry_msgs/msg/PoseWithCovarianceStamped",
+                                     "nav_msgs/msg/Odometry"])
+def test_usbl_position_types_are_decoded(tmp_path: Path, msgtype: str) -> None:
+    """A body position from a USBL comes as a point, a pose with covariance or an odometry:
+    each is read as the PoseStamped's position would be (they were refused, none decoded)."""
+    store = typestore()
+    T = store.types
+    point = T["geometry_msgs/msg/Point"]
+    quat = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/towfish/pose", msgtype, typestore=store)
+        for i in range(40):
+            t = 0.1 * i
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round(t % 1 * 1e9)),
+                frame_id="seakeeping")
+            p = point(x=-30.0 + t, y=0.0, z=-20.0 - 2 * t)
+            pose = T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](position=p, orientation=quat), covariance=np.zeros(36))
+            if msgtype.endswith("PointStamped"):
+                msg = T[msgtype](header=header, point=p)
+            elif msgtype.endswith("Odometry"):
+                twist = T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36))
+                msg = T[msgtype](header=header, child_frame_id="towfish", pose=pose, twist=twist)
+            else:
+                msg = T[msgtype](header=header, pose=pose)
+            writer.write(conn, round((1.0 + t) * 1e9), store.serialize_cdr(msg, msgtype))
+    rec = read_recording(path)
+    towfish = rec.series["towfish"]
+    assert len(towfish) == 40 and not rec.problems
+    assert towfish["x"] == pytest.approx(-30.0 + 0.1 * np.arange(40))
+    assert towfish["z"] == pytest.approx(-20.0 - 0.2 * np.arange(40))
+    assert towfish.t[5] == pytest.approx(0.5)
