@@ -128,7 +128,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"tow bag play: --rate must be positive, got {args.rate}", file=sys.stderr)
         return 2
     try:
-        plan = load_plan(args.bag, args.topics)
+        plan = load_plan(args.bag, args.topics, progress=lambda done, total: print(
+            f"tow bag play: reading {args.bag}: {done} of {total} messages checked",
+            file=sys.stderr, flush=True))
     except BagError as exc:
         print(f"tow bag play: {exc}", file=sys.stderr)
         return 1

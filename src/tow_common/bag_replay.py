@@ -12,7 +12,8 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from collections.abc import Iterable, Sequence
+import time
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -59,15 +60,55 @@ class ReplayPlan:
     recorded_topics: list[str] = field(default_factory=list)
 
 
+#: Field kinds of a message class that can hold a non-finite value (see :func:`_field_plan`).
+_FLOAT, _FLOAT_ARRAY, _NESTED, _SEQUENCE = range(4)
+#: Per message class: its fields that can hold a non-finite value, and their kinds.
+_FIELD_PLANS: dict[type, tuple[tuple[str, int], ...]] = {}
+
+
+def _field_plan(msg: Any) -> tuple[tuple[str, int], ...]:
+    """The fields of a deserialised message (a rosbags dataclass) worth checking for NaN: float,
+    float array, nested message, sequence; integer, string and byte fields are left out. A
+    class's fields keep their kinds, so the plan is made from its first message and cached."""
+    plan = []
+    for f in dataclasses.fields(msg):
+        v = getattr(msg, f.name)
+        if isinstance(v, float):
+            plan.append((f.name, _FLOAT))
+        elif isinstance(v, np.ndarray):
+            if v.dtype.kind == "f":
+                plan.append((f.name, _FLOAT_ARRAY))
+        elif dataclasses.is_dataclass(v) and not isinstance(v, type):
+            plan.append((f.name, _NESTED))
+        elif isinstance(v, (list, tuple)):
+            plan.append((f.name, _SEQUENCE))
+    return tuple(plan)
+
+
 def _has_non_finite(value: Any) -> bool:
+    """Whether a deserialised message (or a value in it) holds a NaN or infinite float."""
     if isinstance(value, float):
         return not math.isfinite(value)
     if isinstance(value, np.ndarray):
         return value.dtype.kind == "f" and not bool(np.all(np.isfinite(value)))
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        return any(_has_non_finite(getattr(value, f.name)) for f in dataclasses.fields(value))
     if isinstance(value, (list, tuple)):
         return any(_has_non_finite(v) for v in value)
+    cls = type(value)
+    plan = _FIELD_PLANS.get(cls)
+    if plan is None:
+        if not dataclasses.is_dataclass(value) or isinstance(value, type):
+            return False
+        plan = _FIELD_PLANS[cls] = _field_plan(value)
+    for name, kind in plan:
+        v = getattr(value, name)
+        if kind == _FLOAT:
+            if not math.isfinite(v):
+                return True
+        elif kind == _FLOAT_ARRAY:
+            if v.size and not bool(np.isfinite(v).all()):
+                return True
+        elif _has_non_finite(v):
+            return True
     return False
 
 
@@ -116,8 +157,13 @@ def ros1_refusal(path: Path) -> str:
             f"--dst {path.with_suffix('')}")
 
 
+#: Wall seconds between two calls of load_plan's ``progress``.
+PROGRESS_PERIOD_S = 2.0
+
+
 def load_plan(path: str | Path, topics: Sequence[str] | None = None,
-              expected: Iterable[str] = SHIP_TOPICS) -> ReplayPlan:
+              expected: Iterable[str] = SHIP_TOPICS,
+              progress: Callable[[int, int], None] | None = None) -> ReplayPlan:
     """Read ``path`` (rosbag2 folder or .mcap) into a :class:`ReplayPlan`; BagError if unreadable.
 
     ``topics`` keeps only those topics (a requested topic the bag does not hold is a warning and
@@ -125,6 +171,9 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
     whose definition is neither in the bag nor in rosbags' ROS 2 Jazzy store) is left out of the
     plan with one warning, so the rest of the bag still plays. A ROS 1 bag and a file that is not
     closed (an MCAP cut short) are BagErrors naming the tool that makes them playable.
+    ``progress(done, total)`` (messages checked, messages selected) is called every
+    :data:`PROGRESS_PERIOD_S` wall seconds while the messages are checked (an hour of a ship at
+    100 Hz takes some 30 s).
     """
     bag = Path(path)
     if not bag.exists():
@@ -145,7 +194,11 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
             start_ns = reader.start_time
             nan_counts: dict[str, tuple[int, float]] = {}
             kept: list[tuple[int, str, str, bytes]] = []
-            for ts, topic, msgtype, data in raw:
+            next_report = time.monotonic() + PROGRESS_PERIOD_S
+            for done, (ts, topic, msgtype, data) in enumerate(raw):
+                if progress is not None and time.monotonic() >= next_report:
+                    progress(done, len(raw))
+                    next_report = time.monotonic() + PROGRESS_PERIOD_S
                 if topic in undecodable:
                     continue
                 try:

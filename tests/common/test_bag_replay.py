@@ -183,3 +183,36 @@ def test_unclosed_mcap_names_repair(tmp_path: Path) -> None:
     cut.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
     with pytest.raises(BagError, match=r"tow bag repair .*cut\.mcap -o NEW"):
         load_plan(cut)
+
+
+def test_nan_deep_in_a_message_is_found_and_progress_is_told(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """The NaN scan walks each class's float fields from a cached plan (a 1 h bag took 42 s
+    in silence, now about 30 s with progress): a NaN in a nested array is still found."""
+    import numpy as np
+
+    import tow_common.bag_replay as bag_replay
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    vec = store.types["geometry_msgs/msg/Vector3"]
+    path = tmp_path / "imu"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/imu", "sensor_msgs/msg/Imu", typestore=store)
+        for k in range(30):
+            cov = np.zeros(9)
+            if k == 20:
+                cov[4] = math.nan
+            msg = store.types["sensor_msgs/msg/Imu"](
+                header=_pose(0.01 * k, 0.0).header, orientation=_pose(0.0, 0.0).pose.orientation,
+                orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+                angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=vec(x=0.0, y=math.inf if k == 25 else 0.0, z=9.81),
+                linear_acceleration_covariance=cov)
+            data = store.serialize_cdr(msg, "sensor_msgs/msg/Imu")
+            writer.write(conn, round((100.0 + 0.01 * k) * 1e9), data)
+    monkeypatch.setattr(bag_replay, "PROGRESS_PERIOD_S", 0.0)
+    calls: list[tuple[int, int]] = []
+    plan = load_plan(path, progress=lambda done, total: calls.append((done, total)))
+    assert any("/ship/imu: 2 message(s) with NaN or infinite fields, the first at t = 0.200 s" in w
+               for w in plan.warnings)
+    assert calls and calls[-1][1] == 30 and all(d < 30 for d, _ in calls)
