@@ -9,7 +9,8 @@ its time since the bag start, stamped with that time. Problems found in the bag 
 other rates, gaps, NaN samples) are printed as warnings before playing; they are replayed as they
 are, and the graph's input guards deal with them. ``--restamp-now`` stamps each message with
 the wall time it is sent, so nodes on wall time (``tow launch --live``) take the recording for
-a live ship.
+a live ship. ``--remap /mru/imu:=/ship/imu`` publishes a recorded topic under the name the graph
+reads (an IMU or MRU recorded under its driver's topic).
 """
 
 from __future__ import annotations
@@ -40,7 +41,8 @@ class _Player:
             if topic == "/clock":
                 continue
             try:  # a type this ROS install lacks cannot be published: that topic alone is left out
-                self.pubs[topic] = self.node.create_publisher(message_class(t), topic, STREAM_QOS)
+                name = getattr(args, "remap_map", {}).get(topic, topic)
+                self.pubs[topic] = self.node.create_publisher(message_class(t), name, STREAM_QOS)
             except ValueError as exc:
                 print(f"tow bag play: warning: {plan.path}: {topic}: {exc}; not replayed",
                       file=sys.stderr)
@@ -111,6 +113,29 @@ class _Player:
             self.index += 1
 
 
+def parse_remaps(specs: Sequence[str], plan: ReplayPlan) -> tuple[dict[str, str], list[str]]:
+    """``FROM:=TO`` remaps (as ``ros2 bag play --remap``) -> ({recorded topic: published topic},
+    warnings). ValueError naming the spec for a malformed one, or when two topics of different
+    types would be published on one name (that name could not have one publisher)."""
+    remap: dict[str, str] = {}
+    warnings: list[str] = []
+    for spec in specs:
+        src, sep, dst = spec.partition(":=")
+        if not sep or not src.startswith("/") or not dst.startswith("/") or ":=" in dst:
+            raise ValueError(f"--remap {spec!r}: expected /FROM:=/TO, e.g. /mru/imu:=/ship/imu")
+        if src not in plan.types:
+            warnings.append(f"--remap {spec}: {src} is not played (topics: "
+                            f"{', '.join(sorted(plan.types)) or 'none'})")
+        remap[src] = dst
+    published: dict[str, str] = {}
+    for topic, msgtype in plan.types.items():
+        name = remap.get(topic, topic)
+        if published.get(name, msgtype) != msgtype:
+            raise ValueError(f"--remap: {name} would carry both {published[name]} and {msgtype}")
+        published[name] = msgtype
+    return remap, warnings
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of ``tow bag play``."""
     parser = argparse.ArgumentParser(prog="tow bag play", description=__doc__.splitlines()[0])
@@ -120,6 +145,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--follow-clock", action="store_true",
                         help="release messages as /clock advances (lockstep simulated-time graph)")
     parser.add_argument("--topics", nargs="+", help="only these topics")
+    parser.add_argument("--remap", nargs="+", default=[], metavar="FROM:=TO",
+                        help="publish a recorded topic under another name, e.g. /mru/imu:=/ship/imu "
+                             "(the graph reads /ship/imu and /ship/pose)")
     parser.add_argument("--restamp-now", action="store_true",
                         help="stamp headers with the wall time of publication, as a live ship would "
                              "(for nodes on wall time: tow launch --live)")
@@ -134,7 +162,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BagError as exc:
         print(f"tow bag play: {exc}", file=sys.stderr)
         return 1
-    for warning in plan.warnings:
+    try:
+        remap, remap_warnings = parse_remaps(args.remap, plan)
+    except ValueError as exc:
+        print(f"tow bag play: {exc}", file=sys.stderr)
+        return 2
+    args.remap_map = remap
+    provided = tuple(f"{dst}: not in the recording" for dst in remap.values())
+    for warning in [w for w in plan.warnings if not w.startswith(provided)] + remap_warnings:
         print(f"tow bag play: warning: {plan.path}: {warning}", file=sys.stderr)
     print(f"tow bag play: {len(plan.messages)} messages on {len(plan.types)} topics, "
           f"{plan.duration:.1f} s", file=sys.stderr)

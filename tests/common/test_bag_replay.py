@@ -216,3 +216,23 @@ def test_nan_deep_in_a_message_is_found_and_progress_is_told(tmp_path: Path,
     assert any("/ship/imu: 2 message(s) with NaN or infinite fields, the first at t = 0.200 s" in w
                for w in plan.warnings)
     assert calls and calls[-1][1] == 30 and all(d < 30 for d, _ in calls)
+
+
+def test_bag_play_remap_renames_and_refuses_bad_specs(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """An MRU recorded under its driver's topic is played under the graph's name (there was no
+    way to: --topics only selects)."""
+    from tow_analysis.bag_player import main, parse_remaps
+
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(10)], [0.0] * 10)
+    plan = load_plan(bag)
+    remap, warnings = parse_remaps(["/ship/pose:=/mru/pose"], plan)
+    assert remap == {"/ship/pose": "/mru/pose"} and warnings == []
+    _, warnings = parse_remaps(["/nope:=/ship/imu"], plan)
+    assert warnings == ["--remap /nope:=/ship/imu: /nope is not played (topics: /ship/pose)"]
+    for bad in ("ship/pose:=/x", "/ship/pose=/x", "/ship/pose:="):
+        with pytest.raises(ValueError, match="expected /FROM:=/TO"):
+            parse_remaps([bad], plan)
+    assert main([str(bag), "--remap", "/ship/pose=/x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "tow bag play: --remap '/ship/pose=/x': expected /FROM:=/TO, e.g. /mru/imu:=/ship/imu"
