@@ -158,7 +158,9 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         plan = load_plan(args.bag, args.topics, progress=lambda done, total: print(
             f"tow bag play: reading {args.bag}: {done} of {total} messages checked",
-            file=sys.stderr, flush=True))
+            file=sys.stderr, flush=True),
+            # lockstep releases each sample at its sample time, as tow batch interpolates it
+            timing="stamp" if args.follow_clock else "log")
     except BagError as exc:
         print(f"tow bag play: {exc}", file=sys.stderr)
         return 1

@@ -163,7 +163,8 @@ PROGRESS_PERIOD_S = 2.0
 
 def load_plan(path: str | Path, topics: Sequence[str] | None = None,
               expected: Iterable[str] = SHIP_TOPICS,
-              progress: Callable[[int, int], None] | None = None) -> ReplayPlan:
+              progress: Callable[[int, int], None] | None = None,
+              timing: str = "log") -> ReplayPlan:
     """Read ``path`` (rosbag2 folder or .mcap) into a :class:`ReplayPlan`; BagError if unreadable.
 
     ``topics`` keeps only those topics (a requested topic the bag does not hold is a warning and
@@ -174,6 +175,13 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
     ``progress(done, total)`` (messages checked, messages selected) is called every
     :data:`PROGRESS_PERIOD_S` wall seconds while the messages are checked (an hour of a ship at
     100 Hz takes some 30 s).
+
+    ``timing``: what a message's time ``t`` is. ``log``: its receive (log) time since the bag start,
+    as ``ros2 bag play`` plays it. ``stamp``: its header stamp since the earliest stamp, the time
+    the sensor sampled it, which a recorded motion and a lockstep replay need (a driver or network
+    that delivers in bursts gives log times that clump: as times of the samples they made a spline
+    of a ship at 10^5 m/s^2). ``stamp`` falls back to log times, with a warning, when a message has
+    no header or a zero stamp, or a topic's stamps do not increase strictly in receive order.
     """
     bag = Path(path)
     if not bag.exists():
@@ -194,6 +202,7 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
             start_ns = reader.start_time
             nan_counts: dict[str, tuple[int, float]] = {}
             kept: list[tuple[int, str, str, bytes]] = []
+            stamps: list[int] = []  # header stamp of each kept message, ns (0: none)
             next_report = time.monotonic() + PROGRESS_PERIOD_S
             for done, (ts, topic, msgtype, data) in enumerate(raw):
                 if progress is not None and time.monotonic() >= next_report:
@@ -210,6 +219,8 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
                 except Exception as exc:  # a corrupt message is named, not fatal for the rest
                     raise BagError(f"{bag}: message on {topic} at {ts} ns cannot be decoded: {exc}") from exc
                 kept.append((ts, topic, msgtype, data))
+                stamp = getattr(getattr(msg, "header", None), "stamp", None)
+                stamps.append(stamp.sec * 1_000_000_000 + stamp.nanosec if stamp is not None else 0)
                 if _has_non_finite(msg):
                     count, first = nan_counts.get(topic, (0, (ts - start_ns) * 1e-9))
                     nan_counts[topic] = (count + 1, first)
@@ -223,11 +234,24 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
         raise BagError(f"{bag}: cannot read recording: {str(exc).rstrip('.')}{hint}") from exc
     for topic in undecodable:
         del types[topic]
-    raw.sort(key=lambda m: m[0])
-    messages = [BagMessage((ts - start_ns) * 1e-9, topic, msgtype, data) for ts, topic, msgtype, data in raw]
+    timing_warnings: list[str] = []
+    if timing == "stamp" and raw:
+        why = _stamp_timing_refused(raw, stamps)
+        if why is None:
+            first_stamp = min(stamps)
+            timed = [((st - first_stamp) * 1e-9, m) for st, m in zip(stamps, raw, strict=True)]
+        else:
+            timing_warnings.append(f"{why}; timed by receive (log) time")
+    elif timing not in ("log", "stamp"):
+        raise ValueError(f"timing must be 'log' or 'stamp', got {timing!r}")
+    if timing != "stamp" or not raw or timing_warnings:
+        timed = [((m[0] - start_ns) * 1e-9, m) for m in raw]
+    timed.sort(key=lambda x: x[0])
+    messages = [BagMessage(t, topic, msgtype, data) for t, (_, topic, msgtype, data) in timed]
     duration = messages[-1].t if messages else 0.0
     plan = ReplayPlan(bag, messages, types, start_ns, duration, recorded_topics=present)
     plan.warnings.extend(undecodable.values())
+    plan.warnings.extend(timing_warnings)
     listed = ", ".join(present) or "none"
     for topic in topics or ():
         if topic not in present:
@@ -245,6 +269,19 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
     if not messages:
         plan.warnings.append("the recording holds no messages")
     return plan
+
+
+def _stamp_timing_refused(raw: Sequence[tuple[int, str, str, bytes]], stamps: Sequence[int]) -> str | None:
+    """Why the messages ``raw`` (log time ns, topic, type, bytes; in receive order) cannot be timed
+    by their header ``stamps`` (ns, 0 = none), else None."""
+    last: dict[str, int] = {}
+    for (_, topic, _, _), stamp in zip(raw, stamps, strict=True):
+        if stamp <= 0:
+            return f"{topic}: a message without a header stamp"
+        if stamp <= last.get(topic, -1):
+            return f"{topic}: header stamps do not increase in receive order"
+        last[topic] = stamp
+    return None
 
 
 def restamp(data: bytes, msgtype: str, t: float, typestore: Any) -> bytes:

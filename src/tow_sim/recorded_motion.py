@@ -75,10 +75,12 @@ class RecordedMotion:
 
     @classmethod
     def from_bag(cls, path: str | Path, topic: str = "/ship/pose") -> RecordedMotion:
-        """Poses of ``topic`` in the recording at ``path``, timed from the bag start."""
+        """Poses of ``topic`` in the recording at ``path``, timed by their header stamps from the
+        first (the sample times; receive times only when the stamps cannot be used, see
+        :func:`tow_common.bag_replay.load_plan`)."""
         from tow_common.bag_replay import load_plan
 
-        plan = load_plan(path, [topic], expected=(topic,))
+        plan = load_plan(path, [topic], expected=(topic,), timing="stamp")
         msgtype = plan.types.get(topic)
         if msgtype is None:
             listed = ", ".join(plan.recorded_topics) or "none"

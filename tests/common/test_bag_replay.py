@@ -236,3 +236,41 @@ def test_bag_play_remap_renames_and_refuses_bad_specs(tmp_path: Path,
     assert main([str(bag), "--remap", "/ship/pose=/x"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert err[-1] == "tow bag play: --remap '/ship/pose=/x': expected /FROM:=/TO, e.g. /mru/imu:=/ship/imu"
+
+
+def _write_bursts(path: Path, stamp_zero: bool = False) -> Path:
+    """2 s of a 0.5 Hz, 0.3 m heave sampled at 100 Hz but received in bursts of 10 every 0.1 s
+    (a driver or a network that batches): log times clump, header stamps are the sample times."""
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(400):
+            t = 0.01 * k
+            log = 100.0 + 0.1 * (k // 10 + 1) + 1e-5 * (k % 10)
+            msg = _pose(0.0 if stamp_zero else 50.0 + t, 0.3 * math.sin(math.pi * t))
+            writer.write(conn, round(log * 1e9), TS.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    return path
+
+
+def test_recorded_motion_is_timed_by_header_stamps(tmp_path: Path) -> None:
+    """Timed by receive time the bursts made a ship of 10^5 m/s^2 (tow batch blew up); by stamp
+    the spline is the motion. Timed play keeps log times, as ros2 bag play does."""
+    from tow_sim.recorded_motion import RecordedMotion
+
+    bag = _write_bursts(tmp_path / "bursts")
+    motion = RecordedMotion.from_bag(bag)
+    assert motion.duration == pytest.approx(3.99, abs=1e-9)
+    for t in (0.5, 1.25, 2.0, 3.3):
+        state = motion.state(t)
+        assert state.position[2] == pytest.approx(0.3 * math.sin(math.pi * t), abs=1e-6)
+        assert state.acceleration[2] == pytest.approx(-0.3 * math.pi**2 * math.sin(math.pi * t), abs=1e-3)
+    plan = load_plan(bag, timing="stamp", expected=())
+    assert [m.t for m in plan.messages[:3]] == pytest.approx([0.0, 0.01, 0.02], abs=1e-12)
+    assert plan.warnings == []
+    assert load_plan(bag, expected=()).messages[1].t == pytest.approx(1e-5, abs=1e-9)  # log
+
+
+def test_stamp_timing_falls_back_to_log_time_with_a_warning(tmp_path: Path) -> None:
+    plan = load_plan(_write_bursts(tmp_path / "zero", stamp_zero=True), timing="stamp", expected=())
+    assert "/ship/pose: a message without a header stamp; timed by receive (log) time" \
+        in plan.warnings
+    assert plan.messages[1].t == pytest.approx(1e-5, abs=1e-9)
