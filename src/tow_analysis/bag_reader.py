@@ -236,12 +236,15 @@ def _labels_from_run_info(rec: Recording, raw: RawMessages | None) -> dict[str, 
 
 
 def read_recording(
-    path: str | Path, *, decode: bool = True, topics: Iterable[str] | None = None
+    path: str | Path, *, decode: bool = True, topics: Iterable[str] | None = None,
+    body_topic: str = "/towfish/pose",
 ) -> Recording:
     """Read a recording (see the module docstring). ``decode=False`` only counts (bag info).
 
     ``topics`` restricts which topics are decoded (default: the docs/design.md ones the analysis
-    uses). Raises :class:`RecordingError` when nothing at all is readable.
+    uses). ``body_topic`` is where the body position (series ``towfish``) is read from, in place
+    of ``/towfish/pose`` (a USBL's topic). Raises :class:`RecordingError` when nothing at all is
+    readable.
     """
     path = Path(path)
     bag = locate(path)
@@ -251,10 +254,10 @@ def read_recording(
     elif topics is not None:
         wanted = set(topics)
     else:
-        wanted = {v[0] for v in SERIES_TOPICS.values()} | {"/diagnostics"}
+        wanted = {v[0] for v in SERIES_TOPICS.values()} | {"/diagnostics", body_topic}
     wanted.add(RUN_INFO_TOPIC)  # one message: the labels a converter may have left alone
     rec = Recording(path=path, files=bag.files, storage=bag.storage, problems=bag.problems,
-                    damage=list(bag.damage))
+                    damage=list(bag.damage), body_topic=body_topic)
     rec.bag_size = sum(f.stat().st_size for f in bag.files if f.exists())
     if bag.metadata is not None and bag.metadata.get("ros_distro"):
         rec.ros_distro = str(bag.metadata["ros_distro"])
@@ -307,6 +310,8 @@ def _decode_all(rec: Recording, raws: dict[str, RawMessages], wanted: set[str] |
     store = typestore()
     where = rec.path
     for name, (topic, expected, fields) in SERIES_TOPICS.items():
+        if name == "towfish":
+            topic = rec.body_topic
         if wanted is not None and topic not in wanted:
             continue
         st = rec.topics.get(topic)

@@ -67,15 +67,16 @@ def read_csv_points(path: Path) -> np.ndarray:
     return np.asarray(out, dtype=float).reshape(-1, 2)
 
 
-def load_points(path: Path, settle_s: float = 0.0) -> np.ndarray:
-    """(N, 2) x, z points (m) from a CSV or a recording (``settle_s`` s dropped from a recording)."""
-    if path.is_dir() or path.suffix in {".mcap", ".db3"}:
-        rec = read_recording(path, topics=["/towfish/pose"])
+def load_points(path: Path, settle_s: float = 0.0, topic: str = "/towfish/pose") -> np.ndarray:
+    """(N, 2) x, z points (m) from a CSV or a recording (``settle_s`` s dropped from a recording;
+    the body position read from ``topic``)."""
+    if path.is_dir() or path.suffix in {".mcap", ".db3", ".bag"}:
+        rec = read_recording(path, topics=[topic], body_topic=topic)
         for problem in rec.problems:
             print(f"tow ellipse: warning: {problem}", file=sys.stderr)
         series = rec.series.get("towfish")
         if series is None or len(series) == 0:
-            raise InputError("no /towfish/pose messages to analyse", source=str(path))
+            raise InputError(f"no {topic} messages to analyse", source=str(path))
         if settle_s > 0 and len(series):
             series = series.after(series.t[0] + settle_s)
         return xz(series)
@@ -90,9 +91,11 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help="fraction of points inside (default 0.95)")
     parser.add_argument("--settle", type=float, default=0.0, help="skip the first S s (bags)")
     parser.add_argument("--json", action="store_true", help="print the docs/design.md JSON object")
+    parser.add_argument("--towfish-topic", default="/towfish/pose", metavar="TOPIC",
+                        help="recordings: read the body position from TOPIC (default /towfish/pose)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     try:
-        points = load_points(args.file, args.settle)
+        points = load_points(args.file, args.settle, args.towfish_topic)
         nonfinite = ~np.isfinite(points).all(axis=1)
         if nonfinite.any():
             raise InputError(

@@ -127,6 +127,9 @@ class Recording:
     damage: list[str] = field(default_factory=list)
     #: Where the labels came from: ``custom_data``, ``mcap metadata``, ``/tow/run_info``, or None.
     labels_source: str | None = None
+    #: The topic the body position (series ``towfish``) was read from: ``/towfish/pose``, or the
+    #: one named by ``tow report --towfish-topic`` (a USBL's topic).
+    body_topic: str = "/towfish/pose"
 
     @property
     def message_count(self) -> int:

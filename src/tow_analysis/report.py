@@ -224,20 +224,20 @@ def analyse(
     samples = 0
     error: str | None = None
     if body is None or len(body) == 0:
-        st = rec.topics.get("/towfish/pose")
+        st = rec.topics.get(rec.body_topic)
         why = ("topic not in the recording" if st is None else
                f"{st.count} messages of type {st.msgtype}, none decoded" if st.count else
                "no messages")
-        error = f"{rec.path}: /towfish/pose: {why}; no ellipse"
+        error = f"{rec.path}: {rec.body_topic}: {why}; no ellipse"
         problems.append(error)
     else:
         pts = xz(series["towfish"])
         samples = len(pts)
         dropped = len(series["towfish"]) - samples
         if dropped:
-            problems.append(f"{rec.path}: /towfish/pose: {dropped} samples with NaN dropped")
+            problems.append(f"{rec.path}: {rec.body_topic}: {dropped} samples with NaN dropped")
         if samples == 0:
-            error = (f"{rec.path}: /towfish/pose: no data after the {settle_s:g} s "
+            error = (f"{rec.path}: {rec.body_topic}: no data after the {settle_s:g} s "
                      "settling interval; no ellipse")
             problems.append(error)
         else:
@@ -249,7 +249,7 @@ def analyse(
                 degenerate = ellipse.method == "degenerate"
                 cov = covariance_ellipse(pts, coverage) if coverage < 1 and not degenerate else None
             except EllipseError as exc:
-                error = f"{rec.path}: /towfish/pose: ellipse: {exc}"
+                error = f"{rec.path}: {rec.body_topic}: ellipse: {exc}"
                 problems.append(error)
     sheave_pp = None
     sheave = series.get("sheave")
@@ -284,9 +284,9 @@ def analyse(
 
 
 def wall_span(rec: Recording) -> float:
-    """Wall time of the run as recorded: receive-time span of ``/towfish/pose`` (the recorder
-    stamps wall time), else of the whole recording."""
-    st = rec.topics.get("/towfish/pose")
+    """Wall time of the run as recorded: receive-time span of the body topic (``/towfish/pose``;
+    the recorder stamps wall time), else of the whole recording."""
+    st = rec.topics.get(rec.body_topic)
     if st is not None and st.count > 1:
         return st.duration_s
     return rec.duration_s

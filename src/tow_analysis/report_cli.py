@@ -6,7 +6,8 @@ Reads each recording (bag folder or ``.mcap``), computes the docs/design.md resu
 in order (otherwise the recording's ``tow.method`` metadata or its folder name is used).
 
 A recording that cannot be read, or has no usable ``/towfish/pose`` (so no ellipse), is left out
-with one error line naming it (and the topic); the exit status is then 1, and when no run is left
+with one error line naming it (and the topic; ``--towfish-topic`` reads the body position from
+another topic, a USBL's); the exit status is then 1, and when no run is left
 nothing is written at all. Warnings that change how the numbers read (mixed scenarios; a run
 whose recording was damaged, repaired or not in lockstep) are printed first, and head the report.
 """
@@ -48,9 +49,15 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--label", action="append", default=[],
                         help="method name of the N-th recording (repeat in order)")
     parser.add_argument("--scenario", default=None, help="scenario name for the report")
+    parser.add_argument("--towfish-topic", default="/towfish/pose", metavar="TOPIC",
+                        help="read the body position from TOPIC (e.g. a USBL's; PoseStamped, "
+                             "PointStamped, PoseWithCovarianceStamped or Odometry; default "
+                             "/towfish/pose)")
     args = parser.parse_args(list(sys.argv[1:] if argv is None else argv))
     if args.label and len(args.label) > len(args.recordings):
         parser.error(f"{len(args.label)} labels for {len(args.recordings)} recordings")
+    if not args.towfish_topic.startswith("/"):
+        parser.error(f"--towfish-topic must be an absolute topic name, got {args.towfish_topic!r}")
     if args.settle is not None and args.settle < 0:
         parser.error("--settle must be >= 0")
     start = time.perf_counter()
@@ -58,7 +65,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     left_out: list[str] = []
     for i, path in enumerate(args.recordings):
         try:
-            rec = read_recording(path)
+            rec = read_recording(path, body_topic=args.towfish_topic)
         except RecordingError as exc:
             left_out.append(str(exc))
             print(f"tow report: error: {exc}", file=sys.stderr)

@@ -341,3 +341,30 @@ def test_usbl_position_types_are_decoded(tmp_path: Path, msgtype: str) -> None:
     assert towfish["x"] == pytest.approx(-30.0 + 0.1 * np.arange(40))
     assert towfish["z"] == pytest.approx(-20.0 - 0.2 * np.arange(40))
     assert towfish.t[5] == pytest.approx(0.5)
+
+
+def test_body_position_from_another_topic(tmp_path: Path) -> None:
+    """A USBL publishes the body's position on its own topic: tow report and tow ellipse read it
+    with --towfish-topic (they could only read /towfish/pose)."""
+    from tow_analysis.ellipse_cli import main as ellipse_main
+    from tow_analysis.report_cli import main as report_main
+
+    store = typestore()
+    T = store.types
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/usbl/position", "geometry_msgs/msg/PointStamped", typestore=store)
+        for i in range(300):
+            t = 0.1 * i
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round(t % 1 * 1e9)),
+                frame_id="seakeeping")
+            msg = T["geometry_msgs/msg/PointStamped"](header=header, point=T["geometry_msgs/msg/Point"](
+                x=-30.0 + 0.1 * math.cos(t), y=0.0, z=-20.0 + 0.2 * math.sin(t)))
+            data = store.serialize_cdr(msg, "geometry_msgs/msg/PointStamped")
+            writer.write(conn, round((1.0 + t) * 1e9), data)
+    rec = read_recording(path, body_topic="/usbl/position")
+    assert len(rec.series["towfish"]) == 300 and rec.body_topic == "/usbl/position"
+    assert report_main([str(path), "--json", "--towfish-topic", "/usbl/position"]) == 0
+    assert ellipse_main([str(path), "--towfish-topic", "/usbl/position"]) == 0
+    assert report_main([str(path), "--json"]) == 1  # no /towfish/pose: one error line, as before
