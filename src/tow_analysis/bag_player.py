@@ -2,15 +2,16 @@
 
 Plays the recording's messages with their original timing and publishes ``/clock`` (log time),
 like ``ros2 bag play --clock``. ``--rate`` scales the speed, ``--loop`` starts again at the end
-(re-stamping headers so time keeps increasing). ``--follow-clock`` is the lockstep mode of a
-simulated-time graph (``tow launch`` with a ``motion.type: bag`` scenario): the player does not
-publish ``/clock``; it releases each message when ``/clock`` (from tow_sim, starting at 0) reaches
-its time since the bag start, stamped with that time. Problems found in the bag (missing topics,
-other rates, gaps, NaN samples) are printed as warnings before playing; they are replayed as they
-are, and the graph's input guards deal with them. ``--restamp-now`` stamps each message with
-the wall time it is sent, so nodes on wall time (``tow launch --live``) take the recording for
-a live ship. ``--remap /mru/imu:=/ship/imu`` publishes a recorded topic under the name the graph
-reads (an IMU or MRU recorded under its driver's topic).
+(each pass moves the recorded header stamps on by one pass, so time keeps increasing in the
+stamps' own time base: the simulated time of our recordings, a sensor's clock). ``--follow-clock``
+is the lockstep mode of a simulated-time graph (``tow launch`` with a ``motion.type: bag``
+scenario): the player does not publish ``/clock``; it releases each message when ``/clock`` (from
+tow_sim, starting at 0) reaches its time since the bag start, stamped with that time. Problems
+found in the bag (missing topics, other rates, gaps, NaN samples) are printed as warnings before
+playing; they are replayed as they are, and the graph's input guards deal with them.
+``--restamp-now`` stamps each message with the wall time it is sent, so nodes on wall time (``tow
+launch --live``) take the recording for a live ship. ``--remap /mru/imu:=/ship/imu`` publishes a
+recorded topic under the name the graph reads (an IMU or MRU recorded under its driver's topic).
 """
 
 from __future__ import annotations
@@ -21,7 +22,7 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from tow_common.bag_replay import BagError, BagMessage, ReplayPlan, load_plan, restamp
+from tow_common.bag_replay import BagError, BagMessage, ReplayPlan, load_plan, restamp, shift_stamp
 
 
 class _Player:
@@ -108,8 +109,13 @@ class _Player:
                 self.clock_pub.publish(clock)
             if self.args.restamp_now:  # as if the ship were sending it now (live rehearsal)
                 self._publish(m, time.time(), retime=True)
+            elif self.loop > 0:  # the recording's own stamps (sample time), moved on by the passes
+                pub = self.pubs.get(m.topic)
+                if pub is not None:
+                    pub.publish(shift_stamp(m.data, m.msgtype, self.loop * self.loop_period,
+                                            self.typestore))
             else:
-                self._publish(m, stamp, retime=self.loop > 0)
+                self._publish(m, stamp, retime=False)
             self.index += 1
 
 

@@ -294,3 +294,17 @@ def restamp(data: bytes, msgtype: str, t: float, typestore: Any) -> bytes:
     stamp_type = typestore.types["builtin_interfaces/msg/Time"]
     header.stamp = stamp_type(sec=int(sec), nanosec=int(nanosec))
     return bytes(typestore.serialize_cdr(msg, msgtype))
+
+
+def shift_stamp(data: bytes, msgtype: str, dt: float, typestore: Any) -> bytes:
+    """The message with ``dt`` seconds added to its ``header.stamp`` (unchanged if it has none):
+    a later pass of ``--loop`` keeps the recording's own stamps, moved on by whole passes."""
+    msg = typestore.deserialize_cdr(data, msgtype)
+    header = getattr(msg, "header", None)
+    if header is None:
+        return data
+    ns = header.stamp.sec * 1_000_000_000 + header.stamp.nanosec + round(dt * 1e9)
+    sec, nanosec = divmod(ns, 1_000_000_000)
+    stamp_type = typestore.types["builtin_interfaces/msg/Time"]
+    header.stamp = stamp_type(sec=int(sec), nanosec=int(nanosec))
+    return bytes(typestore.serialize_cdr(msg, msgtype))
