@@ -180,8 +180,8 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
     as ``ros2 bag play`` plays it. ``stamp``: its header stamp since the earliest stamp, the time
     the sensor sampled it, which a recorded motion and a lockstep replay need (a driver or network
     that delivers in bursts gives log times that clump: as times of the samples they made a spline
-    of a ship at 10^5 m/s^2). ``stamp`` falls back to log times, with a warning, when a message has
-    no header or a zero stamp, or a topic's stamps do not increase strictly in receive order.
+    of a ship at 10^5 m/s^2). ``stamp`` falls back to log times, with a warning, when a topic's
+    messages carry no stamps (no header, or all zero) or do not increase strictly in receive order.
     """
     bag = Path(path)
     if not bag.exists():
@@ -273,11 +273,15 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
 
 def _stamp_timing_refused(raw: Sequence[tuple[int, str, str, bytes]], stamps: Sequence[int]) -> str | None:
     """Why the messages ``raw`` (log time ns, topic, type, bytes; in receive order) cannot be timed
-    by their header ``stamps`` (ns, 0 = none), else None."""
+    by their header ``stamps`` (ns; 0 for a message without a header), else None: a topic whose
+    stamps are all zero (not stamped; a simulated-time recording's first stamp is 0 and counts),
+    or whose stamps do not increase strictly in receive order."""
+    stamped = {topic for (_, topic, _, _), stamp in zip(raw, stamps, strict=True) if stamp > 0}
+    unstamped = sorted({m[1] for m in raw} - stamped)
+    if unstamped:
+        return f"{unstamped[0]}: messages without header stamps"
     last: dict[str, int] = {}
     for (_, topic, _, _), stamp in zip(raw, stamps, strict=True):
-        if stamp <= 0:
-            return f"{topic}: a message without a header stamp"
         if stamp <= last.get(topic, -1):
             return f"{topic}: header stamps do not increase in receive order"
         last[topic] = stamp

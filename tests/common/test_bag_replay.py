@@ -271,6 +271,21 @@ def test_recorded_motion_is_timed_by_header_stamps(tmp_path: Path) -> None:
 
 def test_stamp_timing_falls_back_to_log_time_with_a_warning(tmp_path: Path) -> None:
     plan = load_plan(_write_bursts(tmp_path / "zero", stamp_zero=True), timing="stamp", expected=())
-    assert "/ship/pose: a message without a header stamp; timed by receive (log) time" \
+    assert "/ship/pose: messages without header stamps; timed by receive (log) time" \
         in plan.warnings
     assert plan.messages[1].t == pytest.approx(1e-5, abs=1e-9)
+
+
+
+def test_a_first_stamp_of_zero_is_a_time(tmp_path: Path) -> None:
+    """A simulated-time recording starts at stamp 0 (the shipped bag does): it is timed by its
+    stamps, without a warning."""
+    path = tmp_path / "from_zero"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(50):
+            data = TS.serialize_cdr(_pose(0.01 * k, 0.0), "geometry_msgs/msg/PoseStamped")
+            writer.write(conn, round((7.0 + 0.013 * k) * 1e9), data)
+    plan = load_plan(path, timing="stamp", expected=())
+    assert plan.warnings == []
+    assert plan.messages[1].t == pytest.approx(0.01, abs=1e-12)
