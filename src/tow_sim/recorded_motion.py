@@ -32,6 +32,10 @@ from tow_sim.ship_motion import ShipState
 _REPO_ROOT = Path(__file__).resolve().parents[2]
 #: The type of the recorded ship poses (docs/design.md, ``/ship/pose``).
 POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+#: The frame of the ship poses (docs/design.md section 2).
+FRAME = "seakeeping"
+#: The ``header.frame_id`` values tow_sim takes on ``/ship/pose`` (docs/design.md section 3).
+SIM_FRAMES = ("", FRAME)
 
 
 def bag_path(p: Params, base: str | Path | None = None) -> Path:
@@ -70,11 +74,21 @@ class RecordedMotion:
 
     @classmethod
     def from_params(cls, p: Params, base: str | Path | None = None) -> RecordedMotion:
-        """Read ``/ship/pose`` of the recording named by ``motion.bag``."""
-        return cls.from_bag(bag_path(p, base))
+        """Read ``/ship/pose`` of the recording named by ``motion.bag``; its poses must carry the
+        ``header.frame_id`` the graph's imu_to_sheave takes (``input.frame_id``, default
+        ``seakeeping``; ``''`` takes any frame tow_sim takes: ``''`` or ``seakeeping``)."""
+        frame = get_str(p, "input.frame_id", FRAME) if "input.frame_id" in p else FRAME
+        frames = SIM_FRAMES if frame == "" else tuple(f for f in SIM_FRAMES if f == frame)
+        if not frames:
+            raise ScenarioError(
+                f"{frame!r}: the graph's tow_sim takes a ship pose only in "
+                f"{' or '.join(repr(f) for f in SIM_FRAMES)}, so no recorded /ship/pose could pass "
+                "both it and imu_to_sheave (motion.type: bag)", key="input.frame_id")
+        return cls.from_bag(bag_path(p, base), frames=frames)
 
     @classmethod
-    def from_bag(cls, path: str | Path, topic: str = "/ship/pose") -> RecordedMotion:
+    def from_bag(cls, path: str | Path, topic: str = "/ship/pose",
+                 frames: tuple[str, ...] | None = (FRAME,)) -> RecordedMotion:
         """Poses of ``topic`` in the recording at ``path``, timed by their header stamps from the
         first (the sample times; receive times only when the stamps cannot be used, see
         :func:`tow_common.bag_replay.load_plan`)."""
@@ -96,14 +110,26 @@ class RecordedMotion:
 
         ts = get_typestore(Stores.ROS2_JAZZY)
         rows = []
+        refused: dict[str, int] = {}
         for m in plan.messages:
             msg = ts.deserialize_cdr(m.data, m.msgtype)
+            if frames is not None and msg.header.frame_id not in frames:
+                refused[msg.header.frame_id] = refused.get(msg.header.frame_id, 0) + 1
+                continue
             q = msg.pose.orientation
             pos = msg.pose.position
             att = attitude_from_quaternion([q.x, q.y, q.z, q.w])
             row = [m.t, pos.x, pos.y, pos.z, *att]
             if np.all(np.isfinite(row)):
                 rows.append(row)
+        if refused:
+            frame = max(refused, key=lambda f: refused[f])
+            raise ScenarioError(
+                f"{path}: {sum(refused.values())} of {len(plan.messages)} {topic} samples have "
+                f"header.frame_id {frame!r}, not {' or '.join(repr(f) for f in frames or ())}: the "
+                "graph's tow_sim and imu_to_sheave refuse such a ship pose (tow launch would hold "
+                "on it); record the ship's motion in the seakeeping frame (docs/design.md section 3)",
+                key="motion.bag")
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")
         data = np.asarray(rows)

@@ -289,3 +289,36 @@ def test_a_first_stamp_of_zero_is_a_time(tmp_path: Path) -> None:
     plan = load_plan(path, timing="stamp", expected=())
     assert plan.warnings == []
     assert plan.messages[1].t == pytest.approx(0.01, abs=1e-12)
+
+
+def _write_frame(path: Path, frame: str) -> Path:
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(20):
+            msg = _pose(0.01 * k, 0.1 * k)
+            msg.header.frame_id = frame
+            writer.write(conn, round((1.0 + 0.01 * k) * 1e9),
+                         TS.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    return path
+
+
+def test_recorded_motion_takes_only_the_frames_the_graph_takes(tmp_path: Path) -> None:
+    """An MRU's poses in 'odom': tow batch measured them while tow launch of the same scenario
+    held for 30 s a step (tow_sim and imu_to_sheave refuse the frame). Now both refuse in one
+    line naming the field and value; input.frame_id '' takes '' (and seakeeping) as the graph."""
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    odom = _write_frame(tmp_path / "odom", "odom")
+    with pytest.raises(ScenarioError, match=r"20 of 20 /ship/pose samples have header.frame_id "
+                       r"'odom', not 'seakeeping'") as err:
+        RecordedMotion.from_params({"motion.bag": str(odom)})
+    assert err.value.key == "motion.bag"
+    with pytest.raises(ScenarioError, match=r"tow_sim takes a ship pose only in '' or 'seakeeping'"):
+        RecordedMotion.from_params({"motion.bag": str(odom), "input.frame_id": "odom"})
+    empty = _write_frame(tmp_path / "empty", "")
+    with pytest.raises(ScenarioError, match=r"header\.frame_id ''"):
+        RecordedMotion.from_params({"motion.bag": str(empty)})
+    assert RecordedMotion.from_params({"motion.bag": str(empty), "input.frame_id": ""}).t.size == 20
+    seakeeping = _write_frame(tmp_path / "sk", "seakeeping")
+    assert RecordedMotion.from_params({"motion.bag": str(seakeeping)}).t.size == 20
