@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import os
 import sys
 import time
@@ -179,6 +180,26 @@ class GraphWatcher:
                                       self._live_qos, raw=True)
         self.node.create_subscription(JointState, "/winch/setpoint", self._on_setpoint, self._live_qos,
                                       raw=True)
+
+    def watch_tow_sim(self) -> None:
+        """Keep tow_sim's statuses (name, level, message) for :class:`HeldNotes`."""
+        from diagnostic_msgs.msg import DiagnosticArray
+
+        self.statuses: list[tuple[str, int, str]] = []
+        self.node.create_subscription(DiagnosticArray, "/diagnostics", self._on_sim_diagnostics,
+                                      self._live_qos)
+
+    def _on_sim_diagnostics(self, msg: object) -> None:
+        for status in msg.status:  # type: ignore[attr-defined]
+            if status.name.startswith("tow_sim: "):
+                level = status.level
+                level = int.from_bytes(level, "little") if isinstance(level, bytes) else int(level)
+                self.statuses.append((status.name, level, status.message))
+
+    def take_statuses(self) -> list[tuple[str, int, str]]:
+        """The tow_sim statuses received since the last call."""
+        taken, self.statuses = getattr(self, "statuses", []), []
+        return taken
 
     def _on_diagnostics(self, msg: object) -> None:
         for status in msg.status:  # type: ignore[attr-defined]
@@ -337,12 +358,16 @@ def run_graph(
                 watcher.spin(0.5)
             return time.monotonic() - start
         start = time.monotonic()
+        watcher.watch_tow_sim()
         sim_child: Child = group.start(sim.name, _node_argv(sim, scenario, overrides))
         print(f"{label} graph up; tow_sim started (settling the tow)", file=sys.stderr)
         progress = Progress(label, duration)
+        held = HeldNotes()
         while sim_child.popen.poll() is None:
             _check_alive(group, frozenset({"tow_sim"}))
             watcher.spin(0.25)
+            for line in held.update(watcher.take_statuses(), time.monotonic()):
+                print(f"{label} {line}", file=sys.stderr, flush=True)
             progress.show(watcher.sim_time)
         progress.close()
         if sim_child.popen.returncode != 0:
@@ -354,6 +379,34 @@ def run_graph(
         watcher.close()
         if lease is not None:
             lease.close()
+
+
+class HeldNotes:
+    """What holds a simulated graph up, for the launcher's stderr: tow_sim's WARN and ERROR
+    statuses ``lockstep`` (held, stepped past on stale inputs), ``ship pose`` and ``winch payout``
+    (refused inputs), each at most once per :attr:`PERIOD_S` wall seconds. Without them a graph
+    whose inputs tow_sim refuses sat 30 s per step with no word from ``tow launch``."""
+
+    #: The statuses relayed.
+    WATCHED = ("tow_sim: lockstep", "tow_sim: ship pose", "tow_sim: winch payout")
+    #: Wall seconds between two lines of one status.
+    PERIOD_S = 10.0
+
+    def __init__(self) -> None:
+        self._last: dict[str, float] = {}
+
+    def update(self, statuses: Sequence[tuple[str, int, str]], now: float) -> list[str]:
+        """Lines to print for ``statuses`` (name, level 0-3, message) received by wall time
+        ``now`` (s, monotonic)."""
+        lines = []
+        for name, level, message in statuses:
+            if name not in self.WATCHED or level < 1:
+                continue
+            if now - self._last.get(name, -math.inf) < self.PERIOD_S:
+                continue
+            self._last[name] = now
+            lines.append(f"{'WARN' if level == 1 else 'ERROR'} {name}: {message}")
+        return lines
 
 
 class Progress:
