@@ -110,6 +110,7 @@ class RecordedMotion:
 
         ts = get_typestore(Stores.ROS2_JAZZY)
         rows = []
+        bad: list[float] = []  # times of samples with NaN, infinite or zero-quaternion fields, s
         refused: dict[str, int] = {}
         for m in plan.messages:
             msg = ts.deserialize_cdr(m.data, m.msgtype)
@@ -120,8 +121,11 @@ class RecordedMotion:
             pos = msg.pose.position
             att = attitude_from_quaternion([q.x, q.y, q.z, q.w])
             row = [m.t, pos.x, pos.y, pos.z, *att]
-            if np.all(np.isfinite(row)):
+            if np.all(np.isfinite(row)) and np.isfinite([q.x, q.y, q.z, q.w]).all() \
+                    and q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w > 0.0:
                 rows.append(row)
+            else:
+                bad.append(m.t)
         if refused:
             frame = max(refused, key=lambda f: refused[f])
             raise ScenarioError(
@@ -129,6 +133,13 @@ class RecordedMotion:
                 f"header.frame_id {frame!r}, not {' or '.join(repr(f) for f in frames or ())}: the "
                 "graph's tow_sim and imu_to_sheave refuse such a ship pose (tow launch would hold "
                 "on it); record the ship's motion in the seakeeping frame (docs/design.md section 3)",
+                key="motion.bag")
+        if bad and rows:
+            raise ScenarioError(
+                f"{path}: {len(bad)} of {len(plan.messages)} {topic} samples hold NaN or infinite "
+                f"values or a zero quaternion, the first at t = {bad[0]:.3f} s: the graph's tow_sim "
+                "refuses each and holds the run for lockstep_timeout (30 s) a sample, so tow batch "
+                "does not interpolate over them either; remove them from the recording",
                 key="motion.bag")
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")

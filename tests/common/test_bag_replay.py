@@ -322,3 +322,18 @@ def test_recorded_motion_takes_only_the_frames_the_graph_takes(tmp_path: Path) -
     assert RecordedMotion.from_params({"motion.bag": str(empty), "input.frame_id": ""}).t.size == 20
     seakeeping = _write_frame(tmp_path / "sk", "seakeeping")
     assert RecordedMotion.from_params({"motion.bag": str(seakeeping)}).t.size == 20
+
+
+def test_recorded_motion_refuses_nan_poses_as_the_graph_would_hold_on_them(tmp_path: Path) -> None:
+    """tow batch dropped NaN poses and interpolated across them without a word; the graph of the
+    same scenario held 30 s on each (tow_sim refuses it)."""
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    zs = [0.01 * k for k in range(40)]
+    zs[12] = zs[13] = math.nan
+    bag = _write(tmp_path / "nan", [0.01 * k for k in range(40)], zs)
+    with pytest.raises(ScenarioError, match=r"2 of 40 /ship/pose samples hold NaN or infinite values "
+                       r"or a zero quaternion, the first at t = 0\.120 s") as err:
+        RecordedMotion.from_bag(bag)
+    assert err.value.key == "motion.bag"
