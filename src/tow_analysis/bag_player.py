@@ -22,7 +22,19 @@ import time
 from collections.abc import Sequence
 from typing import Any
 
-from tow_common.bag_replay import BagError, BagMessage, ReplayPlan, load_plan, restamp, shift_stamp
+from tow_common.bag_replay import (
+    BagError,
+    BagMessage,
+    PoseResampler,
+    ReplayPlan,
+    load_plan,
+    restamp,
+    shift_stamp,
+)
+
+#: The ship pose topic the lockstep player resamples to the graph's step, and its type.
+SHIP_POSE = "/ship/pose"
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
 
 
 class _Player:
@@ -56,6 +68,10 @@ class _Player:
         msgs = plan.messages
         mean_gap = (msgs[-1].t - msgs[0].t) / (len(msgs) - 1) if len(msgs) > 1 else 0.0
         self.loop_period = plan.duration + mean_gap  # time one pass of the bag takes, s
+        #: Lockstep: one /ship/pose per /clock tick, recorded or interpolated (PoseResampler).
+        self.resampler: PoseResampler | None = None
+        if args.follow_clock and SHIP_POSE in self.pubs and plan.types.get(SHIP_POSE) == POSE_TYPE:
+            self.resampler = PoseResampler(plan, SHIP_POSE, self.typestore)
         if args.follow_clock:
             qos = QoSProfile(depth=10, reliability=ReliabilityPolicy.RELIABLE)
             self.node.create_subscription(Clock, "/clock", self._on_clock, qos)
@@ -78,15 +94,28 @@ class _Player:
 
     def _on_clock(self, msg: Any) -> None:
         now = msg.clock.sec + 1e-9 * msg.clock.nanosec
+        resampler = self.resampler
+        pose_sent = False
         while self._advance_loop():
             m = self.plan.messages[self.index]
             t = m.t + self.loop * self.loop_period
             if t > now + 1e-6:
-                return
-            self._publish(m, now if abs(t - now) < 1e-4 else t, retime=True)
+                break
             self.index += 1
-        print("tow bag play: end of recording", file=sys.stderr)
-        raise SystemExit(0)
+            on_tick = abs(t - now) < 1e-4
+            if resampler is not None and m.topic == resampler.topic:
+                if abs(t - now) >= PoseResampler.ON_TICK_S:  # the tick's own pose is interpolated
+                    continue
+                pose_sent = True
+            self._publish(m, now if on_tick else t, retime=True)
+        else:
+            print("tow bag play: end of recording", file=sys.stderr)
+            raise SystemExit(0)
+        if resampler is not None and not pose_sent:
+            data = resampler.pose_at(now - self.loop * self.loop_period, now)
+            pub = self.pubs.get(resampler.topic)
+            if data is not None and pub is not None:
+                pub.publish(data)
 
     def play_timed(self) -> None:
         import rclpy

@@ -38,6 +38,7 @@ from pathlib import Path
 
 from tow_bringup.preflight import check_graph
 from tow_bringup.process_group import Child, ProcessGroup
+from tow_common.bag_replay import SHIP_TOPICS
 from tow_common.errors import TowError
 from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.middleware import DomainLease, apply_host_only, domain_id
@@ -138,7 +139,10 @@ def _child_argv(spec: NodeSpec, scenario: Scenario, overrides: Params | None = N
         from tow_sim.recorded_motion import bag_path
 
         path = bag_path(scenario.params("ship_motion"), base=scenario.source)
-        return [sys.executable, "-m", "tow_bringup.cli", "bag", "play", str(path), "--follow-clock"]
+        # only the ship's topics: a recording of a run also holds /towfish/pose, /winch/*, ...,
+        # which the graph makes itself (replayed, they mixed a recorded body into the new run)
+        return [sys.executable, "-m", "tow_bringup.cli", "bag", "play", str(path), "--follow-clock",
+                "--topics", *SHIP_TOPICS]
     return _node_argv(spec, scenario, overrides)
 
 

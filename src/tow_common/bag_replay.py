@@ -312,3 +312,63 @@ def shift_stamp(data: bytes, msgtype: str, dt: float, typestore: Any) -> bytes:
     stamp_type = typestore.types["builtin_interfaces/msg/Time"]
     header.stamp = stamp_type(sec=int(sec), nanosec=int(nanosec))
     return bytes(typestore.serialize_cdr(msg, msgtype))
+
+
+def pose_splines(t: np.ndarray, position: np.ndarray, attitude: np.ndarray) -> tuple[Any, Any]:
+    """Cubic splines through recorded ship poses: ``t`` (N,) s, ``position`` (N, 3) m and
+    ``attitude`` (N, 3) rad (unwrapped first): what ``tow batch`` reads a ``motion.type: bag``
+    ship from (``tow_sim.recorded_motion``) and the lockstep player resamples it with."""
+    from scipy.interpolate import CubicSpline
+
+    return (CubicSpline(t, position, axis=0),
+            CubicSpline(t, np.unwrap(attitude, axis=0), axis=0))
+
+
+class PoseResampler:
+    """The ``/ship/pose`` of a plan at any time of its span, for the lockstep player: the recorded
+    sample where one falls on the time (within :attr:`ON_TICK_S`), else the pose of
+    :func:`pose_splines` there, as ``tow batch`` interpolates it (a ship recorded at 20 or 400 Hz,
+    or with jittered stamps, in a graph stepping every 0.01 s)."""
+
+    #: A recorded sample this close to a tick (s) is the tick's pose (a 0.1 ms offset, the old
+    #: release tolerance, is a 0.4 m/s^2 error in the tow point's acceleration a graph derives
+    #: from consecutive poses of a 0.1 m/s ship).
+    ON_TICK_S = 1e-6
+
+    def __init__(self, plan: ReplayPlan, topic: str, typestore: Any) -> None:
+        from tow_common.sheave_kinematics import attitude_from_quaternion
+
+        self.topic, self.typestore = topic, typestore
+        self.msgtype = plan.types[topic]
+        rows, self.template = [], None
+        for m in plan.messages:
+            if m.topic != topic:
+                continue
+            msg = typestore.deserialize_cdr(m.data, m.msgtype)
+            q, pos = msg.pose.orientation, msg.pose.position
+            row = [m.t, pos.x, pos.y, pos.z, *attitude_from_quaternion([q.x, q.y, q.z, q.w])]
+            if np.all(np.isfinite(row)) and (not rows or row[0] > rows[-1][0]):
+                rows.append(row)
+                self.template = self.template or msg
+        data = np.asarray(rows, dtype=float).reshape(-1, 7)
+        self.t = data[:, 0]
+        self.splines = pose_splines(self.t, data[:, 1:4], data[:, 4:7]) if len(rows) >= 4 else None
+
+    def pose_at(self, t: float, stamp: float) -> bytes | None:
+        """CDR bytes of the pose at ``t`` s (plan time) stamped ``stamp`` s; None outside the span
+        or with fewer than 4 samples."""
+        from tow_common.sheave_kinematics import quaternion_from_attitude
+
+        if self.splines is None or not self.t[0] <= t <= self.t[-1]:
+            return None
+        pos_spline, att_spline = self.splines
+        pos, att = pos_spline(t), att_spline(t)
+        q = quaternion_from_attitude(att)
+        msg = self.template
+        point, quat = msg.pose.position, msg.pose.orientation
+        point.x, point.y, point.z = (float(v) for v in pos)
+        quat.x, quat.y, quat.z, quat.w = (float(v) for v in q)
+        sec, nanosec = divmod(round(stamp * 1e9), 1_000_000_000)
+        time_type = self.typestore.types["builtin_interfaces/msg/Time"]
+        msg.header.stamp = time_type(sec=int(sec), nanosec=int(nanosec))
+        return bytes(self.typestore.serialize_cdr(msg, self.msgtype))

@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
+from tow_common.bag_replay import pose_splines
 from tow_common.scenario import Params, ScenarioError, get_str
 from tow_common.sheave_kinematics import (
     attitude_from_quaternion,
@@ -69,8 +69,9 @@ class RecordedMotion:
             raise ScenarioError(f"a recorded motion needs at least 4 poses, got {self.t.size}")
         if np.any(np.diff(self.t) <= 0):
             raise ScenarioError("recorded pose times must increase strictly")
-        object.__setattr__(self, "_pos", CubicSpline(self.t, self.position, axis=0))
-        object.__setattr__(self, "_att", CubicSpline(self.t, np.unwrap(self.attitude, axis=0), axis=0))
+        pos, att = pose_splines(self.t, self.position, self.attitude)
+        object.__setattr__(self, "_pos", pos)
+        object.__setattr__(self, "_att", att)
 
     @classmethod
     def from_params(cls, p: Params, base: str | Path | None = None) -> RecordedMotion:

@@ -337,3 +337,51 @@ def test_recorded_motion_refuses_nan_poses_as_the_graph_would_hold_on_them(tmp_p
                        r"or a zero quaternion, the first at t = 0\.120 s") as err:
         RecordedMotion.from_bag(bag)
     assert err.value.key == "motion.bag"
+
+
+def test_lockstep_resampler_gives_the_batch_pose_at_each_tick(tmp_path: Path) -> None:
+    """A ship recorded at 20 Hz (or 400 Hz, or jittered) in a graph stepping every 0.01 s: the
+    lockstep player published the recorded poses as they came, so tow_sim waited 30 s for 4 steps
+    in 5 (20 Hz) or differenced poses 2.5 ms apart as 10 ms (400 Hz: area 80x the batch's). It
+    now sends one pose a tick, the recorded one on the tick, else the batch's spline there."""
+    from tow_common.bag_replay import PoseResampler
+    from tow_sim.recorded_motion import RecordedMotion
+
+    times = [0.05 * k for k in range(41)]
+    bag = _write(tmp_path / "twenty_hz", times, [0.2 * math.sin(1.3 * t) for t in times])
+    plan = load_plan(bag, ["/ship/pose"], timing="stamp")
+    resampler = PoseResampler(plan, "/ship/pose", TS)
+    motion = RecordedMotion.from_bag(bag)
+    for tick in (0.0, 0.01, 0.37, 1.23, 2.0):
+        msg = TS.deserialize_cdr(resampler.pose_at(tick, 42.0 + tick), "geometry_msgs/msg/PoseStamped")
+        assert msg.pose.position.z == pytest.approx(float(motion.pose(tick)[0][2]), abs=1e-15)
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        assert stamp == pytest.approx(42.0 + tick, abs=1e-9) and msg.header.frame_id == "seakeeping"
+    on_knot = TS.deserialize_cdr(resampler.pose_at(0.05, 0.05), "geometry_msgs/msg/PoseStamped")
+    assert on_knot.pose.position.z == 0.2 * math.sin(1.3 * 0.05)  # the spline holds the knots
+    assert resampler.pose_at(2.01, 2.01) is None  # past the recording
+
+
+def test_shipped_bag_has_a_pose_on_every_tick() -> None:
+    """The shipped motion bag is played as recorded, bit for bit: a pose within
+    PoseResampler.ON_TICK_S of every 0.01 s tick."""
+    import numpy as np
+
+    from tow_common.bag_replay import PoseResampler
+
+    bag = Path(__file__).resolve().parents[2] / "bags" / "dsto_style_ship_motion"
+    plan = load_plan(bag, ["/ship/pose", "/ship/imu"], timing="stamp")
+    t = np.array([m.t for m in plan.messages if m.topic == "/ship/pose"])
+    assert np.max(np.abs(t - np.round(t / 0.01) * 0.01)) < PoseResampler.ON_TICK_S
+    assert np.array_equal(np.round(t / 0.01), np.arange(t.size))
+
+
+def test_launch_plays_only_the_ship_topics_of_a_motion_bag(tmp_path: Path) -> None:
+    """A recording of a run (or a ship bag with the body's USBL track) also holds /towfish/pose,
+    /winch/*, ...: replayed into the graph they were recorded beside the simulated body."""
+    from tow_bringup.launch import NodeSpec, _child_argv
+    from tow_common.scenario import load_scenario
+
+    scenario = load_scenario("flume_46cm")
+    argv = _child_argv(NodeSpec("bag_player", ()), scenario)
+    assert argv[argv.index("--topics") + 1:] == ["/ship/pose", "/ship/imu"]
