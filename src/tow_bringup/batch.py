@@ -40,7 +40,7 @@ from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.lockstep import SimLoop, SimNodeConfig
-from tow_sim.recorded_motion import RecordedMotion
+from tow_sim.recorded_motion import RecordedMotion, pose_frame_id
 from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
@@ -80,7 +80,8 @@ class RunTrace:
 def _motion_for(scenario: Scenario) -> Any:
     params = scenario.params("ship_motion")
     if params.get("motion.type") == "bag":
-        return RecordedMotion.from_params(params, base=scenario.source)
+        return RecordedMotion.from_params(params, base=scenario.source,
+                                          frame_id=pose_frame_id(scenario.params("imu_to_sheave")))
     return ShipMotion.from_params(params)
 
 

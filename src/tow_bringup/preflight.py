@@ -25,7 +25,7 @@ from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
 from tow_sim.imu_model import ImuModel
 from tow_sim.lockstep import SimNodeConfig
-from tow_sim.recorded_motion import RecordedMotion
+from tow_sim.recorded_motion import RecordedMotion, pose_frame_id
 from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_model import TowModel
 
@@ -71,7 +71,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
         return Preflight([], resolved)
     motion = scenario.params("ship_motion")
     if motion.get("motion.type") == "bag":
-        recorded = RecordedMotion.from_params(motion, base=scenario.source)
+        recorded = RecordedMotion.from_params(
+            motion, base=scenario.source, frame_id=pose_frame_id(scenario.params("imu_to_sheave")))
         if duration is not None:
             recorded.check_covers(duration)
     else:

@@ -54,6 +54,12 @@ def bag_path(p: Params, base: str | Path | None = None) -> Path:
     raise ScenarioError(f"recording {raw!r} not found (tried {tried})", key="motion.bag")
 
 
+def pose_frame_id(imu_to_sheave: Params) -> str:
+    """The ``header.frame_id`` imu_to_sheave's parameters (its ``input.frame_id``) ask of a ship
+    pose: what a recorded ``/ship/pose`` must carry to pass the graph (``seakeeping`` unless set)."""
+    return get_str(imu_to_sheave, "input.frame_id", FRAME) if "input.frame_id" in imu_to_sheave else FRAME
+
+
 @dataclass(frozen=True)
 class RecordedMotion:
     """Splines through recorded poses: ``t`` (N,) s, ``position`` (N, 3) m, ``attitude`` (N, 3) rad."""
@@ -74,11 +80,12 @@ class RecordedMotion:
         object.__setattr__(self, "_att", att)
 
     @classmethod
-    def from_params(cls, p: Params, base: str | Path | None = None) -> RecordedMotion:
+    def from_params(cls, p: Params, base: str | Path | None = None,
+                    frame_id: str = FRAME) -> RecordedMotion:
         """Read ``/ship/pose`` of the recording named by ``motion.bag``; its poses must carry the
-        ``header.frame_id`` the graph's imu_to_sheave takes (``input.frame_id``, default
-        ``seakeeping``; ``''`` takes any frame tow_sim takes: ``''`` or ``seakeeping``)."""
-        frame = get_str(p, "input.frame_id", FRAME) if "input.frame_id" in p else FRAME
+        ``header.frame_id`` the graph's imu_to_sheave takes (``frame_id``: its ``input.frame_id``,
+        default ``seakeeping``; ``''`` takes any frame tow_sim takes: ``''`` or ``seakeeping``)."""
+        frame = str(frame_id)
         frames = SIM_FRAMES if frame == "" else tuple(f for f in SIM_FRAMES if f == frame)
         if not frames:
             raise ScenarioError(

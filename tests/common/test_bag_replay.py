@@ -315,11 +315,11 @@ def test_recorded_motion_takes_only_the_frames_the_graph_takes(tmp_path: Path) -
         RecordedMotion.from_params({"motion.bag": str(odom)})
     assert err.value.key == "motion.bag"
     with pytest.raises(ScenarioError, match=r"tow_sim takes a ship pose only in '' or 'seakeeping'"):
-        RecordedMotion.from_params({"motion.bag": str(odom), "input.frame_id": "odom"})
+        RecordedMotion.from_params({"motion.bag": str(odom)}, frame_id="odom")
     empty = _write_frame(tmp_path / "empty", "")
     with pytest.raises(ScenarioError, match=r"header\.frame_id ''"):
         RecordedMotion.from_params({"motion.bag": str(empty)})
-    assert RecordedMotion.from_params({"motion.bag": str(empty), "input.frame_id": ""}).t.size == 20
+    assert RecordedMotion.from_params({"motion.bag": str(empty)}, frame_id="").t.size == 20
     seakeeping = _write_frame(tmp_path / "sk", "seakeeping")
     assert RecordedMotion.from_params({"motion.bag": str(seakeeping)}).t.size == 20
 
