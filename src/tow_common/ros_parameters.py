@@ -38,6 +38,7 @@ in the set-parameters callback only, never on a message path.
 
 from __future__ import annotations
 
+import array
 import sys
 import weakref
 from collections.abc import Callable, Iterable, Mapping
@@ -284,6 +285,8 @@ class NodeParameters:
         candidate = dict(self.values)
         for param in parameters:
             name, value = param.name, param.value
+            if isinstance(value, array.array):  # rclpy's numeric arrays: a list, as in a scenario
+                value = value.tolist()
             if name in ROS_OWN or name.startswith("qos_overrides."):
                 continue  # rclpy's own (read-only by their descriptors)
             if name not in self.declared:

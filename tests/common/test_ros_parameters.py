@@ -125,6 +125,11 @@ def test_declared_keys_and_the_set_callback(node: Node) -> None:
 
     [bad] = node.set_parameters([Parameter("winch.kp", value="banana")])
     assert not bad.successful and bad.reason == "winch.kp:='banana' refused: expected a number, got 'banana'"
+    import array
+
+    [arr] = node.set_parameters([Parameter("winch.kp", value=array.array("d", [1.0]))])
+    assert not arr.successful  # a double array from a ROS client, named as a scenario would
+    assert arr.reason == "winch.kp:=[1.0] refused: expected a number, got [1.0]", arr.reason
     [neg] = node.set_parameters([Parameter("winch.kp", value=-2)])
     assert not neg.successful and "-2" in neg.reason and "negative" in neg.reason
     [ro] = node.set_parameters([Parameter("winch.rate_max", value=4.0)])
