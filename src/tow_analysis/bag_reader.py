@@ -123,6 +123,8 @@ def locate(path: Path) -> BagFiles:
         files = sorted(path.glob("*.db3"))
         if not files:
             raise RecordingError("no metadata.yaml and no .mcap or .db3 files", source=str(path))
+        problems.append(f"{path}: no metadata.yaml (rosbag2 writes it on close: was the recorder "
+                        "stopped?); read the .db3 files directly")
         return BagFiles(files, "sqlite3", None, problems, damage)
     problems.append(f"{path}: no metadata.yaml; read the .mcap files directly")
     return BagFiles(files, "mcap", None, problems, damage)
@@ -157,6 +159,45 @@ def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
             raise RecordingError(f"cannot read: {exc}", source=source) from exc
         problems.append(f"{folder}: reading stopped: {exc}")
         damage.append(problems[-1])
+
+
+def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
+                       stats: dict[str, TopicStats], raws: dict[str, RawMessages],
+                       problems: list[str], damage: list[str]) -> None:
+    """Count (and keep the wanted topics of) rosbag2 SQLite3 files read with ``sqlite3`` itself:
+    a bag without ``metadata.yaml`` (rosbag2 writes it on close, so a recorder that was killed
+    leaves only the ``.db3``), which rosbags' reader refuses. Opened read-only; a file that is
+    not a rosbag2 database, or cannot be read to the end, is a problem naming it."""
+    import sqlite3
+
+    for f in files:
+        try:
+            with sqlite3.connect(f"file:{f}?mode=ro", uri=True) as con:
+                topics = {row[0]: row[1:] for row in con.execute(
+                    "SELECT id, name, type, serialization_format, offered_qos_profiles FROM topics")}
+                for name, msgtype, fmt, qos in topics.values():
+                    stats.setdefault(name, TopicStats(name, normalise_type(msgtype),
+                                                      serialization_format=fmt or "cdr",
+                                                      offered_qos=_qos_list(qos)))
+                    if wanted is None or name in wanted:
+                        raws.setdefault(name, RawMessages(name, normalise_type(msgtype)))
+                for topic_id, ts, data in con.execute(
+                        "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp"):
+                    if topic_id not in topics:
+                        continue
+                    name = topics[topic_id][0]
+                    st = stats[name]
+                    st.count += 1
+                    st.first_ns = ts if st.first_ns is None else min(st.first_ns, ts)
+                    st.last_ns = ts if st.last_ns is None else max(st.last_ns, ts)
+                    if name in raws:
+                        raws[name].log_ns.append(int(ts))
+                        raws[name].data.append(bytes(data))
+        except sqlite3.Error as exc:
+            if not stats:
+                raise RecordingError(f"cannot read as a rosbag2 SQLite3 file: {exc}", source=str(f)) from exc
+            problems.append(f"{f}: reading stopped: {exc}")
+            damage.append(problems[-1])
 
 
 def _read_mcap(files: list[Path], wanted: set[str] | None, rec: Recording,
@@ -265,7 +306,9 @@ def read_recording(
     raws: dict[str, RawMessages] = {}
     labels = bag.labels()
     rec.labels_source = "custom_data" if labels else None
-    if bag.storage == "sqlite3":
+    if bag.storage == "sqlite3" and bag.metadata is None:  # not closed: no metadata.yaml
+        _read_sqlite_files(bag.files, wanted, stats, raws, rec.problems, rec.damage)
+    elif bag.storage == "sqlite3":
         folder = path if path.is_dir() else path.parent
         _read_sqlite(bag.files, folder, wanted, stats, raws, rec.problems, rec.damage)
     else:

@@ -231,6 +231,10 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
         hint = ""
         if "magic" in str(exc).lower() and bag.suffix != ".db3":
             hint = f"; if it was not closed, recover it with: tow bag repair {bag} -o NEW"
+        folder = bag if bag.is_dir() else bag.parent
+        if not (folder / "metadata.yaml").exists() and any(folder.glob("*.db3")):
+            hint = ("; a SQLite3 bag without metadata.yaml (rosbag2 writes it on close) plays once "
+                    "`ros2 bag reindex` has rebuilt it (tow bag info and tow report read it as it is)")
         raise BagError(f"{bag}: cannot read recording: {str(exc).rstrip('.')}{hint}") from exc
     for topic in undecodable:
         del types[topic]

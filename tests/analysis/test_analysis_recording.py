@@ -368,3 +368,24 @@ def test_body_position_from_another_topic(tmp_path: Path) -> None:
     assert report_main([str(path), "--json", "--towfish-topic", "/usbl/position"]) == 0
     assert ellipse_main([str(path), "--towfish-topic", "/usbl/position"]) == 0
     assert report_main([str(path), "--json"]) == 1  # no /towfish/pose: one error line, as before
+
+
+def test_sqlite_bag_without_metadata_is_read(tmp_path: Path) -> None:
+    """rosbag2 writes metadata.yaml on close: a killed `ros2 bag record` leaves only the .db3,
+    which rosbags' reader refuses ('Expected metadata file ... does not exist'). It is read
+    with sqlite3 itself, with one problem naming the missing file."""
+    from tow_common.bag_replay import BagError, load_plan
+
+    path = tmp_path / "killed"
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conn = writer.add_connection("/towfish/pose", "geometry_msgs/msg/PoseStamped", typestore=typestore())
+        for i in range(50):
+            writer.write(conn, 1_000_000_000 + 10_000_000 * i,
+                         pose_stamped_cdr(0.01 * i, "seakeeping", (-30.0 + 0.01 * i, 0.0, -20.0)))
+    (path / "metadata.yaml").unlink()
+    rec = read_recording(path)
+    assert rec.topics["/towfish/pose"].count == 50 and len(rec.series["towfish"]) == 50
+    assert rec.series["towfish"]["x"][10] == pytest.approx(-29.9)
+    assert any("no metadata.yaml (rosbag2 writes it on close" in p for p in rec.problems)
+    with pytest.raises(BagError, match="ros2 bag reindex"):
+        load_plan(path)
