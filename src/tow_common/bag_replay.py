@@ -112,8 +112,8 @@ def _has_non_finite(value: Any) -> bool:
     return False
 
 
-def check_stream(topic: str, times: np.ndarray, rate_hz: float = GRAPH_RATE_HZ) -> list[str]:
-    """Warnings on one topic's timing: rate other than ``rate_hz`` and gaps."""
+def check_stream(topic: str, times: np.ndarray, rate_hz: float | None = GRAPH_RATE_HZ) -> list[str]:
+    """Warnings on one topic's timing: rate other than ``rate_hz`` (None: any rate) and gaps."""
     warnings: list[str] = []
     if times.size < 2:
         return [f"{topic}: only {times.size} message(s)"]
@@ -122,7 +122,7 @@ def check_stream(topic: str, times: np.ndarray, rate_hz: float = GRAPH_RATE_HZ) 
     if median <= 0:
         return [f"{topic}: messages share one timestamp"]
     rate = 1.0 / median
-    if abs(rate - rate_hz) > 0.05 * rate_hz:
+    if rate_hz is not None and abs(rate - rate_hz) > 0.05 * rate_hz:
         warnings.append(f"{topic}: recorded at {rate:.1f} Hz, the graph runs at {rate_hz:.0f} Hz")
     gaps = np.flatnonzero(dt > GAP_FACTOR * median)
     if gaps.size:
@@ -184,6 +184,7 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
     messages carry no stamps (no header, or all zero) or do not increase strictly in receive order.
     """
     bag = Path(path)
+    expected = tuple(expected)
     if not bag.exists():
         raise BagError(f"{bag}: no such recording")
     if is_ros1_bag(bag):
@@ -265,7 +266,10 @@ def load_plan(path: str | Path, topics: Sequence[str] | None = None,
             plan.warnings.append(f"{topic}: not in the recording (topics: {listed})")
     for topic in sorted(types):
         times = np.array([m.t for m in messages if m.topic == topic])
-        plan.warnings.extend(check_stream(topic, times))
+        # the graph's rate matters for the ship's streams; a USBL fix at 1 Hz or a custom topic
+        # is no problem of the replay (their gaps are still named)
+        ship = topic in SHIP_TOPICS or topic in expected
+        plan.warnings.extend(check_stream(topic, times, GRAPH_RATE_HZ if ship else None))
     for topic, (count, first) in sorted(nan_counts.items()):
         plan.warnings.append(
             f"{topic}: {count} message(s) with NaN or infinite fields, the first at t = {first:.3f} s"

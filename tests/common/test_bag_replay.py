@@ -385,3 +385,22 @@ def test_launch_plays_only_the_ship_topics_of_a_motion_bag(tmp_path: Path) -> No
     scenario = load_scenario("flume_46cm")
     argv = _child_argv(NodeSpec("bag_player", ()), scenario)
     assert argv[argv.index("--topics") + 1:] == ["/ship/pose", "/ship/imu"]
+
+
+def test_rate_is_checked_on_the_ship_streams_only(tmp_path: Path) -> None:
+    """A 1 Hz USBL fix or a custom topic beside the ship got 'recorded at 1.0 Hz, the graph runs
+    at 100 Hz': not a problem of the replay. Gaps are still named on every topic."""
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        ship = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        usbl = writer.add_connection("/usbl/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(300):
+            data = TS.serialize_cdr(_pose(0.01 * k, 0.0), "geometry_msgs/msg/PoseStamped")
+            writer.write(ship, round((1.0 + 0.01 * k) * 1e9), data)
+            if k % 100 == 0 or k == 299:
+                writer.write(usbl, round((1.0 + 0.01 * k) * 1e9), data)
+    plan = load_plan(path, expected=("/ship/pose",))
+    assert not any("/usbl/pose: recorded at" in w for w in plan.warnings), plan.warnings
+    assert plan.warnings == []
+    slow = load_plan(path, expected=("/usbl/pose",))  # a topic the caller expects at the graph's rate
+    assert any("/usbl/pose: recorded at 1.0 Hz" in w for w in slow.warnings), slow.warnings
