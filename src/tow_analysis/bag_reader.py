@@ -43,6 +43,7 @@ from tow_analysis.cdr_columns import decode_diagnostics, decode_series
 from tow_analysis.errors import RecordingError
 from tow_analysis.mcap_scan import McapScan
 from tow_analysis.recording_model import RawMessages, Recording, TopicStats
+from tow_common.bag_replay import is_ros1_bag, ros1_refusal
 
 #: Which series the analysis decodes: name -> (topic, expected type, fields).
 SERIES_TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
@@ -56,6 +57,15 @@ SERIES_TOPICS: dict[str, tuple[str, str, tuple[str, ...]]] = {
     "angle": ("/tow/angle", "sensor_msgs/msg/JointState", ("position", "velocity", "effort")),
     "clock": ("/clock", "rosgraph_msgs/msg/Clock", ()),
 }
+
+
+#: Other types a body or ship position may come as (a USBL driver's, a navigation filter's):
+#: their position is read as that of the PoseStamped of :data:`SERIES_TOPICS` would be.
+POSITION_TYPES: frozenset[str] = frozenset({
+    "geometry_msgs/msg/PointStamped",
+    "geometry_msgs/msg/PoseWithCovarianceStamped",
+    "nav_msgs/msg/Odometry",
+})
 
 
 class BagFiles(NamedTuple):
@@ -84,6 +94,8 @@ def locate(path: Path) -> BagFiles:
     if path.is_file():
         if path.name == "metadata.yaml":
             return locate(path.parent)
+        if is_ros1_bag(path):
+            raise RecordingError(ros1_refusal(path).split(": ", 1)[1], source=str(path))
         storage = "sqlite3" if path.suffix == ".db3" else "mcap"
         return BagFiles([path], storage, None, problems, damage)
     meta_file = path / "metadata.yaml"
@@ -111,6 +123,8 @@ def locate(path: Path) -> BagFiles:
         files = sorted(path.glob("*.db3"))
         if not files:
             raise RecordingError("no metadata.yaml and no .mcap or .db3 files", source=str(path))
+        problems.append(f"{path}: no metadata.yaml (rosbag2 writes it on close: was the recorder "
+                        "stopped?); read the .db3 files directly")
         return BagFiles(files, "sqlite3", None, problems, damage)
     problems.append(f"{path}: no metadata.yaml; read the .mcap files directly")
     return BagFiles(files, "mcap", None, problems, damage)
@@ -123,7 +137,8 @@ def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     try:
-        with AnyReader([folder]) as reader:
+        # A Humble bag stores no message definitions: ROS 2 Jazzy's decode its standard types.
+        with AnyReader([folder], default_typestore=typestore()) as reader:
             for c in reader.connections:
                 fmt = str(getattr(c.ext, "serialization_format", "cdr"))
                 stats.setdefault(c.topic, TopicStats(c.topic, normalise_type(c.msgtype),
@@ -144,6 +159,45 @@ def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
             raise RecordingError(f"cannot read: {exc}", source=source) from exc
         problems.append(f"{folder}: reading stopped: {exc}")
         damage.append(problems[-1])
+
+
+def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
+                       stats: dict[str, TopicStats], raws: dict[str, RawMessages],
+                       problems: list[str], damage: list[str]) -> None:
+    """Count (and keep the wanted topics of) rosbag2 SQLite3 files read with ``sqlite3`` itself:
+    a bag without ``metadata.yaml`` (rosbag2 writes it on close, so a recorder that was killed
+    leaves only the ``.db3``), which rosbags' reader refuses. Opened read-only; a file that is
+    not a rosbag2 database, or cannot be read to the end, is a problem naming it."""
+    import sqlite3
+
+    for f in files:
+        try:
+            with sqlite3.connect(f"file:{f}?mode=ro", uri=True) as con:
+                topics = {row[0]: row[1:] for row in con.execute(
+                    "SELECT id, name, type, serialization_format, offered_qos_profiles FROM topics")}
+                for name, msgtype, fmt, qos in topics.values():
+                    stats.setdefault(name, TopicStats(name, normalise_type(msgtype),
+                                                      serialization_format=fmt or "cdr",
+                                                      offered_qos=_qos_list(qos)))
+                    if wanted is None or name in wanted:
+                        raws.setdefault(name, RawMessages(name, normalise_type(msgtype)))
+                for topic_id, ts, data in con.execute(
+                        "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp"):
+                    if topic_id not in topics:
+                        continue
+                    name = topics[topic_id][0]
+                    st = stats[name]
+                    st.count += 1
+                    st.first_ns = ts if st.first_ns is None else min(st.first_ns, ts)
+                    st.last_ns = ts if st.last_ns is None else max(st.last_ns, ts)
+                    if name in raws:
+                        raws[name].log_ns.append(int(ts))
+                        raws[name].data.append(bytes(data))
+        except sqlite3.Error as exc:
+            if not stats:
+                raise RecordingError(f"cannot read as a rosbag2 SQLite3 file: {exc}", source=str(f)) from exc
+            problems.append(f"{f}: reading stopped: {exc}")
+            damage.append(problems[-1])
 
 
 def _read_mcap(files: list[Path], wanted: set[str] | None, rec: Recording,
@@ -223,12 +277,15 @@ def _labels_from_run_info(rec: Recording, raw: RawMessages | None) -> dict[str, 
 
 
 def read_recording(
-    path: str | Path, *, decode: bool = True, topics: Iterable[str] | None = None
+    path: str | Path, *, decode: bool = True, topics: Iterable[str] | None = None,
+    body_topic: str = "/towfish/pose",
 ) -> Recording:
     """Read a recording (see the module docstring). ``decode=False`` only counts (bag info).
 
     ``topics`` restricts which topics are decoded (default: the docs/design.md ones the analysis
-    uses). Raises :class:`RecordingError` when nothing at all is readable.
+    uses). ``body_topic`` is where the body position (series ``towfish``) is read from, in place
+    of ``/towfish/pose`` (a USBL's topic). Raises :class:`RecordingError` when nothing at all is
+    readable.
     """
     path = Path(path)
     bag = locate(path)
@@ -238,10 +295,10 @@ def read_recording(
     elif topics is not None:
         wanted = set(topics)
     else:
-        wanted = {v[0] for v in SERIES_TOPICS.values()} | {"/diagnostics"}
+        wanted = {v[0] for v in SERIES_TOPICS.values()} | {"/diagnostics", body_topic}
     wanted.add(RUN_INFO_TOPIC)  # one message: the labels a converter may have left alone
     rec = Recording(path=path, files=bag.files, storage=bag.storage, problems=bag.problems,
-                    damage=list(bag.damage))
+                    damage=list(bag.damage), body_topic=body_topic)
     rec.bag_size = sum(f.stat().st_size for f in bag.files if f.exists())
     if bag.metadata is not None and bag.metadata.get("ros_distro"):
         rec.ros_distro = str(bag.metadata["ros_distro"])
@@ -249,7 +306,9 @@ def read_recording(
     raws: dict[str, RawMessages] = {}
     labels = bag.labels()
     rec.labels_source = "custom_data" if labels else None
-    if bag.storage == "sqlite3":
+    if bag.storage == "sqlite3" and bag.metadata is None:  # not closed: no metadata.yaml
+        _read_sqlite_files(bag.files, wanted, stats, raws, rec.problems, rec.damage)
+    elif bag.storage == "sqlite3":
         folder = path if path.is_dir() else path.parent
         _read_sqlite(bag.files, folder, wanted, stats, raws, rec.problems, rec.damage)
     else:
@@ -294,12 +353,15 @@ def _decode_all(rec: Recording, raws: dict[str, RawMessages], wanted: set[str] |
     store = typestore()
     where = rec.path
     for name, (topic, expected, fields) in SERIES_TOPICS.items():
+        if name == "towfish":
+            topic = rec.body_topic
         if wanted is not None and topic not in wanted:
             continue
         st = rec.topics.get(topic)
         if st is None:
             continue
-        if st.msgtype != expected:
+        alternative = expected == "geometry_msgs/msg/PoseStamped" and st.msgtype in POSITION_TYPES
+        if st.msgtype != expected and not alternative:
             known = "" if st.msgtype in store.types else " (unknown type)"
             rec.problems.append(
                 f"{where}: topic {topic} has type {st.msgtype}{known}, expected {expected}; "

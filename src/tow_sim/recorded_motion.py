@@ -19,8 +19,8 @@ from pathlib import Path
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.interpolate import CubicSpline
 
+from tow_common.bag_replay import pose_splines
 from tow_common.scenario import Params, ScenarioError, get_str
 from tow_common.sheave_kinematics import (
     attitude_from_quaternion,
@@ -30,6 +30,12 @@ from tow_common.sheave_kinematics import (
 from tow_sim.ship_motion import ShipState
 
 _REPO_ROOT = Path(__file__).resolve().parents[2]
+#: The type of the recorded ship poses (docs/design.md, ``/ship/pose``).
+POSE_TYPE = "geometry_msgs/msg/PoseStamped"
+#: The frame of the ship poses (docs/design.md section 2).
+FRAME = "seakeeping"
+#: The ``header.frame_id`` values tow_sim takes on ``/ship/pose`` (docs/design.md section 3).
+SIM_FRAMES = ("", FRAME)
 
 
 def bag_path(p: Params, base: str | Path | None = None) -> Path:
@@ -48,6 +54,12 @@ def bag_path(p: Params, base: str | Path | None = None) -> Path:
     raise ScenarioError(f"recording {raw!r} not found (tried {tried})", key="motion.bag")
 
 
+def pose_frame_id(imu_to_sheave: Params) -> str:
+    """The ``header.frame_id`` imu_to_sheave's parameters (its ``input.frame_id``) ask of a ship
+    pose: what a recorded ``/ship/pose`` must carry to pass the graph (``seakeeping`` unless set)."""
+    return get_str(imu_to_sheave, "input.frame_id", FRAME) if "input.frame_id" in imu_to_sheave else FRAME
+
+
 @dataclass(frozen=True)
 class RecordedMotion:
     """Splines through recorded poses: ``t`` (N,) s, ``position`` (N, 3) m, ``attitude`` (N, 3) rad."""
@@ -63,32 +75,80 @@ class RecordedMotion:
             raise ScenarioError(f"a recorded motion needs at least 4 poses, got {self.t.size}")
         if np.any(np.diff(self.t) <= 0):
             raise ScenarioError("recorded pose times must increase strictly")
-        object.__setattr__(self, "_pos", CubicSpline(self.t, self.position, axis=0))
-        object.__setattr__(self, "_att", CubicSpline(self.t, np.unwrap(self.attitude, axis=0), axis=0))
+        pos, att = pose_splines(self.t, self.position, self.attitude)
+        object.__setattr__(self, "_pos", pos)
+        object.__setattr__(self, "_att", att)
 
     @classmethod
-    def from_params(cls, p: Params, base: str | Path | None = None) -> RecordedMotion:
-        """Read ``/ship/pose`` of the recording named by ``motion.bag``."""
-        return cls.from_bag(bag_path(p, base))
+    def from_params(cls, p: Params, base: str | Path | None = None,
+                    frame_id: str = FRAME) -> RecordedMotion:
+        """Read ``/ship/pose`` of the recording named by ``motion.bag``; its poses must carry the
+        ``header.frame_id`` the graph's imu_to_sheave takes (``frame_id``: its ``input.frame_id``,
+        default ``seakeeping``; ``''`` takes any frame tow_sim takes: ``''`` or ``seakeeping``)."""
+        frame = str(frame_id)
+        frames = SIM_FRAMES if frame == "" else tuple(f for f in SIM_FRAMES if f == frame)
+        if not frames:
+            raise ScenarioError(
+                f"{frame!r}: the graph's tow_sim takes a ship pose only in "
+                f"{' or '.join(repr(f) for f in SIM_FRAMES)}, so no recorded /ship/pose could pass "
+                "both it and imu_to_sheave (motion.type: bag)", key="input.frame_id")
+        return cls.from_bag(bag_path(p, base), frames=frames)
 
     @classmethod
-    def from_bag(cls, path: str | Path, topic: str = "/ship/pose") -> RecordedMotion:
-        """Poses of ``topic`` in the recording at ``path``, timed from the bag start."""
+    def from_bag(cls, path: str | Path, topic: str = "/ship/pose",
+                 frames: tuple[str, ...] | None = (FRAME,)) -> RecordedMotion:
+        """Poses of ``topic`` in the recording at ``path``, timed by their header stamps from the
+        first (the sample times; receive times only when the stamps cannot be used, see
+        :func:`tow_common.bag_replay.load_plan`)."""
         from tow_common.bag_replay import load_plan
 
-        plan = load_plan(path, [topic], expected=(topic,))
+        plan = load_plan(path, [topic], expected=(topic,), timing="stamp")
+        msgtype = plan.types.get(topic)
+        if msgtype is None:
+            listed = ", ".join(plan.recorded_topics) or "none"
+            raise ScenarioError(
+                f"{path}: no {topic} in the recording (topics: {listed}); motion.type: bag reads "
+                f"the ship's motion from {topic} ({POSE_TYPE}); an IMU-only recording is played "
+                "to a live graph instead (tow bag play, imu_to_sheave input:=imu)", key="motion.bag")
+        if msgtype != POSE_TYPE:
+            raise ScenarioError(
+                f"{path}: {topic} has type {msgtype}, the recorded motion needs {POSE_TYPE}",
+                key="motion.bag")
         from rosbags.typesys import Stores, get_typestore
 
         ts = get_typestore(Stores.ROS2_JAZZY)
         rows = []
+        bad: list[float] = []  # times of samples with NaN, infinite or zero-quaternion fields, s
+        refused: dict[str, int] = {}
         for m in plan.messages:
             msg = ts.deserialize_cdr(m.data, m.msgtype)
+            if frames is not None and msg.header.frame_id not in frames:
+                refused[msg.header.frame_id] = refused.get(msg.header.frame_id, 0) + 1
+                continue
             q = msg.pose.orientation
             pos = msg.pose.position
             att = attitude_from_quaternion([q.x, q.y, q.z, q.w])
             row = [m.t, pos.x, pos.y, pos.z, *att]
-            if np.all(np.isfinite(row)):
+            if np.all(np.isfinite(row)) and np.isfinite([q.x, q.y, q.z, q.w]).all() \
+                    and q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w > 0.0:
                 rows.append(row)
+            else:
+                bad.append(m.t)
+        if refused:
+            frame = max(refused, key=lambda f: refused[f])
+            raise ScenarioError(
+                f"{path}: {sum(refused.values())} of {len(plan.messages)} {topic} samples have "
+                f"header.frame_id {frame!r}, not {' or '.join(repr(f) for f in frames or ())}: the "
+                "graph's tow_sim and imu_to_sheave refuse such a ship pose (tow launch would hold "
+                "on it); record the ship's motion in the seakeeping frame (docs/design.md section 3)",
+                key="motion.bag")
+        if bad and rows:
+            raise ScenarioError(
+                f"{path}: {len(bad)} of {len(plan.messages)} {topic} samples hold NaN or infinite "
+                f"values or a zero quaternion, the first at t = {bad[0]:.3f} s: the graph's tow_sim "
+                "refuses each and holds the run for lockstep_timeout (30 s) a sample, so tow batch "
+                "does not interpolate over them either; remove them from the recording",
+                key="motion.bag")
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")
         data = np.asarray(rows)

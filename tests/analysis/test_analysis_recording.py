@@ -302,3 +302,90 @@ def test_foxglove_mcap_stack_decodes_our_bag(run_bag: Path) -> None:
     assert n == summary.statistics.message_count == read_recording(run_bag).message_count
     assert last["/towfish/pose"].header.frame_id == "seakeeping"
     assert last["/winch/state"].name == ["winch"]
+
+
+@pytest.mark.parametrize("msgtype", ["geometry_msgs/msg/PointStamped",
+                                     "geometry_msgs/msg/PoseWithCovarianceStamped",
+                                     "nav_msgs/msg/Odometry"])
+def test_usbl_position_types_are_decoded(tmp_path: Path, msgtype: str) -> None:
+    """A body position from a USBL comes as a point, a pose with covariance or an odometry:
+    each is read as the PoseStamped's position would be (they were refused, none decoded)."""
+    store = typestore()
+    T = store.types
+    point = T["geometry_msgs/msg/Point"]
+    quat = T["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)
+    zero = T["geometry_msgs/msg/Vector3"](x=0.0, y=0.0, z=0.0)
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/towfish/pose", msgtype, typestore=store)
+        for i in range(40):
+            t = 0.1 * i
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round(t % 1 * 1e9)),
+                frame_id="seakeeping")
+            p = point(x=-30.0 + t, y=0.0, z=-20.0 - 2 * t)
+            pose = T["geometry_msgs/msg/PoseWithCovariance"](
+                pose=T["geometry_msgs/msg/Pose"](position=p, orientation=quat), covariance=np.zeros(36))
+            if msgtype.endswith("PointStamped"):
+                msg = T[msgtype](header=header, point=p)
+            elif msgtype.endswith("Odometry"):
+                twist = T["geometry_msgs/msg/TwistWithCovariance"](
+                    twist=T["geometry_msgs/msg/Twist"](linear=zero, angular=zero), covariance=np.zeros(36))
+                msg = T[msgtype](header=header, child_frame_id="towfish", pose=pose, twist=twist)
+            else:
+                msg = T[msgtype](header=header, pose=pose)
+            writer.write(conn, round((1.0 + t) * 1e9), store.serialize_cdr(msg, msgtype))
+    rec = read_recording(path)
+    towfish = rec.series["towfish"]
+    assert len(towfish) == 40 and not rec.problems
+    assert towfish["x"] == pytest.approx(-30.0 + 0.1 * np.arange(40))
+    assert towfish["z"] == pytest.approx(-20.0 - 0.2 * np.arange(40))
+    assert towfish.t[5] == pytest.approx(0.5)
+
+
+def test_body_position_from_another_topic(tmp_path: Path) -> None:
+    """A USBL publishes the body's position on its own topic: tow report and tow ellipse read it
+    with --towfish-topic (they could only read /towfish/pose)."""
+    from tow_analysis.ellipse_cli import main as ellipse_main
+    from tow_analysis.report_cli import main as report_main
+
+    store = typestore()
+    T = store.types
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/usbl/position", "geometry_msgs/msg/PointStamped", typestore=store)
+        for i in range(300):
+            t = 0.1 * i
+            header = T["std_msgs/msg/Header"](
+                stamp=T["builtin_interfaces/msg/Time"](sec=int(t), nanosec=round(t % 1 * 1e9)),
+                frame_id="seakeeping")
+            msg = T["geometry_msgs/msg/PointStamped"](header=header, point=T["geometry_msgs/msg/Point"](
+                x=-30.0 + 0.1 * math.cos(t), y=0.0, z=-20.0 + 0.2 * math.sin(t)))
+            data = store.serialize_cdr(msg, "geometry_msgs/msg/PointStamped")
+            writer.write(conn, round((1.0 + t) * 1e9), data)
+    rec = read_recording(path, body_topic="/usbl/position")
+    assert len(rec.series["towfish"]) == 300 and rec.body_topic == "/usbl/position"
+    assert report_main([str(path), "--json", "--towfish-topic", "/usbl/position"]) == 0
+    assert ellipse_main([str(path), "--towfish-topic", "/usbl/position"]) == 0
+    assert report_main([str(path), "--json"]) == 1  # no /towfish/pose: one error line, as before
+
+
+def test_sqlite_bag_without_metadata_is_read(tmp_path: Path) -> None:
+    """rosbag2 writes metadata.yaml on close: a killed `ros2 bag record` leaves only the .db3,
+    which rosbags' reader refuses ('Expected metadata file ... does not exist'). It is read
+    with sqlite3 itself, with one problem naming the missing file."""
+    from tow_common.bag_replay import BagError, load_plan
+
+    path = tmp_path / "killed"
+    with Writer(path, version=8, storage_plugin=StoragePlugin.SQLITE3) as writer:
+        conn = writer.add_connection("/towfish/pose", "geometry_msgs/msg/PoseStamped", typestore=typestore())
+        for i in range(50):
+            writer.write(conn, 1_000_000_000 + 10_000_000 * i,
+                         pose_stamped_cdr(0.01 * i, "seakeeping", (-30.0 + 0.01 * i, 0.0, -20.0)))
+    (path / "metadata.yaml").unlink()
+    rec = read_recording(path)
+    assert rec.topics["/towfish/pose"].count == 50 and len(rec.series["towfish"]) == 50
+    assert rec.series["towfish"]["x"][10] == pytest.approx(-29.9)
+    assert any("no metadata.yaml (rosbag2 writes it on close" in p for p in rec.problems)
+    with pytest.raises(BagError, match="ros2 bag reindex"):
+        load_plan(path)

@@ -84,3 +84,323 @@ def test_restamp_sets_header_only() -> None:
                              "geometry_msgs/msg/PoseStamped")
     assert (out.header.stamp.sec, out.header.stamp.nanosec) == (2, 999999999)
     assert out.pose.position.z == 0.5
+
+
+def _write_imu_and_custom(path: Path, storage: StoragePlugin = StoragePlugin.MCAP) -> Path:
+    """A bag with /ship/imu only plus a topic of a custom type (definition in the bag)."""
+    import numpy as np
+    from rosbags.typesys import get_types_from_msg
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    store.register(get_types_from_msg("float64 foo", "acme_msgs/msg/Thing"))
+    vec = store.types["geometry_msgs/msg/Vector3"]
+    imu_msg = store.types["sensor_msgs/msg/Imu"](
+        header=_pose(0.0, 0.0).header, orientation=_pose(0.0, 0.0).pose.orientation,
+        orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+        angular_velocity_covariance=np.zeros(9), linear_acceleration=vec(x=0.0, y=0.0, z=9.81),
+        linear_acceleration_covariance=np.zeros(9))
+    with Writer(path, version=8 if storage == StoragePlugin.SQLITE3 else 9,
+                storage_plugin=storage) as writer:
+        imu = writer.add_connection("/ship/imu", "sensor_msgs/msg/Imu", typestore=store)
+        thing = writer.add_connection("/acme/thing", "acme_msgs/msg/Thing", typestore=store)
+        for k in range(50):
+            t_ns = round((100.0 + 0.01 * k) * 1e9)
+            writer.write(imu, t_ns, TS.serialize_cdr(imu_msg, "sensor_msgs/msg/Imu"))
+            writer.write(thing, t_ns, store.serialize_cdr(store.types["acme_msgs/msg/Thing"](foo=1.0),
+                                                          "acme_msgs/msg/Thing"))
+    return path
+
+
+def test_selecting_absent_topics_reads_nothing(tmp_path: Path) -> None:
+    """rosbags reads every connection when given none: a selection of topics the bag does not
+    hold used to replay the whole bag (and ``motion.type: bag`` to decode an IMU as a pose)."""
+    plan = load_plan(_write(tmp_path / "bag", [0.01 * k for k in range(20)], [0.0] * 20),
+                     ["/mru/pose"])
+    assert plan.messages == [] and plan.types == {}
+    assert any("/mru/pose: requested but not in the recording (topics: /ship/pose)" in w
+               for w in plan.warnings)
+    assert not any(w.startswith("/ship/imu") for w in plan.warnings)  # not asked for
+
+
+def test_recorded_motion_without_ship_pose_is_one_line(tmp_path: Path) -> None:
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    bag = _write_imu_and_custom(tmp_path / "imu_only")
+    with pytest.raises(ScenarioError, match=r"no /ship/pose in the recording \(topics: "
+                       r"/acme/thing, /ship/imu\)") as err:
+        RecordedMotion.from_bag(bag)
+    assert err.value.key == "motion.bag"
+
+
+def test_topic_without_definition_is_left_out_not_fatal(tmp_path: Path) -> None:
+    """A Humble-era SQLite3 bag stores no message definitions: its standard topics still play,
+    a custom type is left out with one warning naming it."""
+    import sqlite3
+
+    bag = _write_imu_and_custom(tmp_path / "humble", StoragePlugin.SQLITE3)
+    db = next(bag.glob("*.db3"))
+    with sqlite3.connect(db) as con:
+        con.execute("DELETE FROM message_definitions")
+    plan = load_plan(bag)
+    assert set(plan.types) == {"/ship/imu"} and len(plan.messages) == 50
+    assert any("/acme/thing: type acme_msgs/msg/Thing has no message definition" in w
+               and "not replayed" in w for w in plan.warnings)
+    from tow_analysis.bag_reader import read_recording
+
+    rec = read_recording(bag)  # the analysis reads it too (it refused it: no type definitions)
+    assert rec.topics["/ship/imu"].count == 50 and rec.topics["/acme/thing"].count == 50
+
+
+def test_ros1_bag_is_refused_naming_the_converter(tmp_path: Path) -> None:
+    """A ROS 1 bag's messages are not CDR: played as they are they would be garbage."""
+    from rosbags.rosbag1 import Writer as Ros1Writer
+
+    from tow_analysis.bag_reader import read_recording
+    from tow_analysis.errors import RecordingError
+
+    ros1 = get_typestore(Stores.ROS1_NOETIC)
+    bag = tmp_path / "ship.bag"
+    with Ros1Writer(bag) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=ros1)
+        msg = ros1.types["geometry_msgs/msg/PoseStamped"](
+            header=ros1.types["std_msgs/msg/Header"](
+                seq=0, stamp=ros1.types["builtin_interfaces/msg/Time"](sec=1, nanosec=0), frame_id="x"),
+            pose=ros1.types["geometry_msgs/msg/Pose"](
+                position=ros1.types["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=0.0),
+                orientation=ros1.types["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+        writer.write(conn, 1_000_000_000, ros1.serialize_ros1(msg, "geometry_msgs/msg/PoseStamped"))
+    with pytest.raises(BagError, match=r"a ROS 1 bag; convert it to rosbag2 first: rosbags-convert"):
+        load_plan(bag)
+    with pytest.raises(RecordingError, match=r"ship\.bag.*rosbags-convert"):
+        read_recording(bag)
+
+
+def test_unclosed_mcap_names_repair(tmp_path: Path) -> None:
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(200)], [0.0] * 200)
+    mcap = next(bag.glob("*.mcap"))
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(mcap.read_bytes()[: mcap.stat().st_size // 2])
+    with pytest.raises(BagError, match=r"tow bag repair .*cut\.mcap -o NEW"):
+        load_plan(cut)
+
+
+def test_nan_deep_in_a_message_is_found_and_progress_is_told(tmp_path: Path,
+                                                              monkeypatch: pytest.MonkeyPatch) -> None:
+    """The NaN scan walks each class's float fields from a cached plan (a 1 h bag took 42 s
+    in silence, now about 30 s with progress): a NaN in a nested array is still found."""
+    import numpy as np
+
+    import tow_common.bag_replay as bag_replay
+
+    store = get_typestore(Stores.ROS2_JAZZY)
+    vec = store.types["geometry_msgs/msg/Vector3"]
+    path = tmp_path / "imu"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/imu", "sensor_msgs/msg/Imu", typestore=store)
+        for k in range(30):
+            cov = np.zeros(9)
+            if k == 20:
+                cov[4] = math.nan
+            msg = store.types["sensor_msgs/msg/Imu"](
+                header=_pose(0.01 * k, 0.0).header, orientation=_pose(0.0, 0.0).pose.orientation,
+                orientation_covariance=np.zeros(9), angular_velocity=vec(x=0.0, y=0.0, z=0.0),
+                angular_velocity_covariance=np.zeros(9),
+                linear_acceleration=vec(x=0.0, y=math.inf if k == 25 else 0.0, z=9.81),
+                linear_acceleration_covariance=cov)
+            data = store.serialize_cdr(msg, "sensor_msgs/msg/Imu")
+            writer.write(conn, round((100.0 + 0.01 * k) * 1e9), data)
+    monkeypatch.setattr(bag_replay, "PROGRESS_PERIOD_S", 0.0)
+    calls: list[tuple[int, int]] = []
+    plan = load_plan(path, progress=lambda done, total: calls.append((done, total)))
+    assert any("/ship/imu: 2 message(s) with NaN or infinite fields, the first at t = 0.200 s" in w
+               for w in plan.warnings)
+    assert calls and calls[-1][1] == 30 and all(d < 30 for d, _ in calls)
+
+
+def test_bag_play_remap_renames_and_refuses_bad_specs(tmp_path: Path,
+                                                      capsys: pytest.CaptureFixture[str]) -> None:
+    """An MRU recorded under its driver's topic is played under the graph's name (there was no
+    way to: --topics only selects)."""
+    from tow_analysis.bag_player import main, parse_remaps
+
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(10)], [0.0] * 10)
+    plan = load_plan(bag)
+    remap, warnings = parse_remaps(["/ship/pose:=/mru/pose"], plan)
+    assert remap == {"/ship/pose": "/mru/pose"} and warnings == []
+    _, warnings = parse_remaps(["/nope:=/ship/imu"], plan)
+    assert warnings == ["--remap /nope:=/ship/imu: /nope is not played (topics: /ship/pose)"]
+    for bad in ("ship/pose:=/x", "/ship/pose=/x", "/ship/pose:="):
+        with pytest.raises(ValueError, match="expected /FROM:=/TO"):
+            parse_remaps([bad], plan)
+    assert main([str(bag), "--remap", "/ship/pose=/x"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err[-1] == "tow bag play: --remap '/ship/pose=/x': expected /FROM:=/TO, e.g. /mru/imu:=/ship/imu"
+
+
+def _write_bursts(path: Path, stamp_zero: bool = False) -> Path:
+    """2 s of a 0.5 Hz, 0.3 m heave sampled at 100 Hz but received in bursts of 10 every 0.1 s
+    (a driver or a network that batches): log times clump, header stamps are the sample times."""
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(400):
+            t = 0.01 * k
+            log = 100.0 + 0.1 * (k // 10 + 1) + 1e-5 * (k % 10)
+            msg = _pose(0.0 if stamp_zero else 50.0 + t, 0.3 * math.sin(math.pi * t))
+            writer.write(conn, round(log * 1e9), TS.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    return path
+
+
+def test_recorded_motion_is_timed_by_header_stamps(tmp_path: Path) -> None:
+    """Timed by receive time the bursts made a ship of 10^5 m/s^2 (tow batch blew up); by stamp
+    the spline is the motion. Timed play keeps log times, as ros2 bag play does."""
+    from tow_sim.recorded_motion import RecordedMotion
+
+    bag = _write_bursts(tmp_path / "bursts")
+    motion = RecordedMotion.from_bag(bag)
+    assert motion.duration == pytest.approx(3.99, abs=1e-9)
+    for t in (0.5, 1.25, 2.0, 3.3):
+        state = motion.state(t)
+        assert state.position[2] == pytest.approx(0.3 * math.sin(math.pi * t), abs=1e-6)
+        assert state.acceleration[2] == pytest.approx(-0.3 * math.pi**2 * math.sin(math.pi * t), abs=1e-3)
+    plan = load_plan(bag, timing="stamp", expected=())
+    assert [m.t for m in plan.messages[:3]] == pytest.approx([0.0, 0.01, 0.02], abs=1e-12)
+    assert plan.warnings == []
+    assert load_plan(bag, expected=()).messages[1].t == pytest.approx(1e-5, abs=1e-9)  # log
+
+
+def test_stamp_timing_falls_back_to_log_time_with_a_warning(tmp_path: Path) -> None:
+    plan = load_plan(_write_bursts(tmp_path / "zero", stamp_zero=True), timing="stamp", expected=())
+    assert "/ship/pose: messages without header stamps; timed by receive (log) time" \
+        in plan.warnings
+    assert plan.messages[1].t == pytest.approx(1e-5, abs=1e-9)
+
+
+
+def test_a_first_stamp_of_zero_is_a_time(tmp_path: Path) -> None:
+    """A simulated-time recording starts at stamp 0 (the shipped bag does): it is timed by its
+    stamps, without a warning."""
+    path = tmp_path / "from_zero"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(50):
+            data = TS.serialize_cdr(_pose(0.01 * k, 0.0), "geometry_msgs/msg/PoseStamped")
+            writer.write(conn, round((7.0 + 0.013 * k) * 1e9), data)
+    plan = load_plan(path, timing="stamp", expected=())
+    assert plan.warnings == []
+    assert plan.messages[1].t == pytest.approx(0.01, abs=1e-12)
+
+
+def _write_frame(path: Path, frame: str) -> Path:
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(20):
+            msg = _pose(0.01 * k, 0.1 * k)
+            msg.header.frame_id = frame
+            writer.write(conn, round((1.0 + 0.01 * k) * 1e9),
+                         TS.serialize_cdr(msg, "geometry_msgs/msg/PoseStamped"))
+    return path
+
+
+def test_recorded_motion_takes_only_the_frames_the_graph_takes(tmp_path: Path) -> None:
+    """An MRU's poses in 'odom': tow batch measured them while tow launch of the same scenario
+    held for 30 s a step (tow_sim and imu_to_sheave refuse the frame). Now both refuse in one
+    line naming the field and value; input.frame_id '' takes '' (and seakeeping) as the graph."""
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    odom = _write_frame(tmp_path / "odom", "odom")
+    with pytest.raises(ScenarioError, match=r"20 of 20 /ship/pose samples have header.frame_id "
+                       r"'odom', not 'seakeeping'") as err:
+        RecordedMotion.from_params({"motion.bag": str(odom)})
+    assert err.value.key == "motion.bag"
+    with pytest.raises(ScenarioError, match=r"tow_sim takes a ship pose only in '' or 'seakeeping'"):
+        RecordedMotion.from_params({"motion.bag": str(odom)}, frame_id="odom")
+    empty = _write_frame(tmp_path / "empty", "")
+    with pytest.raises(ScenarioError, match=r"header\.frame_id ''"):
+        RecordedMotion.from_params({"motion.bag": str(empty)})
+    assert RecordedMotion.from_params({"motion.bag": str(empty)}, frame_id="").t.size == 20
+    seakeeping = _write_frame(tmp_path / "sk", "seakeeping")
+    assert RecordedMotion.from_params({"motion.bag": str(seakeeping)}).t.size == 20
+
+
+def test_recorded_motion_refuses_nan_poses_as_the_graph_would_hold_on_them(tmp_path: Path) -> None:
+    """tow batch dropped NaN poses and interpolated across them without a word; the graph of the
+    same scenario held 30 s on each (tow_sim refuses it)."""
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    zs = [0.01 * k for k in range(40)]
+    zs[12] = zs[13] = math.nan
+    bag = _write(tmp_path / "nan", [0.01 * k for k in range(40)], zs)
+    with pytest.raises(ScenarioError, match=r"2 of 40 /ship/pose samples hold NaN or infinite values "
+                       r"or a zero quaternion, the first at t = 0\.120 s") as err:
+        RecordedMotion.from_bag(bag)
+    assert err.value.key == "motion.bag"
+
+
+def test_lockstep_resampler_gives_the_batch_pose_at_each_tick(tmp_path: Path) -> None:
+    """A ship recorded at 20 Hz (or 400 Hz, or jittered) in a graph stepping every 0.01 s: the
+    lockstep player published the recorded poses as they came, so tow_sim waited 30 s for 4 steps
+    in 5 (20 Hz) or differenced poses 2.5 ms apart as 10 ms (400 Hz: area 80x the batch's). It
+    now sends one pose a tick, the recorded one on the tick, else the batch's spline there."""
+    from tow_common.bag_replay import PoseResampler
+    from tow_sim.recorded_motion import RecordedMotion
+
+    times = [0.05 * k for k in range(41)]
+    bag = _write(tmp_path / "twenty_hz", times, [0.2 * math.sin(1.3 * t) for t in times])
+    plan = load_plan(bag, ["/ship/pose"], timing="stamp")
+    resampler = PoseResampler(plan, "/ship/pose", TS)
+    motion = RecordedMotion.from_bag(bag)
+    for tick in (0.0, 0.01, 0.37, 1.23, 2.0):
+        msg = TS.deserialize_cdr(resampler.pose_at(tick, 42.0 + tick), "geometry_msgs/msg/PoseStamped")
+        assert msg.pose.position.z == pytest.approx(float(motion.pose(tick)[0][2]), abs=1e-15)
+        stamp = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec
+        assert stamp == pytest.approx(42.0 + tick, abs=1e-9) and msg.header.frame_id == "seakeeping"
+    on_knot = TS.deserialize_cdr(resampler.pose_at(0.05, 0.05), "geometry_msgs/msg/PoseStamped")
+    assert on_knot.pose.position.z == 0.2 * math.sin(1.3 * 0.05)  # the spline holds the knots
+    assert resampler.pose_at(2.01, 2.01) is None  # past the recording
+
+
+def test_shipped_bag_has_a_pose_on_every_tick() -> None:
+    """The shipped motion bag is played as recorded, bit for bit: a pose within
+    PoseResampler.ON_TICK_S of every 0.01 s tick."""
+    import numpy as np
+
+    from tow_common.bag_replay import PoseResampler
+
+    bag = Path(__file__).resolve().parents[2] / "bags" / "dsto_style_ship_motion"
+    plan = load_plan(bag, ["/ship/pose", "/ship/imu"], timing="stamp")
+    t = np.array([m.t for m in plan.messages if m.topic == "/ship/pose"])
+    assert np.max(np.abs(t - np.round(t / 0.01) * 0.01)) < PoseResampler.ON_TICK_S
+    assert np.array_equal(np.round(t / 0.01), np.arange(t.size))
+
+
+def test_launch_plays_only_the_ship_topics_of_a_motion_bag(tmp_path: Path) -> None:
+    """A recording of a run (or a ship bag with the body's USBL track) also holds /towfish/pose,
+    /winch/*, ...: replayed into the graph they were recorded beside the simulated body."""
+    from tow_bringup.launch import NodeSpec, _child_argv
+    from tow_common.scenario import load_scenario
+
+    scenario = load_scenario("flume_46cm")
+    argv = _child_argv(NodeSpec("bag_player", ()), scenario)
+    assert argv[argv.index("--topics") + 1:] == ["/ship/pose", "/ship/imu"]
+
+
+def test_rate_is_checked_on_the_ship_streams_only(tmp_path: Path) -> None:
+    """A 1 Hz USBL fix or a custom topic beside the ship got 'recorded at 1.0 Hz, the graph runs
+    at 100 Hz': not a problem of the replay. Gaps are still named on every topic."""
+    path = tmp_path / "usbl"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        ship = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        usbl = writer.add_connection("/usbl/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(300):
+            data = TS.serialize_cdr(_pose(0.01 * k, 0.0), "geometry_msgs/msg/PoseStamped")
+            writer.write(ship, round((1.0 + 0.01 * k) * 1e9), data)
+            if k % 100 == 0 or k == 299:
+                writer.write(usbl, round((1.0 + 0.01 * k) * 1e9), data)
+    plan = load_plan(path, expected=("/ship/pose",))
+    assert not any("/usbl/pose: recorded at" in w for w in plan.warnings), plan.warnings
+    assert plan.warnings == []
+    slow = load_plan(path, expected=("/usbl/pose",))  # a topic the caller expects at the graph's rate
+    assert any("/usbl/pose: recorded at 1.0 Hz" in w for w in slow.warnings), slow.warnings
