@@ -125,6 +125,7 @@ def locate(path: Path) -> BagFiles:
             raise RecordingError("no metadata.yaml and no .mcap or .db3 files", source=str(path))
         problems.append(f"{path}: no metadata.yaml (rosbag2 writes it on close: was the recorder "
                         "stopped?); read the .db3 files directly")
+        damage.append(problems[-1])  # not closed: the report marks the run (its end may be cut)
         return BagFiles(files, "sqlite3", None, problems, damage)
     problems.append(f"{path}: no metadata.yaml; read the .mcap files directly")
     return BagFiles(files, "mcap", None, problems, damage)
@@ -307,6 +308,7 @@ def read_recording(
     labels = bag.labels()
     rec.labels_source = "custom_data" if labels else None
     if bag.storage == "sqlite3" and bag.metadata is None:  # not closed: no metadata.yaml
+        rec.complete = False  # (rosbag2 writes it on close: `tow bag info` says Closed: NO)
         _read_sqlite_files(bag.files, wanted, stats, raws, rec.problems, rec.damage)
     elif bag.storage == "sqlite3":
         folder = path if path.is_dir() else path.parent

@@ -15,6 +15,7 @@ directory, then in the repository root (where ``bags/`` lives).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 import numpy as np
@@ -92,7 +93,8 @@ class RecordedMotion:
                 f"{frame!r}: the graph's tow_sim takes a ship pose only in "
                 f"{' or '.join(repr(f) for f in SIM_FRAMES)}, so no recorded /ship/pose could pass "
                 "both it and imu_to_sheave (motion.type: bag)", key="input.frame_id")
-        return cls.from_bag(bag_path(p, base), frames=frames)
+        path = bag_path(p, base)
+        return _from_bag_cached(str(path), _file_stamp(path), frames)
 
     @classmethod
     def from_bag(cls, path: str | Path, topic: str = "/ship/pose",
@@ -193,3 +195,19 @@ class RecordedMotion:
             attitude_acceleration=acc_att,
             angular_acceleration=body_angular_acceleration(a, rate, acc_att),
         )
+
+
+def _file_stamp(path: Path) -> tuple[tuple[str, int, int], ...]:
+    """(name, mtime ns, size) of the recording's files: a recording written again reads again."""
+    files = sorted(path.iterdir()) if path.is_dir() else [path]
+    return tuple((f.name, f.stat().st_mtime_ns, f.stat().st_size) for f in files if f.is_file())
+
+
+@lru_cache(maxsize=4)
+def _from_bag_cached(path: str, stamp: tuple[tuple[str, int, int], ...],
+                     frames: tuple[str, ...]) -> RecordedMotion:
+    """:meth:`RecordedMotion.from_bag`, once per recording (and ``stamp``, its files' state):
+    ``tow batch --method all`` runs each method on the same motion, and a long recording took
+    seconds to decode (an hour at 100 Hz: 12 s) for each. RecordedMotion is frozen."""
+    del stamp  # (part of the key only)
+    return RecordedMotion.from_bag(path, frames=frames)

@@ -387,5 +387,6 @@ def test_sqlite_bag_without_metadata_is_read(tmp_path: Path) -> None:
     assert rec.topics["/towfish/pose"].count == 50 and len(rec.series["towfish"]) == 50
     assert rec.series["towfish"]["x"][10] == pytest.approx(-29.9)
     assert any("no metadata.yaml (rosbag2 writes it on close" in p for p in rec.problems)
+    assert not rec.complete and rec.damage  # `tow bag info`: Closed: NO; the report marks the run
     with pytest.raises(BagError, match="ros2 bag reindex"):
         load_plan(path)

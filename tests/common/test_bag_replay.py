@@ -404,3 +404,24 @@ def test_rate_is_checked_on_the_ship_streams_only(tmp_path: Path) -> None:
     assert plan.warnings == []
     slow = load_plan(path, expected=("/usbl/pose",))  # a topic the caller expects at the graph's rate
     assert any("/usbl/pose: recorded at 1.0 Hz" in w for w in slow.warnings), slow.warnings
+
+
+def test_a_recorded_motion_is_read_once_per_recording(tmp_path: Path) -> None:
+    """``tow batch --method all`` builds the motion once per method: the recording is decoded
+    once, and again only when its files change."""
+    import shutil
+
+    from tow_sim.recorded_motion import RecordedMotion
+
+    bag = tmp_path / "motion"
+    shutil.copytree(Path(__file__).resolve().parents[2] / "bags" / "dsto_style_ship_motion", bag)
+    params = {"motion.type": "bag", "motion.bag": str(bag)}
+    first = RecordedMotion.from_params(params)
+    assert RecordedMotion.from_params(params) is first
+    data = next(f for f in sorted(bag.iterdir()) if f.suffix == ".mcap")
+    stat = data.stat()
+    import os
+
+    os.utime(data, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # written again
+    again = RecordedMotion.from_params(params)
+    assert again is not first and (again.t == first.t).all()
