@@ -543,8 +543,50 @@ class TowModel:
         self._Q = np.empty(4)  # the step's payout cubic, m
         self._steady_tension = np.zeros(n)
         self._top_mean = 0.0  # first-link tension averaged over the last step, N
-        self.settle()
+        try:
+            self.settle()
+        except SimulationBlowUp as exc:
+            raise self._unsettled(exc) from exc
         self._check_submerged()
+
+    def _unsettled(self, exc: SimulationBlowUp) -> Exception:
+        """The error for a tow whose static shape does not converge at ``cable.links``.
+
+        The discrete shape can fold where a long link crosses the waterline: its share of the
+        line's weight grows as it climbs out of the water (``w_air = rho_c A g`` above,
+        ``(rho_c - rho_w) A g`` below, N/m), so the link direction that balances a node's loads
+        jumps with the body depth and the shot tow point skips the sheave's height (a 200 m,
+        7 cm hose of 1040 kg/m^3 to a sheave 8 m above the water: 10 m links miss it by 0.9 m,
+        30 settle). A real line's shape is continuous; finer links resolve the crossing. So the
+        finer link counts 1.5x, 2x, 3x, 4x, 6x, 8x (within ``MAX_LINKS`` and the shortest link)
+        are tried and the first that settles is named: a ``ScenarioError`` on ``cable.links``.
+        If none settles the solver's error is returned as it is."""
+        from tow_common.scenario import ScenarioError
+        from tow_sim.tow_config import MAX_LINKS, MIN_LINK_FRACTION
+
+        cfg = self.cfg
+        reach = cfg.length + max(abs(c) for c in cfg.sheave_offset)
+        tried: list[int] = []
+        for factor in (1.5, 2.0, 3.0, 4.0, 6.0, 8.0):
+            n = math.ceil(factor * cfg.links)
+            if n > MAX_LINKS or cfg.length / n < MIN_LINK_FRACTION * reach:
+                break
+            trial = replace(cfg, links=n)
+            try:
+                solve_static(self._sheave.copy(), np.full(n, trial.link_length),
+                             _pack_parameters(trial), self._prof_d.copy(), self._prof_f.copy())
+            except StaticSolveError:
+                tried.append(n)
+                continue
+            also = f" ({', '.join(map(str, tried))} do not)" if tried else ""
+            return ScenarioError(
+                f"{cfg.links}: the static solver finds no steady towed shape with "
+                f"{cfg.link_length:.3g} m links ({exc.detail.removeprefix('static solver: ')}; "
+                "long links crossing the waterline can fold the discrete shape); "
+                f"cable.links: {n} settles{also}",
+                key="cable.links",
+            )
+        return exc
 
     def _check_submerged(self) -> None:
         """Refuse a steady tow with the body not fully under water (it would ride or float at

@@ -165,3 +165,43 @@ def test_preliminary_with_sheave_motion_and_payout_is_stable_at_any_link_count(l
         assert np.all(np.isfinite(model.node_positions))
         out[n] = model.body_position
     assert np.linalg.norm(out[links] - out[20]) < 0.05
+
+
+def _light_hose(**overrides: object) -> dict[str, object]:
+    """A 200 m, 7 cm hose of 1040 kg/m^3 (wet weight 0.57 N/m, 39 N/m in air) and a 40 kg body
+    (4 kg wet) at 2.5 m/s from a sheave 8 m above the water: in the water the line runs at its
+    critical angle (about 2.4 deg), so it climbs the last 8 m through the air as a catenary."""
+    p = _preliminary(**{
+        "sheave.offset": [-30.0, 0.0, 8.0], "sheave.height_above_waterline": 8.0,
+        "cable.length": 200.0, "cable.diameter": 0.07, "cable.density": 1040.0,
+        "cable.cd_normal": 1.5, "body.mass": 40.0, "body.volume": 0.035, "body.diameter": 0.15,
+        "body.length": 2.0, "body.cd": 0.8, "body.added_mass": 0.2, "flow.speed": 2.5,
+    })
+    p.pop("motion.type")
+    p.update(overrides)
+    return p
+
+
+@pytest.mark.parametrize("length", [200.0, 500.0])
+def test_a_mesh_that_folds_at_the_waterline_is_refused_naming_links_that_settle(length) -> None:
+    """20 long links of a light hose climbing out of the water to a high sheave: the discrete
+    shape folds where a link crosses the waterline and the static solver misses the tow point
+    by about 1 m. That is refused as ``cable.links`` with a link count that settles (a
+    ScenarioError, one line), not a 'simulation blew up at t=0' from the solver; the named count
+    settles in equilibrium with the expected steady tow: top tension about the line's tangential
+    drag ``1/2 rho Ct pi d l U^2`` (1408 N at 200 m) plus the body's and the weight of the air
+    part, body nearly level with the waterline."""
+    from tow_common.scenario import ScenarioError
+
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_light_hose(**{"cable.length": length}))
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert message.startswith("cable.links: 20: ")
+    links = int(message.rsplit("cable.links: ", 1)[1].split()[0])
+    assert links > 20
+    model = TowModel.from_params(_light_hose(**{"cable.length": length, "cable.links": links}))
+    assert equilibrium_residual(model) < 1e-8
+    drag = 0.5 * 1025.0 * 0.01 * math.pi * 0.07 * length * 2.5**2
+    assert drag < model.steady.top_tension_n < 1.3 * drag
+    assert model.steady.trail_m > 0.99 * length - 30.0
