@@ -315,6 +315,23 @@ def run_batch(
     build-up, is noted in each run's ``problems`` and on stderr). ``overrides``: scenario keys
     replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`)."""
     scenario = load_scenario(scenario_name, overrides)
+    try:
+        return _run_methods(scenario, methods, duration, settle_s=settle_s, coverage=coverage,
+                            progress=progress)
+    except ScenarioError as exc:
+        raise exc.with_source(scenario, overrides) from exc
+
+
+def _run_methods(
+    scenario: Scenario,
+    methods: Sequence[str],
+    duration: float,
+    *,
+    settle_s: float | None,
+    coverage: float,
+    progress: bool,
+) -> dict[str, Any]:
+    """:func:`run_batch` on a loaded scenario."""
     build_up = SimNodeConfig.from_params(scenario.params("tow_sim")).build_up_time
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     if shrunk and progress:

@@ -443,7 +443,10 @@ def main(argv: Sequence[str] | None = None) -> int:
                 raise ScenarioError(str(exc)) from exc
         # every node's configuration (and a tow the simulated winch cannot hold) is refused
         # here, in one line, before a node starts
-        preflight = check_graph(scenario, methods, live=args.live, duration=args.duration)
+        try:
+            preflight = check_graph(scenario, methods, live=args.live, duration=args.duration)
+        except ScenarioError as exc:
+            raise exc.with_source(scenario, overrides) from exc
         for warning in preflight.warnings:
             print(f"tow launch: warning: {warning}", file=sys.stderr)
         overrides = preflight.overrides(overrides)  # compensator.nominal_tow_angle_deg: auto

@@ -47,6 +47,18 @@ class ScenarioError(TowError, ValueError):
     def __init__(self, message: str, *, key: str | None = None, source: str | None = None):
         super().__init__(message, source=source, key=key)
 
+    def with_source(self, scenario: Scenario, overrides: Params | None) -> ScenarioError:
+        """This error naming where its key's value came from, when it names a key but no source:
+        the ``-p`` override (:data:`OVERRIDE_SOURCE`) that set it, else the scenario file (which
+        holds the value, or is where a defaulted key would go). A refused value then reads
+        ``FILE: KEY: what`` as an unknown key does (``tow batch``, ``tow launch``), so a user with
+        several scenario files sees which one to edit. Unchanged otherwise."""
+        if self.source is not None or self.key is None:
+            return self
+        given = flatten(overrides) if overrides else {}
+        source = OVERRIDE_SOURCE if self.key in given else scenario.source
+        return ScenarioError(self.detail, key=self.key, source=source)
+
 
 def shipped_scenarios() -> list[str]:
     """Names of the scenarios that ship with the package, sorted."""

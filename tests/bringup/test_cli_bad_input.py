@@ -116,13 +116,14 @@ NODE_KEYS = [
 @pytest.mark.parametrize(("override", "message", "live"), NODE_KEYS, ids=[k for k, _, _ in NODE_KEYS])
 def test_launch_refuses_a_key_a_node_would_refuse_before_any_node_starts(
         override: str, message: str, live: bool, ros_domain: int) -> None:
-    """As tow batch does: one line naming the key, no node started (tow_bringup.preflight)."""
+    """As tow batch does: one line naming the override (`-p`) and the key, no node started
+    (tow_bringup.preflight)."""
     args = [sys.executable, "-m", "tow_bringup.cli", "launch", "preliminary_winch", "--method",
             "rigorous_sheave", "--duration", "2", "-p", override] + (["--live"] if live else [])
     done = subprocess.run(args, capture_output=True, text=True, timeout=120, cwd=REPO)
     assert done.returncode == 1
     lines = [line for line in done.stderr.splitlines() if line.strip()]
-    assert lines == [lines[0]] and lines[0].startswith(f"tow launch: {message}"), done.stderr
+    assert lines == [lines[0]] and lines[0].startswith(f"tow launch: -p: {message}"), done.stderr
 
 
 @pytest.mark.ros

@@ -66,6 +66,23 @@ def test_batch_cli_refuses_an_unknown_key(capsys: pytest.CaptureFixture[str]) ->
     assert err == ["tow batch: -p: winch.payout_maxx: unknown scenario key; did you mean winch.payout_max?"]
 
 
+def test_a_refused_value_names_the_file_or_the_override_it_came_from(
+        capsys: pytest.CaptureFixture[str], tmp_path: Path) -> None:
+    """A bad value reads ``SOURCE: KEY: what`` as an unknown key does: the scenario file that holds
+    it (a user with several files sees which to edit), or ``-p`` when an override set it."""
+    tree = yaml.safe_load(resolve_scenario("preliminary").read_text())
+    tree["/**"]["ros__parameters"]["cable"]["links"] = 0
+    bad = tmp_path / "my_tow.yaml"
+    bad.write_text(yaml.safe_dump(tree))
+    assert batch.main([str(bad), "--method", "none", "--duration", "2", "--settle", "1"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == [f"tow batch: {bad}: cable.links: must be a positive link count, got 0"]
+    assert batch.main(["preliminary", "--method", "none", "--duration", "2", "--settle", "1",
+                       "-p", "cable.diameter:=0"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert err == ["tow batch: -p: cable.diameter: must be positive, got 0.0"]
+
+
 def test_launch_refuses_an_unknown_key_before_starting_anything(capsys: pytest.CaptureFixture[str],
                                                                 tmp_path: Path) -> None:
     code = launch.main(["preliminary", "--duration", "2", "--record", str(tmp_path / "r"),
