@@ -39,6 +39,7 @@ from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
+from tow_sim.errors import SimError
 from tow_sim.lockstep import SimLoop, SimNodeConfig
 from tow_sim.recorded_motion import RecordedMotion
 from tow_sim.ship_motion import ShipMotion
@@ -343,7 +344,11 @@ def _run_methods(
             print(f"\r  {method:<22} {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True)
 
         start = time.perf_counter()
-        steady, trace = simulate(scenario, method, duration, progress=report if progress else None)
+        try:
+            steady, trace = simulate(scenario, method, duration,
+                                     progress=report if progress else None)
+        except SimulationBlowUp as exc:
+            raise _method_failed(exc, method, methods) from exc
         wall = time.perf_counter() - start
         runs.append(summarise(method, trace, steady, settle_s=settle, coverage=coverage, wall_s=wall))
         if shrunk:
@@ -355,6 +360,19 @@ def _run_methods(
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)
     return {"scenario": scenario.name, "runs": runs}
+
+
+def _method_failed(exc: SimulationBlowUp, method: str, methods: Sequence[str]) -> SimError:
+    """A blow-up of one method of a batch as one line naming that method, those that finished
+    before it (their results are not printed: the table needs every run) and those not run
+    (``-`` for none), so a user of ``--method all`` knows which law failed and what to run alone."""
+    done = list(methods[: methods.index(method)])
+    rest = list(methods[methods.index(method) + 1:])
+    tail = ""
+    if done or rest:
+        tail = (f" (methods finished before it: {', '.join(done) or '-'}; not run: "
+                f"{', '.join(rest) or '-'})")
+    return SimError(f"{method}: {exc}{tail}")
 
 
 def format_table(result: dict[str, Any]) -> str:

@@ -89,3 +89,19 @@ def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line(
         capture_output=True, text=True, timeout=120,
     )
     assert ok.returncode == 0, ok.stderr[-500:]
+
+
+def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run():
+    """With several methods, the one-line blow-up says which method blew up, which finished
+    before it and which were not run (the table is not printed): the 1500 m line on the 600 kg
+    drive above, ``none`` first."""
+    done = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method",
+         "none,rigorous_sheave", "--duration", "4", "--settle", "1", "-p", "cable.length:=1500"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.startswith("tow")]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("tow batch: none: simulation blew up at t=")
+    assert lines[0].endswith("(methods finished before it: -; not run: rigorous_sheave)")
