@@ -126,6 +126,7 @@ def simulate(
     add_t, add_body, add_sheave = trace.t.append, trace.body.append, trace.sheave.append
     add_payout, add_setpoint = trace.payout.append, trace.setpoint.append
     add_angle, add_tension = trace.angle.append, trace.tension.append
+    next_report = time.perf_counter() + PROGRESS_PERIOD_S  # wall time of the next progress call
     for k in range(steps + 1):
         t = loop.t
         position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
@@ -161,8 +162,9 @@ def simulate(
             failure = loop.failure
             text = failure.message if failure is not None else "step failed"
             raise SimulationBlowUp(t, text + yielding_drum(winch, loop.model, rate))
-        if progress is not None and k % 500 == 0:
+        if progress is not None and (k % 500 == 0 or time.perf_counter() >= next_report):
             progress(t / duration)
+            next_report = time.perf_counter() + PROGRESS_PERIOD_S
     trace.problems += nominal_angle_off(compensator.config, steady.top_angle_deg)
     trace.problems += undersized(winch, trace)
     steady_keys = {
@@ -339,11 +341,14 @@ def _run_methods(
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
     runs = []
     for method in methods:
-        def report(frac: float, method: str = method) -> None:
-            end = "" if sys.stderr.isatty() else "\n"
-            print(f"\r  {method:<22} {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True)
-
         start = time.perf_counter()
+
+        def report(frac: float, method: str = method, start: float = start) -> None:
+            end = "" if sys.stderr.isatty() else "\n"
+            left = time_left(frac, time.perf_counter() - start)
+            print(f"\r  {method:<22} {100 * frac:5.1f}%{left}", end=end, file=sys.stderr,
+                  flush=True)
+
         try:
             steady, trace = simulate(scenario, method, duration,
                                      progress=report if progress else None)
@@ -360,6 +365,27 @@ def _run_methods(
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)
     return {"scenario": scenario.name, "runs": runs}
+
+
+#: Wall seconds between progress reports of a slow run at most (a fast one reports every 500
+#: steps of ``sim.step_period``, 5 simulated s by default, as before).
+PROGRESS_PERIOD_S = 2.0
+
+
+def time_left(frac: float, elapsed: float) -> str:
+    """``"  (about 3.2 min left)"``: the wall time left of a run ``frac`` done after ``elapsed``
+    wall s, extrapolated at the rate so far, ``elapsed (1 - frac) / frac``; ``""`` before 5 s of
+    wall time (a fast run: nothing to wait for) or before any progress. In s below 2 min, min
+    below 2 h, else h: a fine mesh of a thin line (flume_46cm at 400 links: a stable step of
+    ~0.3 us) runs for hours, and its percentage alone moves too slowly to show that."""
+    if elapsed < 5.0 or not frac > 0.0:
+        return ""
+    left = elapsed * (1.0 - frac) / frac
+    if left < 120.0:
+        return f"  (about {left:.0f} s left)"
+    if left < 7200.0:
+        return f"  (about {left / 60.0:.1f} min left)"
+    return f"  (about {left / 3600.0:.1f} h left)"
 
 
 def _method_failed(exc: SimulationBlowUp, method: str, methods: Sequence[str]) -> SimError:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from tow_bringup.batch import main, run_batch
@@ -158,3 +159,35 @@ def test_launch_preflight_hands_the_nodes_the_settled_angle_for_auto() -> None:
             "cable.length": 4000.0, "compensator.nominal_tow_angle_deg": settled}
     plain = check_graph(load_scenario("deep_tow"), ["simplified_sheave"], live=True)
     assert plain.overrides({}) == {}  # nothing solved or handed on without auto
+
+
+def test_a_slow_run_reports_progress_by_wall_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run whose integrator crawls (a thin line finely meshed: flume_46cm at 400 links takes
+    hours per method) reports its progress at least every ``PROGRESS_PERIOD_S`` of wall time, not
+    only every 500 steps (5 simulated s, which such a run takes minutes to reach): with the period
+    0 every 10 ms step reports, and the results are the same."""
+    from tow_bringup import batch
+    from tow_bringup.batch import simulate
+
+    scenario = load_scenario("preliminary")
+    paced: list[float] = []
+    monkeypatch.setattr(batch, "PROGRESS_PERIOD_S", 0.0)
+    steady, trace = simulate(scenario, "none", 2.0, progress=paced.append)
+    assert len(paced) == 200  # every step but the last
+    assert paced == sorted(paced) and paced[0] == 0.0 and paced[-1] == pytest.approx(0.995)
+    monkeypatch.setattr(batch, "PROGRESS_PERIOD_S", 1e9)
+    every_500: list[float] = []
+    steady_b, trace_b = simulate(scenario, "none", 2.0, progress=every_500.append)
+    assert every_500 == [0.0]
+    assert steady == steady_b and np.array_equal(np.array(trace.body), np.array(trace_b.body))
+
+
+@pytest.mark.parametrize(("frac", "elapsed", "said"), [
+    (0.5, 4.0, ""), (0.0, 60.0, ""), (0.5, 30.0, "  (about 30 s left)"),
+    (0.1, 60.0, "  (about 9.0 min left)"), (0.001, 30.0, "  (about 8.3 h left)"),
+])
+def test_time_left_extrapolates_the_rate_so_far(frac: float, elapsed: float, said: str) -> None:
+    """elapsed (1 - frac) / frac wall s, said in s, min or h; nothing for a fast run."""
+    from tow_bringup.batch import time_left
+
+    assert time_left(frac, elapsed) == said
