@@ -413,6 +413,50 @@ def _static_solution(sheave: np.ndarray, L: np.ndarray, par: np.ndarray, prof_d:
     return x, T
 
 
+#: Lockstep steps per period of the tow point's fastest significant motion component at least
+#: (:func:`_check_step_period`).
+STEPS_PER_PERIOD = 35
+#: A motion component is significant when its tow-point acceleration amplitude is at least this
+#: fraction of the largest component's.
+SIGNIFICANT_ACCEL = 0.05
+
+
+def _check_step_period(p: Mapping[str, Any], motion: Any, offset: np.ndarray) -> None:
+    """Refuse a ``sim.step_period`` too coarse for the generated ship motion (ScenarioError).
+
+    The model gets the tow point once per lockstep step and follows a C1 cubic between (its end
+    velocity the step's difference quotient), so a step that is a sizeable part of the motion's
+    period distorts the tow point's acceleration and with it the body's motion. Measured on
+    ``preliminary`` (``none``, 30 s), the ellipse area against 0.01 s: 0.3 % at 0.025 s,
+    1.4 % at 0.03, 3.6 % at 0.04, 36 % at 0.1, 145 % at 0.2, 760 % at 0.5, and at 1 s the
+    0.7 Hz heave is aliased (-44 %); ``deep_tow`` (Tp 9 s): 0.6 % at 0.1 s, 7 % at 0.2 s. The
+    fastest significant component is the highest frequency ``f_max`` whose tow-point acceleration
+    amplitude ``omega^2 (|c_surge| + |c_sway| + |c_heave| + r (|c_roll| + |c_pitch| + |c_yaw|))``
+    (``r = |sheave.offset|`` m, the lever arm of the rotations) is at least ``SIGNIFICANT_ACCEL``
+    of the largest; the step must be at most ``1 / (STEPS_PER_PERIOD f_max)`` s (``preliminary``:
+    0.7 Hz, 0.0408 s; ``deep_tow``: 0.25 Hz, 0.114 s; the default 0.01 s takes up to 2.86 Hz)."""
+    from tow_common.scenario import ScenarioError, get_float
+
+    if motion.omega.size == 0:
+        return
+    step = get_float(p, "sim.step_period", 0.01, positive=True, high=1.0)
+    c = np.abs(motion.coeff)
+    lever = float(np.linalg.norm(offset))
+    accel = motion.omega**2 * (c[:3].sum(axis=0) + lever * c[3:].sum(axis=0))
+    if not np.any(accel > 0.0):
+        return
+    f_max = float(np.max(motion.omega[accel >= SIGNIFICANT_ACCEL * np.max(accel)])) / (2 * math.pi)
+    most = 1.0 / (STEPS_PER_PERIOD * f_max)
+    if step > most:
+        raise ScenarioError(
+            f"{step:g} s samples the tow point's {f_max:.3g} Hz motion {1.0 / (step * f_max):.3g} "
+            f"times a period: the tow point, followed as a cubic between steps, would move the "
+            f"body wrongly (preliminary: ellipse +36 % at 0.1 s); at most {most:.3g} s "
+            f"({STEPS_PER_PERIOD} steps a period) keeps it within a few per cent",
+            key="sim.step_period",
+        )
+
+
 #: The last tow-point track of :func:`_check_track`: (its inputs, the track).
 _last_track: tuple[tuple[Any, ...], np.ndarray] | None = None
 
@@ -614,6 +658,7 @@ class TowModel:
 
             offset = np.array(model.cfg.sheave_offset, dtype=float)
             motion = ShipMotion.from_params(p)
+            _check_step_period(p, motion, offset)
             why = model.slack_under_motion(_check_track(motion, offset, build_up), TAUT_CHECK_DT)
             if why is not None:
                 from tow_common.scenario import ScenarioError
