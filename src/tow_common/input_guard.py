@@ -130,9 +130,11 @@ def check_range(
 
 
 def check_tow_angle(
-    topic: str, field: str, angle_rad: float, *, min_deg: float = 0.0, max_deg: float = 90.0
+    topic: str, field: str, angle_rad: float, *, min_deg: float = 0.0, max_deg: float = 90.0,
+    max_inclusive: bool = True,
 ) -> list[Health]:
-    """ERROR unless ``min_deg < angle <= max_deg`` (the tow line leaves the sheave going down).
+    """ERROR unless ``min_deg < angle <= max_deg`` (``< max_deg`` with ``max_inclusive`` False;
+    the tow line leaves the sheave going down).
 
     The message gives the angle in rad and deg, e.g.
     ``/tow/angle: position[0] = 1.74532925 rad (100 deg) is outside (0, 90] deg``.
@@ -140,13 +142,13 @@ def check_tow_angle(
     if not math.isfinite(angle_rad):
         return [problem(topic, field, angle_rad, "is not finite")]
     deg = math.degrees(angle_rad)
-    if deg <= min_deg or deg > max_deg:
+    if deg <= min_deg or deg > max_deg or (deg == max_deg and not max_inclusive):
         return [
             problem(
                 topic,
                 field,
                 f"{angle_rad:.9g} rad ({deg:.6g} deg)",
-                f"is outside ({min_deg:g}, {max_deg:g}] deg",
+                f"is outside ({min_deg:g}, {max_deg:g}{']' if max_inclusive else ')'} deg",
             )
         ]
     return []

@@ -9,8 +9,9 @@ Conventions (docs/design.md, docs/architecture.md)
 * Frame ``seakeeping``: x forward (tow direction), y to port, z up. SI units, radians.
 * ``d = (dx, dy, dz)``: sheave displacement from its nominal position, m;
   ``v = (vx, vy, vz)``: its rate, m/s.
-* ``theta``: tow-line angle below horizontal where the line leaves the sheave, going aft, rad.
-  The unit vector from the sheave toward the body along the (straight) line is
+* ``theta``: tow-line angle below horizontal where the line leaves the sheave, going aft, rad;
+  measured, in (0, 180) deg (past 90 the line leans forward of the vertical), nominal (theta0) in
+  (0, 90]. The unit vector from the sheave toward the body along the (straight) line is
   ``u = (-cos theta, 0, -sin theta)``.
 * ``h0 = sheave.height_above_waterline`` (m): nominal height of the tow point above still water.
 * Payout ``p`` positive = more cable out; ``p = 0`` in the nominal (settled, motionless) tow.
@@ -112,15 +113,28 @@ def _dxz(vec: Vector) -> tuple[float, float]:
 
 
 def _check_angle(theta: float, what: str) -> float:
+    """A nominal angle (theta0): in (0, 90] deg, the line leaving the sheave down and aft."""
     if not (0.0 < theta <= 0.5 * math.pi):
         raise ValueError(f"{what} must be in (0, 90] deg, got {math.degrees(theta):.6g} deg")
+    return float(theta)
+
+
+def _check_line_angle(theta: float, what: str) -> float:
+    """A measured angle (or theta_ref latched from one): in (0, 180) deg. Past 90 deg the line
+    leans forward of the vertical, ``u = (-cos theta, 0, -sin theta)`` with ``cos theta < 0``
+    (a slow or stopped tow swinging under the ship's surge and roll: the preliminary line at
+    0 m/s reads 86-96 deg); the sheave laws' ``-u . d`` and the exposed length ``h / sin theta``
+    hold there as below 90 deg. At 0 and 180 deg the line is level with the sheave and
+    ``h / sin theta`` is unbounded."""
+    if not (0.0 < theta < math.pi):
+        raise ValueError(f"{what} must be in (0, 180) deg, got {math.degrees(theta):.6g} deg")
     return float(theta)
 
 
 def _require_angle(measured_angle: float | None, law: str) -> float:
     if measured_angle is None:
         raise ValueError(f"{law} needs the measured tow-line angle, got None")
-    return _check_angle(float(measured_angle), f"{law}: measured tow-line angle")
+    return _check_line_angle(float(measured_angle), f"{law}: measured tow-line angle")
 
 
 def exposed_length(height: float, theta: float) -> float:
@@ -128,7 +142,7 @@ def exposed_length(height: float, theta: float) -> float:
 
     ``L = max(h, 0) / sin(theta)`` m; 0 when the sheave is at or below the water.
     """
-    return max(height, 0.0) / math.sin(_check_angle(theta, "tow-line angle"))
+    return max(height, 0.0) / math.sin(_check_line_angle(theta, "tow-line angle"))
 
 
 def _waterline(
@@ -191,7 +205,7 @@ def rigorous_waterline(
     _, dz = _dxz(displacement)
     _, vz = _dxz(velocity)
     theta = _require_angle(measured_angle, "rigorous_waterline")
-    th_ref = _check_angle(geometry.theta_ref, "reference tow-line angle")
+    th_ref = _check_line_angle(geometry.theta_ref, "reference tow-line angle")
     return _waterline(dz, vz, geometry.height_above_waterline, theta, th_ref, float(angle_rate))
 
 

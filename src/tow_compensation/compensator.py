@@ -6,7 +6,7 @@ into a :class:`Setpoint`; ``tick(t)`` checks staleness when no input arrives. Pu
 
 Safe behaviour (issue 2, "Bad input")
 -------------------------------------
-Whenever an input is unusable (NaN/inf field, tow-line angle outside (0, 90] deg, stale stream,
+Whenever an input is unusable (NaN/inf field, tow-line angle outside (0, 180) deg, stale stream,
 no angle yet for a rigorous law) the compensator *holds*: the payout stays at the last valid
 payout (0 before any) and the rate feed-forward ramps linearly from its last valid value to 0
 over ``compensator.hold_ramp_time`` s (0 = drop at once), so the winch sees no step in either.
@@ -292,7 +292,9 @@ class Compensator:
         """Take one tow-line angle sample (rad, stamp s); its problems (empty = accepted)."""
         value = float(angle)
         finite = math.isfinite(value)
-        extra = check_tow_angle(ANGLE_TOPIC, field_name, value) if finite else []
+        # (0, 180) deg: past 90 the line leans forward of the vertical (compensation_laws)
+        extra = (check_tow_angle(ANGLE_TOPIC, field_name, value, max_deg=180.0, max_inclusive=False)
+                 if finite else [])
         # (a finite value has nothing for check_finite to name: no fields to check)
         bad = self._angle.accept(stamp, None if finite else {field_name: value}, extra)
         if self._angle.restarts != self._time_lines[2]:

@@ -54,3 +54,28 @@ def test_rigorous_sheave_in_an_irregular_sea_is_simplified_until_the_tow_slows()
               "flow.speed_change.speed": 2.5}
     slowed = _areas(run_batch("preliminary_irregular", SHEAVE, 120.0, settle_s=60.0, overrides=change))
     assert slowed["rigorous_sheave"] < 0.7 * slowed["simplified_sheave"]
+
+
+#: The preliminary tow stopped (0 m/s) in a gentle 0.2 Hz sea: the 40 m line hangs straight
+#: down (top angle 90.0 deg) and swings 86-96 deg under surge and roll.
+STOPPED = {
+    "flow.speed": 0.0, "compensator.nominal_tow_angle_deg": "auto", "sim.build_up_time": 10.0,
+    "motion.surge.amplitude": 0.1, "motion.surge.frequency": 0.2,
+    "motion.heave.amplitude": 0.3, "motion.heave.frequency": 0.2,
+    "motion.roll.amplitude_deg": 2.0, "motion.roll.frequency": 0.2,
+    "motion.pitch.amplitude_deg": 1.0, "motion.pitch.frequency": 0.2,
+}
+
+
+def test_rigorous_laws_compensate_a_line_swinging_past_the_vertical() -> None:
+    """A stopped tow's line leans forward of the vertical half the time (measured angle > 90
+    deg). The rigorous laws held on every such angle (the compensator refused angles outside
+    (0, 90] deg): 51 % of the run, ellipse 0.21 m^2 against 0.029 uncompensated (-645 %), with
+    nothing said. With the line's direction taken as it is, both take out as much as the
+    simplified laws at the settled 90 deg (99.9 %)."""
+    result = run_batch("preliminary", ["none", "rigorous_waterline", "rigorous_sheave"], 40.0,
+                       settle_s=15.0, overrides=STOPPED)
+    areas = _areas(result)
+    assert result["runs"][0]["steady"]["top_angle_deg"] == pytest.approx(90.0, abs=1e-6)
+    for method in ("rigorous_waterline", "rigorous_sheave"):
+        assert areas[method] < 0.01 * areas["none"], (method, areas)

@@ -193,9 +193,26 @@ def test_sheave_laws_do_not_need_the_waterline(law):
 def test_rigorous_laws_need_a_valid_measured_angle(law):
     with pytest.raises(ValueError, match="needs the measured tow-line angle"):
         law(ZERO, ZERO, geo(), None)
-    for bad_deg in (0.0, -3.0, 90.5):
-        with pytest.raises(ValueError, match=r"\(0, 90\] deg"):
+    for bad_deg in (0.0, -3.0, 180.0, 190.0):
+        with pytest.raises(ValueError, match=r"\(0, 180\) deg"):
             law(ZERO, ZERO, geo(), bad_deg * DEG)
+
+
+def test_rigorous_sheave_past_the_vertical_is_the_line_geometry():
+    """At 120 deg the line leans 30 deg forward of the vertical, u = (-cos, 0, -sin) =
+    (0.5, 0, -0.866): a sheave moving forward by 1 m pulls 0.5 m less cable out (p = -u . d)."""
+    p, r = rigorous_sheave((1.0, 0.0, 0.0), (0.5, 0.0, 0.0), geo(), 120.0 * DEG)
+    assert p == pytest.approx(-0.5) and r == pytest.approx(-0.25)
+    p, _ = rigorous_sheave((0.0, 0.0, 0.2), ZERO, geo(), 120.0 * DEG)
+    assert p == pytest.approx(0.2 * math.sin(120.0 * DEG))
+
+
+def test_rigorous_waterline_past_the_vertical_is_the_exposed_length():
+    """Exposed length h / sin(theta) holds for a line leaning forward: 2.5 m at 150 deg is 5 m."""
+    p, _ = rigorous_waterline(ZERO, ZERO, geo(2.5, 30.0, ref_deg=30.0), 150.0 * DEG)
+    assert p == pytest.approx(0.0, abs=1e-12)
+    p, _ = rigorous_waterline((0.0, 0.0, 0.5), ZERO, geo(2.5, 30.0, ref_deg=30.0), 150.0 * DEG)
+    assert p == pytest.approx(3.0 / math.sin(150.0 * DEG) - 5.0)
 
 
 def test_bad_vector_shape_is_a_clear_error():

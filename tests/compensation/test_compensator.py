@@ -227,7 +227,7 @@ def test_bad_displacement_stamp_is_dropped_and_not_published(stamp, word):
     assert c.update(0.1, D, V, None, None).publish
 
 
-@pytest.mark.parametrize("deg", [100.0, 0.0, -5.0, NAN])
+@pytest.mark.parametrize("deg", [180.0, 200.0, 0.0, -5.0, NAN])
 def test_bad_tow_angle_holds_until_a_good_one(deg):
     c = make("rigorous_sheave")
     last = run_good(c)
@@ -240,6 +240,25 @@ def test_bad_tow_angle_holds_until_a_good_one(deg):
     assert still.holding
     back = c.update(0.12, D, V, TH, 0.12)
     assert not back.holding
+
+
+@pytest.mark.parametrize("method", ["rigorous_sheave", "rigorous_waterline"])
+@pytest.mark.parametrize("deg", [90.5, 100.0, 120.0])
+def test_a_line_leaning_forward_of_the_vertical_is_compensated_not_held(method, deg):
+    """A measured angle past 90 deg (a slow or stopped tow swinging forward of the vertical under
+    surge and roll) is a valid line direction ``u = (-cos theta, 0, -sin theta)``: the rigorous
+    laws use it (the law's payout, OK), where they held on it before (the preliminary line at
+    0 m/s: held 51 % of a 60 s run, ellipse -645 % instead of 99.9 %)."""
+    c = make(method)
+    run_good(c)
+    sp = c.update(0.1, D, V, deg * DEG, 0.1)
+    assert not sp.holding
+    assert by_name(sp)["input /tow/angle"].level == Level.OK
+    geometry = c.config.geometry
+    if method == "rigorous_waterline":
+        geometry = cl.LawGeometry(geometry.height_above_waterline, geometry.nominal_tow_angle, TH)
+    want, _ = cl.law_for(method)(D, V, geometry, deg * DEG, 0.0)
+    assert sp.payout == pytest.approx(want)
 
 
 def test_simplified_methods_ignore_the_angle_entirely():

@@ -139,9 +139,9 @@ def test_rigorous_sheave_node_tracks_good_input_and_survives_bad_input(node_proc
         h.sample(t, (0.0, 0.0, math.nan), angle=theta)
         assert h.spin_until(lambda: h.diag_has("/sheave/displacement", "vector.z = nan", "not finite"), 10.0)
         t += 0.01
-        h.sample(t, (0.0, 0.0, 0.1), angle=math.radians(100.0))
+        h.sample(t, (0.0, 0.0, 0.1), angle=math.radians(190.0))  # (0, 180): the line goes up
         assert h.spin_until(
-            lambda: h.diag_has("/tow/angle", "position[0]", "(100 deg)", "outside (0, 90]"), 10.0
+            lambda: h.diag_has("/tow/angle", "position[0]", "(190 deg)", "outside (0, 180)"), 10.0
         )
         t += 0.01
         h.sample(t, (0.0, 0.0, 0.1), v=(math.inf, 0.0, 0.0), angle=theta)
