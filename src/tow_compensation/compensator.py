@@ -152,7 +152,8 @@ class CompensatorConfig:
         if waterline and not h0 > 0.0:
             raise ScenarioError(
                 f"must be > 0 for the {method} law (the tow point must be above the water so that "
-                f"cable is exposed), got {h0}",
+                f"cable is exposed), got {h0}; the sheave laws need no exposed cable: "
+                "--method none,simplified_sheave,rigorous_sheave",
                 key="sheave.height_above_waterline",
             )
         key = NOMINAL_KEY

@@ -75,8 +75,12 @@ def test_unknown_method_and_missing_keys_are_named():
 @pytest.mark.parametrize("method", ["simplified_waterline", "rigorous_waterline"])
 @pytest.mark.parametrize("h0", [0.0, -0.3])
 def test_waterline_methods_refuse_a_tow_point_not_above_the_water(method, h0):
-    with pytest.raises(ScenarioError, match=r"sheave\.height_above_waterline: must be > 0"):
+    """One line naming the key, the value and the methods that run with it (a tow from a sheave
+    at or under the water: --method all refuses the whole batch on the waterline laws)."""
+    with pytest.raises(ScenarioError, match=r"sheave\.height_above_waterline: must be > 0") as err:
         make(method, **{"sheave.height_above_waterline": h0})
+    assert f"got {h0}" in str(err.value)
+    assert str(err.value).endswith("--method none,simplified_sheave,rigorous_sheave")
 
 
 def test_sheave_methods_accept_a_tow_point_below_the_water():
