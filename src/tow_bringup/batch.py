@@ -127,6 +127,7 @@ def simulate(
     add_payout, add_setpoint = trace.payout.append, trace.setpoint.append
     add_angle, add_tension = trace.angle.append, trace.tension.append
     next_report = time.perf_counter() + PROGRESS_PERIOD_S  # wall time of the next progress call
+    held = Holds()  # the compensator's safe holds (tow_compensation.compensator)
     for k in range(steps + 1):
         t = loop.t
         position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
@@ -142,6 +143,8 @@ def simulate(
         if out.angle is not None:
             angle, angle_stamp, tension = out.angle, t, float(out.tension or 0.0)
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
+        if setpoint.holding:
+            held.add(setpoint)
         winch.run_to(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver's
         # advance); the tension's stamp is the load cell's for the tension feed-forward
         winch.command(setpoint.payout, setpoint.rate, t)
@@ -165,6 +168,7 @@ def simulate(
         if progress is not None and (k % 500 == 0 or time.perf_counter() >= next_report):
             progress(t / duration)
             next_report = time.perf_counter() + PROGRESS_PERIOD_S
+    trace.problems += held.problems(method, steps + 1)
     trace.problems += nominal_angle_off(compensator.config, steady.top_angle_deg)
     trace.problems += undersized(winch, trace)
     steady_keys = {
@@ -214,6 +218,37 @@ NOMINAL_ANGLE_TOLERANCE_DEG = 1.0
 
 #: Start of the problem line :func:`nominal_angle_off` adds (``tow batch`` prints it as a warning).
 NOMINAL_OFF = "the law's nominal tow angle"
+HELD = "the compensator held"
+
+
+class Holds:
+    """The compensator's safe holds over a run (a setpoint with ``holding``: an input it could
+    not use, tow_compensation.compensator "Safe behaviour"): how many, and the first message of
+    the ERROR or STALE that caused each kind. A hold keeps the payout where it was, so the run's
+    area is not the law's; without this a run that held for half its steps read as the law's
+    result with no word (the rigorous laws on a stopped tow's line past the vertical)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.first_t: float | None = None
+        self.causes: dict[str, str] = {}  # input -> its first message
+
+    def add(self, setpoint: Any) -> None:
+        self.count += 1
+        if self.first_t is None:
+            self.first_t = float(setpoint.t)
+        for h in setpoint.health:
+            if h.level >= Level.ERROR and h.name.startswith("input ") and h.name not in self.causes:
+                self.causes[h.name] = h.message
+
+    def problems(self, method: str, steps: int) -> list[str]:
+        """One problem line (``HELD ...``) when any setpoint held, else none."""
+        if not self.count:
+            return []
+        why = "; ".join(self.causes.values()) or "stale input"
+        return [f"{HELD} the {method} setpoint at {self.count} of {steps} steps "
+                f"({100.0 * self.count / steps:.1f} %, from t = {self.first_t:.2f} s): {why}; "
+                "the area is not the law's"]
 
 
 def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str]:
@@ -360,7 +395,7 @@ def _run_methods(
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
             for line in runs[-1]["problems"]:
-                if line.startswith((UNDERSIZED, NOMINAL_OFF)):
+                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD)):
                     print(f"\rtow batch: warning: {method}: {line}", file=sys.stderr)
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)

@@ -191,3 +191,22 @@ def test_time_left_extrapolates_the_rate_so_far(frac: float, elapsed: float, sai
     from tow_bringup.batch import time_left
 
     assert time_left(frac, elapsed) == said
+
+
+def test_a_run_whose_compensator_held_says_so() -> None:
+    """A hold keeps the payout where it was, so the run's area is not the law's: the run's
+    problems (and stderr) say how often and why. An angle sensor at 0.5 Hz lets the angle go
+    stale (compensator.angle_stale_timeout 1 s) for half of every 2 s: Rigorous Sheave holds,
+    Simplified Sheave (no angle) does not."""
+    from tow_bringup.batch import HELD
+
+    result = run_batch("preliminary", ["simplified_sheave", "rigorous_sheave"], 10.0, settle_s=2.0,
+                       overrides={"sensor.angle.rate": 0.5})
+    simplified, rigorous = result["runs"]
+    assert not [p for p in simplified["problems"] if p.startswith(HELD)]
+    said = [p for p in rigorous["problems"] if p.startswith(HELD)]
+    assert len(said) == 1 and "\n" not in said[0]
+    assert said[0].startswith(f"{HELD} the rigorous_sheave setpoint at ")
+    share = float(said[0].split("(")[1].split(" %")[0])
+    assert 30.0 < share < 70.0
+    assert "/tow/angle" in said[0] and said[0].endswith("the area is not the law's")
