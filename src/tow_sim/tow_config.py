@@ -27,6 +27,7 @@ BODY_SHAPES = ("cylinder", "sphere")
 MAX_CABLE_LENGTH = 1e5  # m
 MAX_LINKS = 10_000
 MIN_LINK_FRACTION = 2e-3  # smallest link length / (cable length + largest tow-point coordinate)
+MAX_DIAMETER_FRACTION = 0.1  # largest cable diameter / cable length (a slender line)
 
 
 @dataclass(frozen=True)
@@ -268,8 +269,22 @@ class TowConfig:
             raise ScenarioError(
                 f"{self.links} links make {self.link_length:.3g} m links, below "
                 f"{MIN_LINK_FRACTION:g} x {reach:.3g} m (line plus tow-point offset): the link "
-                "constraints would drown in round-off",
+                "constraints would drown in round-off; at most "
+                f"{math.floor(self.length / (MIN_LINK_FRACTION * reach))} links",
                 key="cable.links",
+            )
+        # the line is slender (drag on d l and pi d l per length, added mass on the displaced
+        # volume, the body a point at its end): a "cable" thicker than a tenth of its length is
+        # no line (12 for 0.012, a diameter in mm, made a 40 m line 12 m thick that ran, with a
+        # top tension of 306 MN); links may be shorter than the diameter (a finer mesh of the
+        # same slender line)
+        if self.diameter > MAX_DIAMETER_FRACTION * self.length:
+            raise ScenarioError(
+                f"{self.diameter:g} m is {self.diameter / self.length:.3g} of the {self.length:g} m "
+                f"line: the model's links are slender (diameter at most {MAX_DIAMETER_FRACTION:g} "
+                f"of the length, here {MAX_DIAMETER_FRACTION * self.length:.3g} m); the key is in "
+                "m (12 mm is 0.012)",
+                key="cable.diameter",
             )
         total_wet = self.body_wet_weight + self.wet_weight_per_length * self.length
         if total_wet <= 0.0:

@@ -136,6 +136,10 @@ def _preliminary(**overrides: object) -> dict[str, object]:
     ({"cable.length": 1e9}, "cable.length", "beyond any tow line"),
     ({"cable.links": 20000}, "cable.links", "memory and run time"),
     ({"cable.length": 3.0, "cable.links": 5000}, "cable.links", "round-off"),
+    ({"cable.length": 3.0, "cable.links": 5000}, "cable.links", "at most 176 links"),
+    ({"cable.links": 4000}, "cable.links", "at most 439 links"),
+    ({"cable.diameter": 12.0}, "cable.diameter", "12 m is 0.3 of the 40 m line"),
+    ({"cable.diameter": 4.01}, "cable.diameter", "the key is in m (12 mm is 0.012)"),
     ({"body.mass": 118.7, "cable.length": 3.0}, "body.mass", "floats at the surface"),
 ])
 def test_unworkable_scenarios_are_refused_in_one_line(overrides, key, words) -> None:
@@ -205,3 +209,12 @@ def test_a_mesh_that_folds_at_the_waterline_is_refused_naming_links_that_settle(
     drag = 0.5 * 1025.0 * 0.01 * math.pi * 0.07 * length * 2.5**2
     assert drag < model.steady.top_tension_n < 1.3 * drag
     assert model.steady.trail_m > 0.99 * length - 30.0
+
+
+@pytest.mark.parametrize(("overrides", "most"), [({"cable.links": 4000}, 439),
+                                                 ({"cable.length": 3.0, "cable.links": 5000}, 176)])
+def test_the_link_count_the_round_off_refusal_names_is_accepted(overrides, most) -> None:
+    """The refusal says what works: its 'at most N links' passes the same check."""
+    from tow_sim.tow_config import TowConfig
+
+    TowConfig.from_params(_preliminary(**{**overrides, "cable.links": most}))
