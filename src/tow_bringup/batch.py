@@ -346,17 +346,23 @@ def run_batch(
     coverage: float = 0.95,
     progress: bool = False,
     overrides: Params | None = None,
+    name_source: bool = True,
 ) -> dict[str, Any]:
     """The docs/design.md results object for ``methods`` on one scenario. ``settle_s`` None: the
     default settling interval (``tow_analysis.ellipse.resolve_settle``: at least the motion's
     build-up, ``sim.build_up_time``; a shrunk one, or a requested one that ends inside the
     build-up, is noted in each run's ``problems`` and on stderr). ``overrides``: scenario keys
-    replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`)."""
+    replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`).
+    ``name_source``: a refused value names the file or ``-p`` it came from
+    (:meth:`~tow_common.scenario.ScenarioError.with_source`); ``tow sweep``'s cells, whose
+    overrides are the spec's key sets, not ``-p``, keep the bare ``KEY: what``."""
     scenario = load_scenario(scenario_name, overrides)
     try:
         return _run_methods(scenario, methods, duration, settle_s=settle_s, coverage=coverage,
                             progress=progress)
     except ScenarioError as exc:
+        if not name_source:
+            raise
         raise exc.with_source(scenario, overrides) from exc
 
 

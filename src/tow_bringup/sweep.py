@@ -75,7 +75,7 @@ def run_cell(scenario: str, overrides: dict[str, Any], method: str, duration: fl
     start = time.perf_counter()
     try:
         result = run_batch(scenario, [method], duration, settle_s=settle, coverage=coverage,
-                           overrides=overrides)
+                           overrides=overrides, name_source=False)  # (the cell names its keys)
         run, status, error = result["runs"][0], "ok", None
     except Exception as exc:  # a refused scenario, a blow-up, a bug: recorded, the sweep goes on
         run, status, error = None, "failed", one_line(exc)
