@@ -44,7 +44,7 @@ def bag_path(p: Params, base: str | Path | None = None) -> Path:
     for candidate in candidates:
         if candidate.exists():
             return candidate
-    tried = ", ".join(str(c) for c in candidates)
+    tried = ", ".join(dict.fromkeys(str(c) for c in candidates))  # (cwd may be the repo root)
     raise ScenarioError(f"recording {raw!r} not found (tried {tried})", key="motion.bag")
 
 
