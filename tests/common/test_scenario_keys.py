@@ -337,10 +337,15 @@ def _config_builders() -> dict[str, tuple[str, Builder]]:
 
     def _tow_model_config(p: dict[str, Any]) -> TowConfig:
         """What TowModel.from_params validates, as a comparable config: TowConfig, and the ship
-        motion it reads for the taut-line check (sinusoid or spectrum motion)."""
-        if p.get("motion.type") in ("sinusoid", "spectrum"):
-            ShipMotion.from_params(p)
-        return TowConfig.from_params(p)
+        motion it reads for the taut-line check (sinusoid or spectrum motion) and the lockstep
+        step it checks against that motion (sim.step_period)."""
+        motion = ShipMotion.from_params(p) if p.get("motion.type") in ("sinusoid", "spectrum") else None
+        config = TowConfig.from_params(p)
+        if motion is not None:
+            from tow_sim.tow_model import _check_step_period
+
+            _check_step_period(p, motion, np.array(config.sheave_offset))
+        return config
 
     builders: dict[str, tuple[str, Builder]] = {
         "ShipMotion": ("ship_motion", ShipMotion.from_params),
