@@ -23,7 +23,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -43,6 +43,7 @@ from tow_sim.errors import SimError
 from tow_sim.lockstep import SimLoop, SimNodeConfig
 from tow_sim.recorded_motion import RecordedMotion
 from tow_sim.ship_motion import ShipMotion
+from tow_sim.tow_config import TowConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
 
@@ -380,6 +381,9 @@ def _run_methods(
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
+    coarse = coarse_top(scenario.params("tow_sim"))
+    if coarse and progress:
+        print(f"tow batch: warning: {coarse}", file=sys.stderr)
     runs = []
     for method in methods:
         start = time.perf_counter()
@@ -397,6 +401,8 @@ def _run_methods(
             raise _method_failed(exc, method, methods) from exc
         wall = time.perf_counter() - start
         runs.append(summarise(method, trace, steady, settle_s=settle, coverage=coverage, wall_s=wall))
+        if coarse:
+            runs[-1]["problems"].insert(0, coarse)
         if shrunk:
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
@@ -406,6 +412,46 @@ def _run_methods(
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)
     return {"scenario": scenario.name, "runs": runs}
+
+
+COARSE_TOP = "the settled line bends"
+#: Largest bend (deg) between the first two links of the settled line before the top angle is
+#: called a chord of a coarse mesh (the shipped scenarios bend 0.04-0.9 deg there).
+TOP_BEND_DEG = 2.0
+
+
+def _link_angles_deg(x: np.ndarray) -> np.ndarray:
+    """Angle of each link below the horizontal going aft (deg), as TowModel.top_angle."""
+    d = np.diff(x, axis=0)
+    return np.degrees(np.arctan2(-d[:, 2], -d[:, 0]))
+
+
+def coarse_top(p: Params) -> str | None:
+    """A problem line when the settled line's first link is a chord of a sharp bend, else None.
+
+    The top angle (what the angle sensor reads, what ``compensator.nominal_tow_angle_deg: auto``
+    takes and what the rigorous laws use) is the first link's angle. Where the line bends
+    sharply near the tow point, a light line climbing out of the water as a catenary of
+    ``a = H / w_air`` (200 m of 6 cm hose at 2.5 m/s to a sheave 2.5 m up: ``a`` = 42 m, tangent
+    19.4 deg at the sheave), a long first link is a chord of that bend: 10 m links give
+    13.6 deg, 40 links 17.0, 80 links 18.6, 160 links 19.4. So when the first two links differ
+    by more than ``TOP_BEND_DEG``, the line names the bend and the top angle at 2 and 4 times
+    ``cable.links`` (two static solves, only then)."""
+    cfg = TowConfig.from_params(p)
+    model = TowModel(cfg)
+    angles = _link_angles_deg(model.node_positions)
+    if angles.size < 2 or abs(angles[0] - angles[1]) <= TOP_BEND_DEG:
+        return None
+    finer = []
+    for n in (2 * cfg.links, 4 * cfg.links):
+        try:
+            finer.append(f"{n} links {math.degrees(TowModel(replace(cfg, links=n)).top_angle):.1f} deg")
+        except TowError:
+            finer.append(f"{n} links not settled")
+    return (f"{COARSE_TOP} {abs(angles[0] - angles[1]):.1f} deg between its first two links "
+            f"(first {angles[0]:.1f} deg, second {angles[1]:.1f} deg): the top angle the sensor, "
+            f"the rigorous laws and nominal angle auto take is a chord of {cfg.link_length:.3g} m "
+            f"there ({', '.join(finer)}); raise cable.links until it settles")
 
 
 #: Wall seconds between progress reports of a slow run at most (a fast one reports every 500

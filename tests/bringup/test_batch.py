@@ -210,3 +210,33 @@ def test_a_run_whose_compensator_held_says_so() -> None:
     share = float(said[0].split("(")[1].split(" %")[0])
     assert 30.0 < share < 70.0
     assert "/tow/angle" in said[0] and said[0].endswith("the area is not the law's")
+
+
+#: 200 m of 6 cm hose of 1050 kg/m^3 and a 30 kg body at 2.5 m/s from the preliminary sheave
+#: (2.5 m up) in a calm sea: the line runs nearly level in the water and climbs to the sheave
+#: through the air as a catenary of a = H / w_air = 1216 N / 29.1 N/m = 42 m, whose tangent at
+#: the sheave is asinh(sinh(x/a)) with a (cosh(x/a) - 1) = 2.5 m: 19.4 deg.
+HOSE = {
+    "cable.length": 200.0, "cable.diameter": 0.06, "cable.density": 1050.0, "body.mass": 30.0,
+    "body.volume": 0.028, "body.diameter": 0.15, "body.length": 1.6, "flow.speed": 2.5,
+    "compensator.nominal_tow_angle_deg": "auto", "sim.build_up_time": 10.0,
+    "motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
+    "motion.roll.amplitude_deg": 1.5, "motion.pitch.amplitude_deg": 0.5,
+}
+
+
+def test_a_top_angle_that_is_a_chord_of_a_coarse_mesh_says_so() -> None:
+    """The hose's first 10 m link spans the air catenary: top angle 13.6 deg against 3.8 deg for
+    the second link, and 17.0 / 18.6 deg at 40 / 80 links (the tangent: 19.4 deg). The run's
+    problems say it, naming the finer meshes' angles; the preliminary line (0.9 deg between its
+    first links) says nothing."""
+    from tow_bringup.batch import COARSE_TOP
+
+    hose = run_batch("preliminary", ["none"], 14.0, settle_s=11.0, overrides=HOSE)["runs"][0]
+    said = [p for p in hose["problems"] if p.startswith(COARSE_TOP)]
+    assert len(said) == 1 and "\n" not in said[0]
+    assert "(first 13.6 deg, second 3.8 deg)" in said[0]
+    assert "40 links 17.0 deg, 80 links 18.6 deg" in said[0]
+    assert said[0].endswith("raise cable.links until it settles")
+    plain = run_batch("preliminary", ["none"], 4.0, settle_s=2.0)["runs"][0]
+    assert not [p for p in plain["problems"] if p.startswith(COARSE_TOP)]
