@@ -23,7 +23,7 @@ import math
 import sys
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -40,9 +40,11 @@ from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
 from tow_compensation.winch import Winch
 from tow_sim.angle_sensor import AngleSensor
+from tow_sim.errors import SimError
 from tow_sim.lockstep import SimLoop, SimNodeConfig
 from tow_sim.recorded_motion import RecordedMotion, pose_frame_id
 from tow_sim.ship_motion import ShipMotion
+from tow_sim.tow_config import TowConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
 
@@ -128,6 +130,8 @@ def simulate(
     add_t, add_body, add_sheave = trace.t.append, trace.body.append, trace.sheave.append
     add_payout, add_setpoint = trace.payout.append, trace.setpoint.append
     add_angle, add_tension = trace.angle.append, trace.tension.append
+    next_report = time.perf_counter() + PROGRESS_PERIOD_S  # wall time of the next progress call
+    held = Holds()  # the compensator's safe holds (tow_compensation.compensator)
     for k in range(steps + 1):
         t = loop.t
         position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
@@ -143,6 +147,8 @@ def simulate(
         if out.angle is not None:
             angle, angle_stamp, tension = out.angle, t, float(out.tension or 0.0)
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
+        if setpoint.holding:
+            held.add(setpoint)
         winch.run_to(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver's
         # advance); the tension's stamp is the load cell's for the tension feed-forward
         winch.command(setpoint.payout, setpoint.rate, t)
@@ -163,8 +169,10 @@ def simulate(
             failure = loop.failure
             text = failure.message if failure is not None else "step failed"
             raise SimulationBlowUp(t, text + yielding_drum(winch, loop.model, rate))
-        if progress is not None and k % 500 == 0:
+        if progress is not None and (k % 500 == 0 or time.perf_counter() >= next_report):
             progress(t / duration)
+            next_report = time.perf_counter() + PROGRESS_PERIOD_S
+    trace.problems += held.problems(method, steps + 1)
     trace.problems += nominal_angle_off(compensator.config, steady.top_angle_deg)
     trace.problems += undersized(winch, trace)
     steady_keys = {
@@ -251,6 +259,37 @@ NOMINAL_ANGLE_TOLERANCE_DEG = 1.0
 
 #: Start of the problem line :func:`nominal_angle_off` adds (``tow batch`` prints it as a warning).
 NOMINAL_OFF = "the law's nominal tow angle"
+HELD = "the compensator held"
+
+
+class Holds:
+    """The compensator's safe holds over a run (a setpoint with ``holding``: an input it could
+    not use, tow_compensation.compensator "Safe behaviour"): how many, and the first message of
+    the ERROR or STALE that caused each kind. A hold keeps the payout where it was, so the run's
+    area is not the law's; without this a run that held for half its steps read as the law's
+    result with no word (the rigorous laws on a stopped tow's line past the vertical)."""
+
+    def __init__(self) -> None:
+        self.count = 0
+        self.first_t: float | None = None
+        self.causes: dict[str, str] = {}  # input -> its first message
+
+    def add(self, setpoint: Any) -> None:
+        self.count += 1
+        if self.first_t is None:
+            self.first_t = float(setpoint.t)
+        for h in setpoint.health:
+            if h.level >= Level.ERROR and h.name.startswith("input ") and h.name not in self.causes:
+                self.causes[h.name] = h.message
+
+    def problems(self, method: str, steps: int) -> list[str]:
+        """One problem line (``HELD ...``) when any setpoint held, else none."""
+        if not self.count:
+            return []
+        why = "; ".join(self.causes.values()) or "stale input"
+        return [f"{HELD} the {method} setpoint at {self.count} of {steps} steps "
+                f"({100.0 * self.count / steps:.1f} %, from t = {self.first_t:.2f} s): {why}; "
+                "the area is not the law's"]
 
 
 def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str]:
@@ -357,36 +396,145 @@ def run_batch(
     coverage: float = 0.95,
     progress: bool = False,
     overrides: Params | None = None,
+    name_source: bool = True,
 ) -> dict[str, Any]:
     """The docs/design.md results object for ``methods`` on one scenario. ``settle_s`` None: the
     default settling interval (``tow_analysis.ellipse.resolve_settle``: at least the motion's
     build-up, ``sim.build_up_time``; a shrunk one, or a requested one that ends inside the
     build-up, is noted in each run's ``problems`` and on stderr). ``overrides``: scenario keys
-    replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`)."""
+    replacing the file's (``-p KEY:=VALUE``, :func:`tow_common.scenario.parse_overrides`).
+    ``name_source``: a refused value names the file or ``-p`` it came from
+    (:meth:`~tow_common.scenario.ScenarioError.with_source`); ``tow sweep``'s cells, whose
+    overrides are the spec's key sets, not ``-p``, keep the bare ``KEY: what``."""
     scenario = load_scenario(scenario_name, overrides)
+    try:
+        return _run_methods(scenario, methods, duration, settle_s=settle_s, coverage=coverage,
+                            progress=progress)
+    except ScenarioError as exc:
+        if not name_source:
+            raise
+        raise exc.with_source(scenario, overrides) from exc
+
+
+def _run_methods(
+    scenario: Scenario,
+    methods: Sequence[str],
+    duration: float,
+    *,
+    settle_s: float | None,
+    coverage: float,
+    progress: bool,
+) -> dict[str, Any]:
+    """:func:`run_batch` on a loaded scenario."""
     build_up = SimNodeConfig.from_params(scenario.params("tow_sim")).build_up_time
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
+    coarse = coarse_top(scenario.params("tow_sim"))
+    if coarse and progress:
+        print(f"tow batch: warning: {coarse}", file=sys.stderr)
     runs = []
     for method in methods:
-        def report(frac: float, method: str = method) -> None:
-            end = "" if sys.stderr.isatty() else "\n"
-            print(f"\r  {method:<22} {100 * frac:5.1f}%", end=end, file=sys.stderr, flush=True)
-
         start = time.perf_counter()
-        steady, trace = simulate(scenario, method, duration, progress=report if progress else None)
+
+        def report(frac: float, method: str = method, start: float = start) -> None:
+            end = "" if sys.stderr.isatty() else "\n"
+            left = time_left(frac, time.perf_counter() - start)
+            print(f"\r  {method:<22} {100 * frac:5.1f}%{left}", end=end, file=sys.stderr,
+                  flush=True)
+
+        try:
+            steady, trace = simulate(scenario, method, duration,
+                                     progress=report if progress else None)
+        except SimulationBlowUp as exc:
+            raise _method_failed(exc, method, methods) from exc
         wall = time.perf_counter() - start
         runs.append(summarise(method, trace, steady, settle_s=settle, coverage=coverage, wall_s=wall))
+        if coarse:
+            runs[-1]["problems"].insert(0, coarse)
         if shrunk:
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
             for line in runs[-1]["problems"]:
-                if line.startswith((UNDERSIZED, NOMINAL_OFF)):
+                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD)):
                     print(f"\rtow batch: warning: {method}: {line}", file=sys.stderr)
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)
     return {"scenario": scenario.name, "runs": runs}
+
+
+COARSE_TOP = "the settled line bends"
+#: Largest bend (deg) between the first two links of the settled line before the top angle is
+#: called a chord of a coarse mesh (the shipped scenarios bend 0.04-0.9 deg there).
+TOP_BEND_DEG = 2.0
+
+
+def _link_angles_deg(x: np.ndarray) -> np.ndarray:
+    """Angle of each link below the horizontal going aft (deg), as TowModel.top_angle."""
+    d = np.diff(x, axis=0)
+    return np.degrees(np.arctan2(-d[:, 2], -d[:, 0]))
+
+
+def coarse_top(p: Params) -> str | None:
+    """A problem line when the settled line's first link is a chord of a sharp bend, else None.
+
+    The top angle (what the angle sensor reads, what ``compensator.nominal_tow_angle_deg: auto``
+    takes and what the rigorous laws use) is the first link's angle. Where the line bends
+    sharply near the tow point, a light line climbing out of the water as a catenary of
+    ``a = H / w_air`` (200 m of 6 cm hose at 2.5 m/s to a sheave 2.5 m up: ``a`` = 42 m, tangent
+    19.4 deg at the sheave), a long first link is a chord of that bend: 10 m links give
+    13.6 deg, 40 links 17.0, 80 links 18.6, 160 links 19.4. So when the first two links differ
+    by more than ``TOP_BEND_DEG``, the line names the bend and the top angle at 2 and 4 times
+    ``cable.links`` (two static solves, only then)."""
+    cfg = TowConfig.from_params(p)
+    model = TowModel(cfg)
+    angles = _link_angles_deg(model.node_positions)
+    if angles.size < 2 or abs(angles[0] - angles[1]) <= TOP_BEND_DEG:
+        return None
+    finer = []
+    for n in (2 * cfg.links, 4 * cfg.links):
+        try:
+            finer.append(f"{n} links {math.degrees(TowModel(replace(cfg, links=n)).top_angle):.1f} deg")
+        except TowError:
+            finer.append(f"{n} links not settled")
+    return (f"{COARSE_TOP} {abs(angles[0] - angles[1]):.1f} deg between its first two links "
+            f"(first {angles[0]:.1f} deg, second {angles[1]:.1f} deg): the top angle the sensor, "
+            f"the rigorous laws and nominal angle auto take is a chord of {cfg.link_length:.3g} m "
+            f"there ({', '.join(finer)}); raise cable.links until it settles")
+
+
+#: Wall seconds between progress reports of a slow run at most (a fast one reports every 500
+#: steps of ``sim.step_period``, 5 simulated s by default, as before).
+PROGRESS_PERIOD_S = 2.0
+
+
+def time_left(frac: float, elapsed: float) -> str:
+    """``"  (about 3.2 min left)"``: the wall time left of a run ``frac`` done after ``elapsed``
+    wall s, extrapolated at the rate so far, ``elapsed (1 - frac) / frac``; ``""`` before 5 s of
+    wall time (a fast run: nothing to wait for) or before any progress. In s below 2 min, min
+    below 2 h, else h: a fine mesh of a thin line (flume_46cm at 400 links: a stable step of
+    ~0.3 us) runs for hours, and its percentage alone moves too slowly to show that."""
+    if elapsed < 5.0 or not frac > 0.0:
+        return ""
+    left = elapsed * (1.0 - frac) / frac
+    if left < 120.0:
+        return f"  (about {left:.0f} s left)"
+    if left < 7200.0:
+        return f"  (about {left / 60.0:.1f} min left)"
+    return f"  (about {left / 3600.0:.1f} h left)"
+
+
+def _method_failed(exc: SimulationBlowUp, method: str, methods: Sequence[str]) -> SimError:
+    """A blow-up of one method of a batch as one line naming that method, those that finished
+    before it (their results are not printed: the table needs every run) and those not run
+    (``-`` for none), so a user of ``--method all`` knows which law failed and what to run alone."""
+    done = list(methods[: methods.index(method)])
+    rest = list(methods[methods.index(method) + 1:])
+    tail = ""
+    if done or rest:
+        tail = (f" (methods finished before it: {', '.join(done) or '-'}; not run: "
+                f"{', '.join(rest) or '-'})")
+    return SimError(f"{method}: {exc}{tail}")
 
 
 def format_table(result: dict[str, Any]) -> str:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import json
 import math
 
+import numpy as np
 import pytest
 
 from tow_bringup.batch import main, run_batch
@@ -158,3 +159,84 @@ def test_launch_preflight_hands_the_nodes_the_settled_angle_for_auto() -> None:
             "cable.length": 4000.0, "compensator.nominal_tow_angle_deg": settled}
     plain = check_graph(load_scenario("deep_tow"), ["simplified_sheave"], live=True)
     assert plain.overrides({}) == {}  # nothing solved or handed on without auto
+
+
+def test_a_slow_run_reports_progress_by_wall_time(monkeypatch: pytest.MonkeyPatch) -> None:
+    """A run whose integrator crawls (a thin line finely meshed: flume_46cm at 400 links takes
+    hours per method) reports its progress at least every ``PROGRESS_PERIOD_S`` of wall time, not
+    only every 500 steps (5 simulated s, which such a run takes minutes to reach): with the period
+    0 every 10 ms step reports, and the results are the same."""
+    from tow_bringup import batch
+    from tow_bringup.batch import simulate
+
+    scenario = load_scenario("preliminary")
+    paced: list[float] = []
+    monkeypatch.setattr(batch, "PROGRESS_PERIOD_S", 0.0)
+    steady, trace = simulate(scenario, "none", 2.0, progress=paced.append)
+    assert len(paced) == 200  # every step but the last
+    assert paced == sorted(paced) and paced[0] == 0.0 and paced[-1] == pytest.approx(0.995)
+    monkeypatch.setattr(batch, "PROGRESS_PERIOD_S", 1e9)
+    every_500: list[float] = []
+    steady_b, trace_b = simulate(scenario, "none", 2.0, progress=every_500.append)
+    assert every_500 == [0.0]
+    assert steady == steady_b and np.array_equal(np.array(trace.body), np.array(trace_b.body))
+
+
+@pytest.mark.parametrize(("frac", "elapsed", "said"), [
+    (0.5, 4.0, ""), (0.0, 60.0, ""), (0.5, 30.0, "  (about 30 s left)"),
+    (0.1, 60.0, "  (about 9.0 min left)"), (0.001, 30.0, "  (about 8.3 h left)"),
+])
+def test_time_left_extrapolates_the_rate_so_far(frac: float, elapsed: float, said: str) -> None:
+    """elapsed (1 - frac) / frac wall s, said in s, min or h; nothing for a fast run."""
+    from tow_bringup.batch import time_left
+
+    assert time_left(frac, elapsed) == said
+
+
+def test_a_run_whose_compensator_held_says_so() -> None:
+    """A hold keeps the payout where it was, so the run's area is not the law's: the run's
+    problems (and stderr) say how often and why. An angle sensor at 0.5 Hz lets the angle go
+    stale (compensator.angle_stale_timeout 1 s) for half of every 2 s: Rigorous Sheave holds,
+    Simplified Sheave (no angle) does not."""
+    from tow_bringup.batch import HELD
+
+    result = run_batch("preliminary", ["simplified_sheave", "rigorous_sheave"], 10.0, settle_s=2.0,
+                       overrides={"sensor.angle.rate": 0.5})
+    simplified, rigorous = result["runs"]
+    assert not [p for p in simplified["problems"] if p.startswith(HELD)]
+    said = [p for p in rigorous["problems"] if p.startswith(HELD)]
+    assert len(said) == 1 and "\n" not in said[0]
+    assert said[0].startswith(f"{HELD} the rigorous_sheave setpoint at ")
+    share = float(said[0].split("(")[1].split(" %")[0])
+    assert 30.0 < share < 70.0
+    assert "/tow/angle" in said[0] and said[0].endswith("the area is not the law's")
+
+
+#: 200 m of 6 cm hose of 1050 kg/m^3 and a 30 kg body at 2.5 m/s from the preliminary sheave
+#: (2.5 m up) in a calm sea: the line runs nearly level in the water and climbs to the sheave
+#: through the air as a catenary of a = H / w_air = 1216 N / 29.1 N/m = 42 m, whose tangent at
+#: the sheave is asinh(sinh(x/a)) with a (cosh(x/a) - 1) = 2.5 m: 19.4 deg.
+HOSE = {
+    "cable.length": 200.0, "cable.diameter": 0.06, "cable.density": 1050.0, "body.mass": 30.0,
+    "body.volume": 0.028, "body.diameter": 0.15, "body.length": 1.6, "flow.speed": 2.5,
+    "compensator.nominal_tow_angle_deg": "auto", "sim.build_up_time": 10.0,
+    "motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
+    "motion.roll.amplitude_deg": 1.5, "motion.pitch.amplitude_deg": 0.5,
+}
+
+
+def test_a_top_angle_that_is_a_chord_of_a_coarse_mesh_says_so() -> None:
+    """The hose's first 10 m link spans the air catenary: top angle 13.6 deg against 3.8 deg for
+    the second link, and 17.0 / 18.6 deg at 40 / 80 links (the tangent: 19.4 deg). The run's
+    problems say it, naming the finer meshes' angles; the preliminary line (0.9 deg between its
+    first links) says nothing."""
+    from tow_bringup.batch import COARSE_TOP
+
+    hose = run_batch("preliminary", ["none"], 14.0, settle_s=11.0, overrides=HOSE)["runs"][0]
+    said = [p for p in hose["problems"] if p.startswith(COARSE_TOP)]
+    assert len(said) == 1 and "\n" not in said[0]
+    assert "(first 13.6 deg, second 3.8 deg)" in said[0]
+    assert "40 links 17.0 deg, 80 links 18.6 deg" in said[0]
+    assert said[0].endswith("raise cable.links until it settles")
+    plain = run_batch("preliminary", ["none"], 4.0, settle_s=2.0)["runs"][0]
+    assert not [p for p in plain["problems"] if p.startswith(COARSE_TOP)]

@@ -92,7 +92,7 @@ def test_a_drive_too_light_for_its_line_is_refused_before_the_run():
     drum's, where the one-step drum-line coupling of the simulator oscillates (docs/simulator.md,
     "Known limits"). Refused before the run, naming the key and a mass that is accepted."""
     line = _one_line(_batch("-p", "cable.length:=1500"))
-    assert line.startswith("tow batch: winch.drive.mass: the line's inertia along the payout"), line
+    assert "preliminary_winch.yaml: winch.drive.mass: the line's inertia along the payout" in line, line
     assert "2.58x the drive's reflected 600 kg" in line and "winch.model: ideal" in line, line
     assert "simulation blew up" not in line
     mass = float(line.split("winch.drive.mass >= ")[1].split()[0])
@@ -117,3 +117,20 @@ def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line(
     assert "the line drove the drum out at" in line
     assert "past the winch's 3.7 m/s" in line
     assert "winch.model: ideal" in line and "sim.build_up_time" in line
+
+
+def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run():
+    """With several methods, the one-line blow-up says which method blew up, which finished
+    before it and which were not run (the table is not printed): the 800 m line on the 1200 kg
+    drive above, ``none`` first."""
+    done = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method",
+         "none,rigorous_sheave", "--duration", "4", "--settle", "1", "-p", "cable.length:=800",
+         "-p", "winch.drive.mass:=1200"],
+        capture_output=True, text=True, timeout=120,
+    )
+    assert done.returncode == 2
+    lines = [line for line in done.stderr.splitlines() if line.startswith("tow")]
+    assert len(lines) == 1, done.stderr
+    assert lines[0].startswith("tow batch: none: simulation blew up at t=")
+    assert lines[0].endswith("(methods finished before it: -; not run: rigorous_sheave)")
