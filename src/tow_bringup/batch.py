@@ -34,7 +34,13 @@ from tow_common.health import Level
 from tow_common.methods import METHODS, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
-from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator, CompensatorConfig
+from tow_compensation.compensator import (
+    AUTO_ANGLE,
+    NOMINAL_KEY,
+    SETPOINT_NAME,
+    Compensator,
+    CompensatorConfig,
+)
 from tow_compensation.dc_motor import DcMotorBackend, motor_demand, motor_shortfalls
 from tow_compensation.drive import DriveBackend, payout_demand, shortfalls
 from tow_compensation.imu_to_sheave import ImuToSheave
@@ -132,6 +138,7 @@ def simulate(
     add_angle, add_tension = trace.angle.append, trace.tension.append
     next_report = time.perf_counter() + PROGRESS_PERIOD_S  # wall time of the next progress call
     held = Holds()  # the compensator's safe holds (tow_compensation.compensator)
+    edges = (compensator.config.payout_min, compensator.config.payout_max)  # its envelope, m
     for k in range(steps + 1):
         t = loop.t
         position, attitude = motion.pose(t)  # /ship/pose(t_k): state(t)'s, without derivatives
@@ -149,6 +156,8 @@ def simulate(
         setpoint = compensator.update(t, disp, vel, angle, angle_stamp)
         if setpoint.holding:
             held.add(setpoint)
+        elif setpoint.payout in edges:  # (a law's setpoint refused there: the edge exactly)
+            held.at_edge(setpoint)
         winch.run_to(t, tension, angle_stamp)  # to t_k under the previous setpoint (winch_driver's
         # advance); the tension's stamp is the load cell's for the tension feed-forward
         winch.command(setpoint.payout, setpoint.rate, t)
@@ -273,6 +282,8 @@ class Holds:
         self.count = 0
         self.first_t: float | None = None
         self.causes: dict[str, str] = {}  # input -> its first message
+        self.edge_count = 0  # setpoints refused at the payout envelope's edge
+        self.edge_first: tuple[float, str] | None = None  # (t s, message) of the first
 
     def add(self, setpoint: Any) -> None:
         self.count += 1
@@ -282,14 +293,32 @@ class Holds:
             if h.level >= Level.ERROR and h.name.startswith("input ") and h.name not in self.causes:
                 self.causes[h.name] = h.message
 
+    def at_edge(self, setpoint: Any) -> None:
+        """A setpoint at an edge of the payout envelope: counted if the law's was refused there
+        (the compensator's ``setpoint`` ERROR with ``refused_payout_m``), not if the law asked
+        for the edge itself."""
+        for h in setpoint.health:
+            if h.name == SETPOINT_NAME and h.level >= Level.ERROR and "refused_payout_m" in h.values:
+                self.edge_count += 1
+                if self.edge_first is None:
+                    self.edge_first = (float(setpoint.t), h.message)
+                return
+
     def problems(self, method: str, steps: int) -> list[str]:
-        """One problem line (``HELD ...``) when any setpoint held, else none."""
-        if not self.count:
-            return []
-        why = "; ".join(self.causes.values()) or "stale input"
-        return [f"{HELD} the {method} setpoint at {self.count} of {steps} steps "
-                f"({100.0 * self.count / steps:.1f} %, from t = {self.first_t:.2f} s): {why}; "
-                "the area is not the law's"]
+        """A problem line (``HELD ...``) when any setpoint held, and one when the law's setpoint
+        was refused at the payout envelope's edge; else none."""
+        lines = []
+        if self.count:
+            why = "; ".join(self.causes.values()) or "stale input"
+            lines.append(f"{HELD} the {method} setpoint at {self.count} of {steps} steps "
+                         f"({100.0 * self.count / steps:.1f} %, from t = {self.first_t:.2f} s): "
+                         f"{why}; the area is not the law's")
+        if self.edge_first is not None:
+            t, first = self.edge_first
+            lines.append(f"{HELD} the {method} setpoint at the payout envelope's edge at "
+                         f"{self.edge_count} of {steps} steps ({100.0 * self.edge_count / steps:.1f} %, "
+                         f"from t = {t:.2f} s; first: {first}); the area is not the law's")
+        return lines
 
 
 def nominal_angle_off(config: CompensatorConfig, settled_deg: float) -> list[str]:

@@ -212,6 +212,22 @@ def test_a_run_whose_compensator_held_says_so() -> None:
     assert "/tow/angle" in said[0] and said[0].endswith("the area is not the law's")
 
 
+def test_a_run_held_at_the_payout_envelope_says_so() -> None:
+    """A +-1 cm envelope on the preliminary tow (the law asks about +-3 cm): nearly every
+    setpoint is refused and held at the edge, which the run's problems say; a wide envelope
+    the law never reaches says nothing."""
+    from tow_bringup.batch import HELD
+
+    tight = run_batch("preliminary", ["simplified_sheave"], 6.0, settle_s=1.0,
+                      overrides={"winch.payout_min": -0.01, "winch.payout_max": 0.01})["runs"][0]
+    [said] = [p for p in tight["problems"] if p.startswith(HELD)]
+    assert said.startswith(f"{HELD} the simplified_sheave setpoint at the payout envelope's edge at ")
+    assert float(said.split("(")[1].split(" %")[0]) > 50.0
+    assert "winch.payout_min, winch.payout_max" in said and said.endswith("the area is not the law's")
+    wide = run_batch("preliminary", ["simplified_sheave"], 6.0, settle_s=1.0)["runs"][0]
+    assert not [p for p in wide["problems"] if p.startswith(HELD)]
+
+
 #: 200 m of 6 cm hose of 1050 kg/m^3 and a 30 kg body at 2.5 m/s from the preliminary sheave
 #: (2.5 m up) in a calm sea: the line runs nearly level in the water and climbs to the sheave
 #: through the air as a catenary of a = H / w_air = 1216 N / 29.1 N/m = 42 m, whose tangent at
