@@ -28,6 +28,11 @@ MAX_CABLE_LENGTH = 1e5  # m
 MAX_LINKS = 10_000
 MIN_LINK_FRACTION = 2e-3  # smallest link length / (cable length + largest tow-point coordinate)
 MAX_DIAMETER_FRACTION = 0.1  # largest cable diameter / cable length (a slender line)
+#: Densities a cable (kg/m^3, from a foam-filled hose array to tungsten-armoured cable) and the
+#: water (fresh to brine) can have: outside, the value is a unit mistake (7.85 for steel's
+#: 7.85 g/cm^3 made a line lighter than foam that ran, slowly and wrongly).
+CABLE_DENSITY_RANGE = (100.0, 25000.0)
+WATER_DENSITY_RANGE = (900.0, 1300.0)
 
 
 @dataclass(frozen=True)
@@ -146,6 +151,7 @@ class TowConfig:
             raise ScenarioError(f"must be a positive link count, got {links}", key="cable.links")
         diameter = get_float(p, "cable.diameter", positive=True)
         density = get_float(p, "cable.density", positive=True)
+        _check_density(density, "cable.density", CABLE_DENSITY_RANGE, "steel is 7850")
         shape = get_str(p, "body.shape", "cylinder", choices=BODY_SHAPES)
         body_diameter = get_float(p, "body.diameter", positive=True)
         if shape == "cylinder":
@@ -195,7 +201,8 @@ class TowConfig:
             ),
             sheave_offset=get_vector(p, "sheave.offset"),  # type: ignore[arg-type]
             height_above_waterline=get_float(p, "sheave.height_above_waterline"),
-            water_density=get_float(p, "water.density", 1025.0, positive=True),
+            water_density=_check_density(get_float(p, "water.density", 1025.0, positive=True),
+                                         "water.density", WATER_DENSITY_RANGE, "sea water is 1025"),
             gravity=get_float(p, "sim.gravity", 9.81, positive=True),
             flow_speed=get_float(p, "flow.speed", 0.0, non_negative=True),
             profile_depth=get_vector(p, "flow.profile.depth", (), size=None),
@@ -293,3 +300,14 @@ class TowConfig:
                 f"{total_wet:.3g} N <= 0): the body cannot be towed submerged",
                 key="body.volume",
             )
+
+
+def _check_density(value: float, key: str, bounds: tuple[float, float], example: str) -> float:
+    """``value`` (kg/m^3) if within ``bounds``, else ScenarioError naming ``key``: the key is in
+    kg/m^3 (a density in g/cm^3 is 1000 times too small)."""
+    lo, hi = bounds
+    if not lo <= value <= hi:
+        raise ScenarioError(
+            f"{value:g} kg/m^3 is outside [{lo:g}, {hi:g}] kg/m^3: the key is in kg/m^3 ({example}; "
+            f"a density in g/cm^3 is 1000 times too small)", key=key)
+    return value

@@ -110,6 +110,7 @@ NODE_KEYS = [
     ("imu.gyro_noise:=-1", "imu.gyro_noise: must not be negative", False),
     ("compensator.angle_estimator:=nope", "compensator.angle_estimator: must be one of", True),
     ("winch.drive.kp:=-3", "winch.drive.kp: must not be negative", True),
+    ("winch.drive.kp:=500", "winch.drive.kp: 500 1/s makes the winch's position loop unstable", True),
 ]
 
 

@@ -141,6 +141,9 @@ def _preliminary(**overrides: object) -> dict[str, object]:
     ({"cable.diameter": 12.0}, "cable.diameter", "12 m is 0.3 of the 40 m line"),
     ({"cable.diameter": 4.01}, "cable.diameter", "the key is in m (12 mm is 0.012)"),
     ({"body.mass": 118.7, "cable.length": 3.0}, "body.mass", "floats at the surface"),
+    ({"cable.density": 7.85}, "cable.density", "a density in g/cm^3 is 1000 times too small"),
+    ({"cable.density": 7.85e6}, "cable.density", "outside [100, 25000] kg/m^3"),
+    ({"water.density": 1.025}, "water.density", "sea water is 1025"),
 ])
 def test_unworkable_scenarios_are_refused_in_one_line(overrides, key, words) -> None:
     from tow_common.scenario import ScenarioError
