@@ -420,6 +420,26 @@ class StreamGuard:
         return None
 
 
+def publishers_name(topic: str) -> str:
+    """The Health name of an input's publisher count (``node_runtime.InputStream``)."""
+    return f"publishers {topic}"
+
+
+def publishers_health(topic: str, count: int, nodes: Sequence[str]) -> Health:
+    """The status of ``count`` publishers on an input ``topic`` (``nodes``: their node names, for
+    the message): OK for at most one, else ERROR (field ``publishers``): samples of two sources
+    interleaved on one topic cannot be told apart, so none is taken."""
+    values = {"topic": topic, "field": "publishers", "value": str(count), "nodes": ", ".join(nodes)}
+    if count <= 1:
+        return Health(publishers_name(topic), Level.OK, f"{topic}: {count} publisher", values)
+    return Health(
+        publishers_name(topic), Level.ERROR,
+        f"{topic}: {count} publishers ({', '.join(nodes) or 'unnamed'}): samples from more than one "
+        "source cannot be told apart, so none is taken until one publisher is left (two sensors, "
+        "or two compensators, on one topic? a process that died without closing stays listed "
+        "until its DDS lease ends, about 20 s)", values)
+
+
 def rate_name(topic: str) -> str:
     """The Health name of :class:`InputCounter` for ``topic``."""
     return f"rate {topic}"

@@ -23,7 +23,14 @@ from collections.abc import Callable, Iterable, Mapping, Sequence
 from typing import Any, ClassVar
 
 from tow_common.health import Health, Level
-from tow_common.input_guard import FrozenWatch, InputCounter, check_stamp_offset, health_name, problem
+from tow_common.input_guard import (
+    FrozenWatch,
+    InputCounter,
+    check_stamp_offset,
+    health_name,
+    problem,
+    publishers_health,
+)
 from tow_common.middleware import apply_host_only
 from tow_common.ros_cdr import header_stamp
 from tow_common.scenario import ScenarioError, get_float, load_scenario
@@ -83,6 +90,9 @@ BACKLOG_WHOLE = 10
 BACKLOG_MAX = 100
 #: An input stream's unexpected exceptions and rejections are reported at most this often, s.
 REPORT_INTERVAL_S = 1.0
+#: How often an input asks the ROS graph how many publishers its topic has, s (monotonic): a
+#: second publisher is refused within this period of the graph knowing it (discovery: ~0.2 s).
+PUBLISHER_CHECK_PERIOD_S = 0.1
 
 
 def message_class(msgtype: str) -> Any:
@@ -219,6 +229,18 @@ class InputStream:
       serves one event per message in arrival order, so the events of a burst queue up in front
       of every other input's (``/tow/angle`` behind thousands of ``/ship/imu`` events, stale after
       1 s); polled from the burst's own callbacks, the other inputs are served within one callback.
+
+    One source per input, live and simulated: at most every :data:`PUBLISHER_CHECK_PERIOD_S` s the
+    stream asks the graph how many publishers its topic has. With more than one (two IMUs or
+    MRUs on ``/ship/*``, two angle sensors, two compensators on ``/winch/setpoint``) no sample
+    is taken, counted as rejected, and :meth:`statuses` carries an ERROR naming the topic, the
+    count and the publishing nodes (``publishers <topic>``, reported at once through ``report``)
+    until one publisher is left: interleaved samples of two sources cannot be told apart (rclpy's
+    EventsExecutor gives no publisher id per sample), and taking both makes a stream that is
+    neither (a winch following two compensators by turns moved to a payout between the two while
+    its status said OK). The consumer sees a stale input and holds. A publisher of a process
+    that died without closing (SIGKILL, a crash) stays in the graph until its DDS lease ends
+    (20 s on this middleware), so a driver restarted at once is refused that long.
     """
 
     MAX_TAKE = 10_000  #: most samples taken in one callback
@@ -242,6 +264,12 @@ class InputStream:
         self.callback = guarded_callback(node, topic, callback)
         self.subscription = node.create_subscription(msg_type, topic, self._on_message, qos, raw=raw)
         self.context = node.context
+        self._node = weakref.ref(node)
+        self._publishers_checked = -math.inf  # monotonic s of the last graph check
+        #: Publishers of the topic at the last check (-1: not checked yet), and the ERROR while
+        #: more than one: no sample is taken meanwhile (class docstring).
+        self.publishers = -1
+        self.publishers_problem: Health | None = None
         if live:
             InputStream._live.append(weakref.ref(self))
 
@@ -251,9 +279,13 @@ class InputStream:
 
     def _on_message(self, msg: Any) -> None:
         if not self.live:
-            if self.counter.received(time.monotonic()) and self.report is not None:
-                self.report([self.counter.status(time.monotonic())])
-            self.callback(msg)
+            now = time.monotonic()
+            if self.counter.received(now) and self.report is not None:
+                self.report([self.counter.status(now)])
+            if self.single_source(now):
+                self.callback(msg)
+            else:
+                self.counter.rejected()
             return
         if InputStream._polling:  # (a callback of a poll cannot get here; be safe anyway)
             self._serve([msg])
@@ -286,6 +318,9 @@ class InputStream:
             return
         now = time.monotonic()
         burst = self.counter.received(now, len(batch))
+        if not self.single_source(now):
+            self.counter.rejected(len(batch))
+            return
         if len(batch) > BACKLOG_WHOLE:
             kept = self.thin(batch)
             if len(kept) < len(batch):
@@ -323,9 +358,47 @@ class InputStream:
             kept = [kept[(i + 1) * n // k - 1] for i in range(k)]
         return kept
 
+    def single_source(self, now: float) -> bool:
+        """False while the topic has more than one publisher (class docstring); asks the graph
+        at most every :data:`PUBLISHER_CHECK_PERIOD_S` s of ``now`` (monotonic s)."""
+        if now - self._publishers_checked >= PUBLISHER_CHECK_PERIOD_S:
+            self._publishers_checked = now
+            self._check_publishers()
+        return self.publishers_problem is None
+
+    def _check_publishers(self) -> None:
+        node = self._node()
+        if node is None:
+            return
+        try:
+            topic = self.subscription.topic_name
+            count = node.count_publishers(topic)
+            names = ([f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                      for i in node.get_publishers_info_by_topic(topic)] if count > 1 else [])
+        except Exception:  # shutting down (or destroyed): keep the last verdict
+            return
+        self.publishers = count
+        if count <= 1:
+            self.publishers_problem = None
+            return
+        first = self.publishers_problem is None
+        self.publishers_problem = publishers_health(self.topic, count, sorted(names))
+        if first and self.report is not None:
+            self.report([self.publishers_problem])
+
     def status(self) -> Health:
         """Close the counter's period: its status (rate, counts, WARN over-rate/burst/dropped)."""
         return self.counter.report(time.monotonic())
+
+    def statuses(self) -> list[Health]:
+        """:meth:`status`, then the publishers' status once the graph was asked (``publishers
+        <topic>``: OK with the count, or the ERROR of more than one publisher)."""
+        items = [self.status()]
+        if self.publishers_problem is not None:
+            items.append(self.publishers_problem)
+        elif self.publishers >= 0:
+            items.append(publishers_health(self.topic, self.publishers, []))
+        return items
 
 
 def timer_clock(node: Node) -> Clock | None:

@@ -321,7 +321,7 @@ class CompensatorNode(Node):
         """Every second: the current statuses and each input's rate over the period."""
         items = self.health()
         self.last_key = tuple((h.name, int(h.level)) for h in items)
-        items += [stream.status() for stream in self.inputs] + self.parameters.statuses()
+        items += [h for stream in self.inputs for h in stream.statuses()] + self.parameters.statuses()
         if items:
             self.pub_diag.publish(diagnostic_array(self, items))
 

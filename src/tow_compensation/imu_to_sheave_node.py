@@ -257,7 +257,7 @@ class ImuToSheaveNode(Node):
         self.pub_diag.publish(diagnostic_array(self, items))
 
     def publish_status(self) -> None:
-        status = [*self.core.poll(self.clock_seconds()), self.input.status()]
+        status = [*self.core.poll(self.clock_seconds()), *self.input.statuses()]
         for extra in (self.unreported, self.message_problem):  # refused since the last status
             if extra is not None:
                 status = [extra, *(h for h in status if h.name != extra.name)]

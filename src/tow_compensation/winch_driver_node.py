@@ -273,7 +273,7 @@ class WinchDriverNode(Node):
 
     def on_diagnostics_timer(self) -> None:
         """Every second: the winch's statuses and each input's rate over the period."""
-        items = [*self.last_health, *(stream.status() for stream in self.inputs),
+        items = [*self.last_health, *(h for stream in self.inputs for h in stream.statuses()),
                  *self.parameters.statuses()]
         if self.frozen_health is not None:
             items = [self.frozen_health, *(h for h in items if h.name != "input")]

@@ -55,12 +55,15 @@ def _expected(pose: PoseStamped) -> np.ndarray:
 
 def test_ship_motion_and_imu_to_sheave_in_lockstep_sim_time(probe: Probe) -> None:
     common = ("scenario:=preliminary", "use_sim_time:=true")
+    # ship_motion is the one /ship/pose publisher here: with the probe's (idle) one beside it,
+    # imu_to_sheave refuses the topic (two publishers, InputStream)
+    probe.node.destroy_publisher(probe.pub_pose)
     with tow_node("ship_motion", *common) as sm, tow_node("imu_to_sheave", *common) as its:
         node = probe.node
         up = probe.spin_until(
             lambda: node.count_subscribers("/clock") >= 3
             and node.count_subscribers("/ship/pose") >= 2
-            and node.count_publishers("/ship/pose") >= 2
+            and node.count_publishers("/ship/pose") == 1
             and node.count_publishers("/sheave/displacement") >= 1,
             30.0,
         )

@@ -212,3 +212,44 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
         assert proc.poll() is None, "node died"
         assert all(math.isfinite(s.position[0]) and math.isfinite(s.effort[0]) for s in probe.states)
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_two_setpoint_publishers_are_refused_and_the_winch_holds(probe: Probe) -> None:
+    """Two compensators on /winch/setpoint (here a second publisher sending 0 m beside the first
+    one's 20 mm): before, the live winch took both by turns and settled between them (17 mm)
+    with `setpoint` OK half of the time. Now: ERROR `publishers /winch/setpoint` naming the
+    count, no setpoint taken (STALE, holding where it was); one publisher again: tracking."""
+    with driver("winch.setpoint_timeout:=0.3") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        assert probe.stream(0.02, lambda: abs(probe.states[-1].position[0] - 0.02) < 0.001)
+        second = probe.node.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
+
+        def statuses(since: int, name: str) -> list[tuple[int, str]]:
+            return [(s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message)
+                    for arr in probe.diags[since:] for s in arr.status if s.name == f"winch_driver: {name}"]
+
+        def both(until: Callable[[], bool], timeout: float = 10.0) -> bool:
+            end = time.monotonic() + timeout
+            while time.monotonic() < end:
+                probe.setpoint(0.02, stamp=time.time())
+                other = JointState(name=["winch"], position=[0.0], velocity=[0.0])
+                other.header.stamp = seconds_to_stamp(time.time() + 0.005)
+                second.publish(other)
+                if probe.spin_until(until, 0.01):
+                    return True
+            return until()
+
+        n = len(probe.diags)
+        assert both(lambda: any(lv == 2 and "2 publishers" in m
+                                for lv, m in statuses(n, "publishers /winch/setpoint"))), (
+            statuses(n, "publishers /winch/setpoint"))
+        n_state = len(probe.states)
+        assert both(lambda: len(probe.states) - n_state > 200)  # 2 s of both at 100 Hz
+        assert all(abs(s.position[0] - 0.02) < 0.002 for s in probe.states[n_state:])
+        assert any(lv == 3 for lv, _ in statuses(n, "setpoint"))  # none taken: stale, holding
+        probe.node.destroy_publisher(second)
+        n = len(probe.diags)
+        assert probe.stream(0.03, lambda: abs(probe.states[-1].position[0] - 0.03) < 0.001
+                            and any(lv == 0 for lv, _ in statuses(n, "publishers /winch/setpoint")))
+        assert proc.poll() is None, "node died"
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""

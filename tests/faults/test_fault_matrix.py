@@ -31,6 +31,7 @@ from fault_harness import (
     ShipScript,
     true_setpoint,
 )
+from geometry_msgs.msg import PoseStamped
 
 from ros_harness import tow_node
 
@@ -209,6 +210,39 @@ def test_wrong_frame_id_is_refused(mru: ShipScript) -> None:
         assert rec.messages(ERROR, "frame_id"), f"no ERROR naming frame_id: {rec.messages()[-5:]}"
         moved = [p for _, _, p, _ in rec.setpoints if abs(p) > 1e-9]
         assert not moved, "a sample in an unknown frame moved the winch"
+        assert_alive(procs)
+
+
+def test_two_mrus_interleaved_on_one_topic_are_refused_then_tracks_again(mru: ShipScript) -> None:
+    """A second MRU (mounted 5 mm higher, its own stamps 5 ms apart from the first's) publishes on
+    /ship/pose beside the first: before, both were taken by turns and the setpoint jumped between
+    them with every status OK. Now: ERROR naming the topic and the 2 publishers, nothing taken
+    (the compensator holds on a stale displacement); OK and within the bound once it is gone."""
+    with live_graph() as procs:
+        start(mru, procs)
+        mru.play(3.0)
+        second = mru.node.create_publisher(PoseStamped, "/ship/pose", SENSOR_QOS)
+        t_second = mru.now()
+
+        def both(_t: float, s: Sample) -> Sample:
+            x, y, z = s.position
+            other = Sample(s.stamp_ns + 5_000_000, position=(x, y, z + 0.005), frame_id=s.frame_id)
+            second.publish(mru._message(other))
+            return s
+
+        mru.play(3.0, both)
+        mru.node.destroy_publisher(second)
+        t_gone = mru.now()
+        mru.play(4.0)
+        rec = mru.record
+        flagged = rec.messages(ERROR, "2 publishers")
+        assert flagged and "/ship/pose" in flagged[0], f"no ERROR naming 2 publishers: {rec.messages()[-5:]}"
+        worst, _ = rec.worst_error_while_ok(true_setpoint)
+        assert worst < BOUND_POSE, f"a setpoint {worst * 1e3:.1f} mm off the truth with every status OK"
+        held = [sp for sp in rec.setpoints if t_second + 1.5 < sp[0] < t_gone]
+        assert held and all(r == 0.0 for *_, r in held[-5:]), "not holding while two MRUs publish"
+        _, n_after = rec.worst_error_while_ok(true_setpoint, start=t_gone + 1.0)
+        assert n_after > 150, f"not tracking again after the second MRU left: {rec.levels_at(mru.now())}"
         assert_alive(procs)
 
 
