@@ -192,6 +192,9 @@ _SPECS: list[KeySpec] = [
     _k("heading.mode", "str", "", "input", "mean-heading reference", choices=("input", "fixed", "track")),
     _k("heading.mean_deg", "float", "deg", 0.0, "fixed mean heading"),
     _k("heading.time_constant", "float", "s", 300.0, "mean-heading tracking time constant", **_POS),
+    _k("heading.max_offset_deg", "float", "deg", 30.0, "with heading.mode input or fixed, a sample whose "
+       "heading is further than this from the seakeeping x axis is rejected (ERROR); 180 = off",
+       high=180.0, **_POS),
     _k("heave.cutoff_period", "float", "s", 120.0, "drift-free integrator cut-off period", low=1.0),
     _k("heave.order", "int", "", 5, "integrator filter order", low=2, high=8),
     _k("heave.zeros", "int", "", 3, "zeros at the origin (2 <= zeros <= heave.order)", low=2, high=8),

@@ -29,7 +29,14 @@ Inputs (parameter ``input``):
 input frame as seakeeping (ship_motion, an MRU in a ship frame); ``fixed`` subtracts
 ``heading.mean_deg``; ``track`` subtracts a first-order low-pass of the measured heading (time
 constant ``heading.time_constant`` s, started at the first heading), for a geographic IMU.
-The rotation ``Rz(-heading_ref)`` is applied to R and, for pose input, to p.
+The rotation ``Rz(-heading_ref)`` is applied to R and, for pose input, to p. With ``input`` and
+``fixed`` the heading left after that must stay within ``heading.max_offset_deg`` (30 deg) of the
+seakeeping x axis: a ship yaws a few degrees about its mean heading, so more is an input that is
+not in the configured frame (a geographic heading with ``heading.mode: input``, a magnetometer-less
+AHRS whose yaw drifted, a sensor mounted rotated about z). Such a sample is an ERROR naming the
+orientation, the heading and the keys, and is rejected like a NaN field (the last valid
+displacement held): taken, its yaw would turn the lever arm and the horizontal motion into a
+wrong seakeeping frame, and the winch would follow it.
 
 IMU input earns its OK (``tow_compensation.heave_estimator``, whose docstring has the details):
 the estimator measures gravity and the accelerometer bias over ``heave.gravity_window`` s
@@ -130,13 +137,15 @@ class ImuToSheaveConfig:
     heading_mode: str = "input"
     heading_mean: float = 0.0
     heading_time_constant: float = 300.0
+    heading_max_offset: float = math.radians(30.0)
     heave: HeaveFilterConfig = field(default_factory=HeaveFilterConfig)
 
     @classmethod
     def from_params(cls, p: Params) -> ImuToSheaveConfig:
         """Keys ``sheave.offset`` (required), ``input`` (pose|imu), ``imu.frame`` (enu_flu|ned_frd),
         ``imu.offset``, ``input.timeout``, ``input.quaternion_tolerance``, ``heading.mode``
-        (input|fixed|track), ``heading.mean_deg``, ``heading.time_constant``, ``heave.*``."""
+        (input|fixed|track), ``heading.mean_deg``, ``heading.time_constant``,
+        ``heading.max_offset_deg`` (deg, (0, 180]; 180: no check), ``heave.*``."""
         off = get_vector(p, "sheave.offset")
         imu_off = get_vector(p, "imu.offset", (0.0, 0.0, 0.0))
         return cls(
@@ -149,6 +158,8 @@ class ImuToSheaveConfig:
             heading_mode=get_str(p, "heading.mode", "input", choices=HEADING_MODES),
             heading_mean=math.radians(get_float(p, "heading.mean_deg", 0.0)),
             heading_time_constant=get_float(p, "heading.time_constant", 300.0, positive=True),
+            heading_max_offset=math.radians(get_float(p, "heading.max_offset_deg", 30.0, positive=True,
+                                                      high=180.0)),
             heave=HeaveFilterConfig.from_params(p),
         )
 
@@ -209,6 +220,10 @@ class ImuToSheave:
         #: Rz(-heading) of :meth:`_heading` when that does not depend on the input, else None
         self._rh_fixed = {"input": rot_z(-0.0), "fixed": rot_z(-config.heading_mean)}.get(
             config.heading_mode)
+        #: Largest |heading| (rad) after the heading reference, checked with modes input and
+        #: fixed (None: track, or heading.max_offset_deg 180)
+        self._max_heading = (config.heading_max_offset if config.heading_mode != "track"
+                             and config.heading_max_offset < math.pi else None)
         self._last_t: float | None = None
         self._last: SheaveSample | None = None
         self._time_lines = 0  # the guard's restarts seen (_on_time_line)
@@ -236,6 +251,8 @@ class ImuToSheave:
         # Rz(-heading): made once when the heading reference is a constant (modes input, fixed)
         Rh = self._rh_fixed if self._rh_fixed is not None else rot_z(-ref)
         R = Rh @ R_in
+        if self._max_heading is not None and (bad := self._off_heading(R[1, 0], R[0, 0], "pose.orientation")):
+            return self._reject(stamp, bad)
         p = Rh @ np.asarray(pos)
         d = p + R @ self._s - self._s  # displacement_from_rotation's expression (shapes known)
         if self._last_t is not None and stamp - self._last_t > self.config.timeout:
@@ -277,6 +294,8 @@ class ImuToSheave:
             R_in, omega, force = rotation_rows_from_quaternion(q), tuple(w), tuple(f)
         heading = self._heading(stamp, R_in)
         R = _rows(R_in) if heading == 0.0 else _rows(rot_z(-heading) @ np.asarray(R_in))
+        if self._max_heading is not None and (bad := self._off_heading(R[1][0], R[0][0], "orientation")):
+            return self._reject(stamp, bad)
         heave = self._heave
         if not heave.step(stamp, R, force):  # a = R (f - b) - g e_z, integrated; not trustworthy yet
             return self._withhold(stamp)
@@ -402,6 +421,26 @@ class ImuToSheave:
                                         status.values)
         self._status = self._heave_health
         return None, [self._heave_health]
+
+    def _off_heading(self, r10: float, r00: float, field: str) -> list[Health]:
+        """An ERROR if the heading ``atan2(r10, r00)`` (rad, of R after the heading reference) is
+        more than ``heading.max_offset_deg`` from the seakeeping x axis (module docstring)."""
+        psi = math.atan2(r10, r00)
+        limit = self._max_heading
+        if limit is None or abs(psi) <= limit:
+            return []
+        cfg = self.config
+        ref = ("heading.mode input: the input frame is taken as seakeeping" if cfg.heading_mode == "input"
+               else f"heading.mode fixed, heading.mean_deg = {math.degrees(cfg.heading_mean):g}")
+        if cfg.input == "imu" and cfg.imu_frame == "ned_frd":  # NED_TO_ENU: north is +90 deg here
+            ref += ("; with imu.frame ned_frd an NED heading of 0 (north) is 90 deg here: for a sensor "
+                    "whose x is the ship's mean heading set heading.mode: fixed, heading.mean_deg: 90")
+        return [problem(
+            cfg.topic, field, f"heading {math.degrees(psi):.4g} deg",
+            f"is {math.degrees(abs(psi)):.4g} deg from the seakeeping x axis ({ref}; more than "
+            f"heading.max_offset_deg = {math.degrees(limit):g} deg): a geographic heading (set "
+            "heading.mode: track, or fixed with heading.mean_deg), a drifting yaw (an AHRS without "
+            "magnetometer) or a sensor mounted rotated about z; holding the last valid displacement")]
 
     def _heading(self, stamp: float, R_in: ArrayLike) -> float:
         mode = self.config.heading_mode

@@ -288,7 +288,8 @@ def test_still_imu_check_is_sensitive_to_an_assumed_gravity() -> None:
 
 def test_ned_imu_on_the_enu_frame_is_an_error_naming_imu_frame() -> None:
     core = _core(input="imu")  # imu.frame: enu_flu (default)
-    q = sk.quaternion_from_attitude([0.0, 0.0, 0.6])  # NED/FRD data: level, heading 34 deg
+    # NED/FRD data: level, heading 17 deg (within heading.max_offset_deg of the seakeeping x axis)
+    q = sk.quaternion_from_attitude([0.0, 0.0, 0.3])
     first_error = None
     for k in range(120 * 100):  # two gravity windows at 100 Hz
         out, bad = core.on_imu(0.01 * k, q, [0.0, 0.0, 0.0], [0.0, 0.0, -G])  # FRD: z down
@@ -299,10 +300,12 @@ def test_ned_imu_on_the_enu_frame_is_an_error_naming_imu_frame() -> None:
     health = core.poll(120.0)[0]
     assert health.level == Level.ERROR and health.values["fault"] == "frame"
     assert "imu.frame enu_flu" in health.message and "set imu.frame: ned_frd" in health.message
-    # and the other way round: ENU data with imu.frame ned_frd
+    # and the other way round: ENU data with imu.frame ned_frd (heading 90 deg: 0 after the
+    # NED-to-ENU swap, within heading.max_offset_deg of the seakeeping x axis)
     core = _core(input="imu", **{"imu.frame": "ned_frd"})
+    q90 = sk.quaternion_from_attitude([0.0, 0.0, 90.0 * DEG])
     for k in range(200):
-        out, bad = core.on_imu(0.01 * k, [0, 0, 0, 1], [0.0, 0.0, 0.0], [0.0, 0.0, G])
+        out, bad = core.on_imu(0.01 * k, q90, [0.0, 0.0, 0.0], [0.0, 0.0, G])
         assert out is None
     assert bad[0].level == Level.ERROR and "set imu.frame: enu_flu" in bad[0].message
 
@@ -489,6 +492,7 @@ def test_imu_path_equals_the_documented_formulas(frame: str, heading: str) -> No
 
     params = {"input": "imu", "imu.frame": frame, "imu.offset": [2.0, -0.5, 1.5],
               "heading.mode": heading, "heading.mean_deg": 30.0, "heave.cutoff_period": 40.0,
+              "heading.max_offset_deg": 180.0,  # (any orientation: this is the arithmetic)
               **NO_WARM_UP}
     core = _core(**params)
     cfg = core.config
@@ -604,3 +608,60 @@ def test_derivative_floats_are_the_numpy_expression(d, h, n) -> None:
         want = (d2 * (2 * h1 + h0) / (h1 * (h1 + h0)) - d1 * (h1 + h0) / (h1 * h0)
                 + d0 * h1 / (h0 * (h1 + h0)))
     assert np.array(_derivative_floats(history)).tobytes() == want.tobytes()
+
+
+@pytest.mark.parametrize("mode", ["input", "fixed"])
+def test_a_heading_far_from_the_seakeeping_axis_is_refused(mode: str) -> None:
+    """heading.mode input (or fixed) on a sensor whose heading is not the seakeeping x axis: an
+    MRU reporting a geographic heading (237 deg), or a magnetometer-less AHRS whose yaw drifts
+    (1 deg/s from 0). Before: taken, the lever arm rotated with the heading (10 m of false sheave
+    displacement at 237 deg, 2.8 m at 30 deg) with status OK. Now: ERROR naming the orientation,
+    the heading and heading.max_offset_deg beyond 30 deg; the last valid displacement held."""
+    extra = {"heading.mode": "fixed", "heading.mean_deg": 10.0} if mode == "fixed" else {}
+    mean = 10.0 * DEG if mode == "fixed" else 0.0
+    still = ShipMotion.sinusoid([0, 0, 0.0, 0, 0, 0], [0, 0, 0.0, 0, 0, 0]).state(0.0)
+    core = _core(**extra)
+    # a drifting yaw: OK within 30 deg of the axis, refused beyond
+    first_error = None
+    for k in range(500):  # 1 deg/s from the mean heading, at 10 Hz
+        out, bad = _pose(core, still, stamp=0.1 * k, heading=mean + 0.1 * k * DEG)
+        if bad:
+            first_error = first_error if first_error is not None else 0.1 * k
+            assert bad[0].level == Level.ERROR and bad[0].values["field"] == "pose.orientation"
+            assert "heading.max_offset_deg = 30 deg" in bad[0].message
+            assert out is not None and out.held and not out.velocity.any()
+        else:
+            # the false displacement the heading makes: |d| = 2 |s_xy| sin(psi / 2)
+            assert out is not None and np.linalg.norm(out.displacement) < 2 * 5.5 * math.sin(15 * DEG) + 1e-9
+    assert first_error == pytest.approx(30.0, abs=0.15)
+    # a geographic heading from the start: nothing but ERRORs, nothing published
+    core = _core(**extra)
+    for k in range(10):
+        out, bad = _pose(core, still, stamp=0.1 * k, heading=237.0 * DEG)
+        wrapped = "-123" if mode == "input" else "-133"  # 237 deg (less the fixed mean), in (-180, 180]
+        assert out is None and bad and f"heading {wrapped} deg" in bad[0].message
+    assert core.poll(1.0)[0].level == Level.ERROR
+    # 180 switches the check off (the old behaviour)
+    off = _core(**extra, **{"heading.max_offset_deg": 180.0})
+    out, bad = _pose(off, still, stamp=0.0, heading=237.0 * DEG)
+    assert not bad and out is not None
+
+
+def test_an_imu_heading_far_from_the_seakeeping_axis_is_refused() -> None:
+    """The IMU path: an AHRS mounted rotated 90 deg about z (or reporting a geographic yaw) on
+    heading.mode input: ERROR naming `orientation` and heading.max_offset_deg, no output."""
+    core = _core(input="imu", **NO_WARM_UP)
+    q = sk.quaternion_from_attitude([0.0, 0.0, 90.0 * DEG])
+    for k in range(50):
+        out, bad = core.on_imu(0.01 * k, q, [0.0, 0.0, 0.0], [0.0, 0.0, 9.81])
+        assert out is None and bad[0].level == Level.ERROR and bad[0].values["field"] == "orientation"
+        assert "heading 90 deg" in bad[0].message and "heading.max_offset_deg" in bad[0].message
+    # an NED sensor pointing north (its x the ship's mean heading) on imu.frame ned_frd and
+    # heading.mode input is 90 deg off here: the message says how to set the mean heading
+    core = _core(input="imu", **{"imu.frame": "ned_frd"}, **NO_WARM_UP)
+    out, bad = core.on_imu(0.0, [0, 0, 0, 1], [0.0, 0.0, 0.0], [0.0, 0.0, -9.81])
+    assert out is None and "heading.mode: fixed, heading.mean_deg: 90" in bad[0].message
+    core = _core(input="imu", **{"imu.frame": "ned_frd", "heading.mode": "fixed", "heading.mean_deg": 90.0},
+                 **NO_WARM_UP)
+    out, bad = core.on_imu(0.0, [0, 0, 0, 1], [0.0, 0.0, 0.0], [0.0, 0.0, -9.81])
+    assert not bad
