@@ -220,6 +220,52 @@ class WinchState:
     true_rate: float = math.nan
 
 
+class SetpointClock:
+    """Where a live setpoint goes on the winch's time line (node clock, s): by its stamp.
+
+    On wall time the setpoints reach the winch with the latency and jitter of the middleware and
+    the executor, and sometimes in bursts (a stalled executor upstream serves its backlog at
+    once). Timed by arrival, ten setpoints 10 ms apart in their stamps arrive within a
+    millisecond: the jump check (``winch.rate_max`` times the time between setpoints) then
+    refuses a normal 1 m/s motion, and the derived acceleration divides by the jitter. So a
+    setpoint is placed by its stamp: ``t_k = min(now, max(t_{k-1} + (s_k - s_{k-1}), now - lag))``,
+    ``s`` the stamps, ``lag`` = half of ``winch.setpoint_timeout`` (a setpoint never placed further
+    behind the clock, so a sensor clock slower than the node's cannot make a stream stale), never
+    after ``now`` (so a fast one cannot place setpoints in the future). The stamps' spacing is
+    kept, the stamps' clock need not be the node's (within ``input.max_stamp_offset``).
+    A stamp before the previous one (out of order) is placed before it, so the winch refuses
+    it (``stamp_backwards``: WARN, hold), and does not move the anchor. A stream whose stamps
+    stepped back by more than ``lag`` (a restarted compensator, a clock stepped back upstream),
+    or a node clock stepped back that far, starts again at ``now``. The first setpoint goes at
+    ``now``: a burst that is the very first thing the winch receives is squeezed against the clock
+    (the winch refuses its rest as a jump, then catches up). With a rate feed-forward, a setpoint
+    placed behind the clock is extrapolated along its rate to the clock, as between any two
+    setpoints.
+    """
+
+    def __init__(self, setpoint_timeout: float) -> None:
+        self.lag = 0.5 * float(setpoint_timeout)  #: s, the furthest behind ``now`` a setpoint goes
+        self._anchor: tuple[float, float] | None = None  # (stamp s, time s) of the last placed
+
+    def place(self, stamp: float, now: float) -> float:
+        """The time (s, node clock) for a setpoint stamped ``stamp`` (s) that arrived at ``now``."""
+        anchor = self._anchor
+        if anchor is None or not math.isfinite(stamp):
+            t = now
+        else:
+            prev_stamp, prev_t = anchor
+            ds = stamp - prev_stamp
+            if ds < -self.lag or now < prev_t - self.lag:  # a new time line: start again at now
+                t = now
+            elif ds < 0.0:  # out of order: before the previous one, refused by the winch
+                return prev_t + ds
+            else:
+                t = min(now, max(prev_t + ds, now - self.lag))
+        if math.isfinite(stamp):
+            self._anchor = (stamp, t)
+        return t
+
+
 class Winch:
     """PD winch at ``winch.control_rate`` over a backend; ``command`` then ``advance``.
 

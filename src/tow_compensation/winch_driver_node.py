@@ -6,7 +6,9 @@ DESIGN extension; 0 N if absent). Publishes ``/winch/state`` (JointState ``winch
 encoder payout m, velocity = rate m/s, effort = motor torque N m) and ``/diagnostics``.
 
 Clocking (docs/architecture.md): with ``use_sim_time`` false the plant follows wall time and a
-timer publishes the state at ``winch.state_rate`` Hz. With ``use_sim_time`` true the node is
+timer publishes the state at ``winch.state_rate`` Hz; each setpoint is placed on that time line
+by its stamp (``winch.SetpointClock``: the stamps' spacing, at most ``winch.setpoint_timeout / 2``
+behind the clock, never ahead), not by its arrival. With ``use_sim_time`` true the node is
 data-driven: a setpoint stamped ``t_k`` advances the plant to ``t_k`` under the previous setpoint,
 is then taken, and the state is published stamped ``t_k``. If setpoints stop, a timer on the
 simulated clock advances the (holding) winch every ``winch.setpoint_timeout`` s so the graph keeps
@@ -61,7 +63,7 @@ from tow_common.node_runtime import (
 from tow_common.ros_parameters import LIVE_KEYS, declare_parameters
 from tow_common.scenario import get_float
 from tow_common.stream_sync import SampleClock
-from tow_compensation.winch import Winch, WinchConfig, WinchState
+from tow_compensation.winch import SetpointClock, Winch, WinchConfig, WinchState
 
 DIAGNOSTICS_PERIOD = 1.0  # s
 
@@ -91,6 +93,7 @@ class WinchDriverNode(Node):
         self.tension_clock = SampleClock()  # sim time: stamps of /tow/angle (tension) samples
         self.tensions: deque[tuple[float, float]] = deque()  # (stamp s, tension N), sim time
         self.pending: deque[tuple[float, float, float, float]] = deque()  # setpoints (t, m, m/s, wall)
+        self.setpoint_clock = SetpointClock(self.winch.config.setpoint_timeout)  # live setpoint times
         self.input_health = Health("input", Level.OK, "setpoint messages well formed")
         self.stamp_report_wall = -1e9
         self.last_levels: tuple[int, ...] = ()
@@ -235,7 +238,10 @@ class WinchDriverNode(Node):
         else:
             t = self.now_ns() * 1e-9
             self.winch.run_to(t, self.tension, self.tension_stamp)  # advance; its state unread
-            self.winch.command(position, rate, t)
+            # placed by its stamp, not its arrival (SetpointClock): bursts and jitter keep the
+            # stamps' spacing, so the jump check and the derived acceleration see the real rate
+            placed = self.setpoint_clock.place(stamp_to_seconds(msg.header.stamp), t)
+            self.winch.command(position, rate, placed)
 
     def on_timer(self) -> None:
         if self.pending:

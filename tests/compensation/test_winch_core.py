@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 
 import numpy as np
@@ -439,3 +440,42 @@ def test_a_small_step_back_of_the_clock_is_not_a_new_time_line() -> None:
     w, t = _tracking_winch()
     w.advance(t - 0.5 * w.config.setpoint_timeout)
     assert w.t == t and w.mode == Mode.TRACK
+
+
+def test_setpoint_clock_keeps_the_stamps_spacing_of_a_burst_and_never_runs_ahead() -> None:
+    """Live setpoints are placed by their stamps (SetpointClock), not by their arrival: ten
+    setpoints 10 ms apart arriving together keep their spacing (the winch's jump check sees 1
+    m/s, not 10 m/s in a microsecond), never after the clock, at most setpoint_timeout / 2 behind
+    it; out of order: before the previous one (refused); a stream stepped back: again at now."""
+    from tow_compensation.winch import SetpointClock
+
+    clock = SetpointClock(0.5)
+    assert clock.place(100.0, 5000.0) == 5000.0  # the first: at now, whatever the stamp's clock
+    placed = [clock.place(100.0 + 0.01 * k, 5000.1 + 1e-6 * k) for k in range(1, 11)]  # a burst
+    assert all(b - a == pytest.approx(0.01, abs=1e-9) for a, b in itertools.pairwise(placed))
+    assert all(t <= 5000.1 + 1e-5 for t in placed)
+    # a stamp clock 10 % slow: placed at most 0.25 s behind the node clock (never stale)
+    t_last = placed[-1]
+    for k in range(1, 400):
+        now = 5000.1 + 0.01 * k
+        t_last = clock.place(100.1 + 0.009 * k, now)
+        assert now - 0.25 - 1e-9 <= t_last <= now
+    # out of order: placed before the previous one, the anchor kept
+    assert clock.place(100.1 + 0.009 * 399 - 0.005, 5004.1) < t_last
+    assert clock.place(100.1 + 0.009 * 400, 5004.11) > t_last
+    # stepped back for good (a restarted compensator): again at now
+    assert clock.place(10.0, 5004.12) == 5004.12
+    # and the winch takes a fast burst it refused when timed by arrival
+    winch = Winch.from_params({"winch.model": "ideal", "cable.length": 1000.0})
+    clock = SetpointClock(winch.config.setpoint_timeout)
+    winch.run_to(0.0)
+    assert winch.command(0.0, 1.0, clock.place(0.0, 0.0))
+    for k in range(1, 31):
+        now = 0.1 * ((k - 1) // 10 + 1) + 1e-6 * k  # then bursts of 10, every 100 ms
+        winch.run_to(now)
+        assert winch.command(0.01 * k, 1.0, clock.place(0.01 * k, now)), k  # 1 m/s
+        # timed by arrival (before): the second of each burst is a jump
+    winch = Winch.from_params({"winch.model": "ideal", "cable.length": 1000.0})
+    winch.run_to(0.0)
+    assert winch.command(0.0, 1.0, 0.0)
+    assert winch.command(0.01, 1.0, 0.1) and not winch.command(0.02, 1.0, 0.1 + 2e-6)

@@ -253,3 +253,33 @@ def test_two_setpoint_publishers_are_refused_and_the_winch_holds(probe: Probe) -
                             and any(lv == 0 for lv, _ in statuses(n, "publishers /winch/setpoint")))
         assert proc.poll() is None, "node died"
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_setpoints_in_bursts_are_placed_by_their_stamps_and_tracked(probe: Probe) -> None:
+    """A compensator whose setpoints reach the live winch in bursts (10 every 100 ms, stamps 10 ms
+    apart) on a 1 m/s motion (0.16 m, 1 s). Before, timed by arrival, the setpoints of a burst
+    were a jump (1 cm in microseconds: `setpoint jumped faster than winch.rate_max`, holding,
+    0.4 m off); even one at a time, the arrival jitter made jumps. Now placed by their stamps
+    (SetpointClock): `tracking the setpoint`, no jump, within one burst of the motion."""
+    with driver("scenario:=preliminary") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        probe.setpoint(0.0, 1.0, stamp=time.time())
+        probe.spin_until(lambda: False, 0.2)
+        n, t0, k = len(probe.diags), time.time(), 1
+        while time.time() - t0 < 4.0:
+            now = time.time()
+            while t0 + 0.01 * k <= now:
+                t = 0.01 * k
+                w = 2 * math.pi
+                probe.setpoint(0.16 * math.sin(w * t), 0.16 * w * math.cos(w * t), stamp=t0 + t)
+                k += 1
+            probe.spin_until(lambda: False, 0.1)
+        levels = probe.setpoint_status(n)
+        assert not [m for _, m in levels if "jumped" in m], levels[:5]
+        assert any(lv == 0 and "tracking" in m for lv, m in levels)
+        late = [s for s in probe.states if stamp_to_seconds(s.header.stamp) > t0 + 1.0]
+        truth = [0.16 * math.sin(2 * math.pi * (stamp_to_seconds(s.header.stamp) - t0)) for s in late]
+        worst = max(abs(s.position[0] - x) for s, x in zip(late, truth, strict=True))
+        assert worst < 0.16 * 2 * math.pi * 0.15, worst  # within 150 ms of the 1 m/s motion
+        assert proc.poll() is None, "node died"
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
