@@ -79,6 +79,20 @@ def joint_field(msg: JointState, joint: str, field: str) -> float | None:
     return joint_value(msg.name, getattr(msg, field), joint)
 
 
+def negative_tension(tension: float) -> Health | None:
+    """ERROR (status ``input``) for a load-cell sample below 0 N, else None. A line cannot push:
+    a negative top tension is a sensor fault (its sign, offset or wiring), and taken, the tension
+    feed-forward would drive the drum against the load. Such a sample is not taken (the
+    feed-forward's tension ages past ``winch.tension_timeout``: WARN stale, feed-forward off)."""
+    if not tension < 0.0:  # (NaN: the core reports it and uses 0 N)
+        return None
+    return Health("input", Level.ERROR,
+                  f"/tow/angle: effort (tow_line top tension) = {tension:.6g} N is negative: a line "
+                  "cannot push (a load cell's sign, offset or wiring?); not taken, the tension "
+                  "feed-forward goes stale",
+                  {"topic": "/tow/angle", "field": "effort", "value": f"{tension:.6g}"})
+
+
 class WinchDriverNode(Node):
     """Thin wrapper: parse messages, call ``Winch.command``/``advance``, publish."""
 
@@ -103,10 +117,12 @@ class WinchDriverNode(Node):
         max_stamp_offset, max_rate = input_limits(params)
         self.stamps = StampCheck(self, max_stamp_offset)
         self.stamp_health: Health | None = None  # the last stamp rejection, until a good sample
-        # a load cell frozen to the last bit (live only: the simulated tension is exact) is
-        # not taken: the feed-forward's tension then ages past winch.tension_timeout
+        # a load cell frozen to the last bit, or reading below 0 N (live only: the simulated
+        # tension is exact), is not taken: the feed-forward's tension then ages past
+        # winch.tension_timeout
         self.frozen_tension = frozen_watch(self, params, "/tow/angle")
-        self.frozen_health: Health | None = None  # the frozen tension's ERROR, until it moves
+        #: The ERROR of the load cell's last refused sample (frozen, negative), until one is taken
+        self.tension_problem: Health | None = None
         live = not self.sim_time
         # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
         # whichever of the two the executor serves first.
@@ -172,13 +188,15 @@ class WinchDriverNode(Node):
         stamp = stamp_to_seconds(msg.header.stamp)
         if not self.sim_time:
             frozen = self.frozen_tension.check(stamp, (tension,))
-            if frozen is not None:
-                first = self.frozen_health is None
-                self.frozen_health = Health("input", frozen.level, frozen.message, frozen.values)
+            refused = (Health("input", frozen.level, frozen.message, frozen.values) if frozen is not None
+                       else negative_tension(tension))
+            if refused is not None:
+                first = self.tension_problem is None
+                self.tension_problem = refused
                 if first:
-                    self.publish_reports([self.frozen_health])
+                    self.publish_reports([refused])
                 return
-            self.frozen_health = None
+            self.tension_problem = None
             self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
             self.tension_stamp = stamp  # the load cell's sample time, for the tension feed-forward
             return
@@ -281,8 +299,8 @@ class WinchDriverNode(Node):
         """Every second: the winch's statuses and each input's rate over the period."""
         items = [*self.last_health, *(h for stream in self.inputs for h in stream.statuses()),
                  *self.parameters.statuses()]
-        if self.frozen_health is not None:
-            items = [self.frozen_health, *(h for h in items if h.name != "input")]
+        if self.tension_problem is not None:
+            items = [self.tension_problem, *(h for h in items if h.name != "input")]
         self.pub_diag.publish(diagnostic_array(self, items))
 
 

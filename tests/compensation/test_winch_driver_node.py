@@ -176,14 +176,14 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
     noise = random.Random(3)
 
     def run(position: float, until: Callable[[], bool], angle: bool, timeout: float = 20.0,
-            frozen: bool = False) -> bool:
+            frozen: bool = False, tension: float = 950.0) -> bool:
         end = time.monotonic() + timeout
         msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
         while time.monotonic() < end:
             if angle:
                 msg.header.stamp = seconds_to_stamp(time.time())
                 # a load cell has noise (0.5 N here); a frozen one repeats its value to the bit
-                msg.effort = [950.0 if frozen else 950.0 + noise.gauss(0.0, 0.5)]
+                msg.effort = [tension if frozen else tension + noise.gauss(0.0, 0.5)]
                 probe.pub_angle.publish(msg)
             probe.setpoint(position, stamp=time.time())
             if probe.spin_until(until, 0.02):
@@ -209,6 +209,19 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
             statuses(n, "input"))
         assert run(4.0, lambda: any(lv == 1 and "stale" in m for lv, m in statuses(n, "tension")),
                    angle=True, frozen=True), statuses(n, "tension")
+        # a load cell reading below 0 N (its sign or offset wrong): ERROR naming it, not taken, so
+        # the feed-forward never pushes the drum against the load. Before: taken, `tension` OK
+        # "feed-forward on" with -950 N
+        n = len(probe.diags)
+        assert run(4.0, lambda: any(lv == 2 and "is negative" in m and "effort" in m
+                                    for lv, m in statuses(n, "input")), angle=True, tension=-950.0), (
+            statuses(n, "input"))
+        n = len(probe.diags)
+        assert run(4.0, lambda: any(lv == 1 and "stale" in m for lv, m in statuses(n, "tension")),
+                   angle=True, tension=-950.0), statuses(n, "tension")
+        n = len(probe.diags)
+        run(4.0, lambda: False, angle=True, tension=-950.0, timeout=1.5)
+        assert not any(lv == 0 for lv, _ in statuses(n, "tension")), statuses(n, "tension")
         assert proc.poll() is None, "node died"
         assert all(math.isfinite(s.position[0]) and math.isfinite(s.effort[0]) for s in probe.states)
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
