@@ -90,9 +90,11 @@ BACKLOG_WHOLE = 10
 BACKLOG_MAX = 100
 #: An input stream's unexpected exceptions and rejections are reported at most this often, s.
 REPORT_INTERVAL_S = 1.0
-#: How often an input asks the ROS graph how many publishers its topic has, s (monotonic): a
-#: second publisher is refused within this period of the graph knowing it (discovery: ~0.2 s).
-PUBLISHER_CHECK_PERIOD_S = 0.1
+#: How often an input asks the ROS graph how many publishers its topic has, s (monotonic): 0,
+#: with every callback (``count_publishers`` costs about 4 us here), so a second publisher is
+#: refused from its first sample the graph already knows it by. With 0.1 s, a second
+#: compensator's setpoints 5 ms after the first's moved a live winch within that period.
+PUBLISHER_CHECK_PERIOD_S = 0.0
 
 
 def message_class(msgtype: str) -> Any:
@@ -230,8 +232,8 @@ class InputStream:
       of every other input's (``/tow/angle`` behind thousands of ``/ship/imu`` events, stale after
       1 s); polled from the burst's own callbacks, the other inputs are served within one callback.
 
-    One source per input, live and simulated: at most every :data:`PUBLISHER_CHECK_PERIOD_S` s the
-    stream asks the graph how many publishers its topic has. With more than one (two IMUs or
+    One source per input, live and simulated: with every callback (:data:`PUBLISHER_CHECK_PERIOD_S`)
+    the stream asks the graph how many publishers its topic has. With more than one (two IMUs or
     MRUs on ``/ship/*``, two angle sensors, two compensators on ``/winch/setpoint``) no sample
     is taken, counted as rejected, and :meth:`statuses` carries an ERROR naming the topic, the
     count and the publishing nodes (``publishers <topic>``, reported at once through ``report``)
