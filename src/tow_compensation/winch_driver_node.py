@@ -6,7 +6,9 @@ DESIGN extension; 0 N if absent). Publishes ``/winch/state`` (JointState ``winch
 encoder payout m, velocity = rate m/s, effort = motor torque N m) and ``/diagnostics``.
 
 Clocking (docs/architecture.md): with ``use_sim_time`` false the plant follows wall time and a
-timer publishes the state at ``winch.state_rate`` Hz. With ``use_sim_time`` true the node is
+timer publishes the state at ``winch.state_rate`` Hz; each setpoint is placed on that time line
+by its stamp (``winch.SetpointClock``: the stamps' spacing, at most ``winch.setpoint_timeout / 2``
+behind the clock, never ahead), not by its arrival. With ``use_sim_time`` true the node is
 data-driven: a setpoint stamped ``t_k`` advances the plant to ``t_k`` under the previous setpoint,
 is then taken, and the state is published stamped ``t_k``. If setpoints stop, a timer on the
 simulated clock advances the (holding) winch every ``winch.setpoint_timeout`` s so the graph keeps
@@ -61,7 +63,7 @@ from tow_common.node_runtime import (
 from tow_common.ros_parameters import LIVE_KEYS, declare_parameters
 from tow_common.scenario import ScenarioError, get_float
 from tow_common.stream_sync import SampleClock
-from tow_compensation.winch import Winch, WinchConfig, WinchState
+from tow_compensation.winch import SetpointClock, Winch, WinchConfig, WinchState
 
 DIAGNOSTICS_PERIOD = 1.0  # s
 
@@ -75,6 +77,20 @@ PAIR_TIMEOUT_S = 10.0
 def joint_field(msg: JointState, joint: str, field: str) -> float | None:
     """``msg.<field>`` of ``joint`` (the only entry if ``name`` is empty); None if absent."""
     return joint_value(msg.name, getattr(msg, field), joint)
+
+
+def negative_tension(tension: float) -> Health | None:
+    """ERROR (status ``input``) for a load-cell sample below 0 N, else None. A line cannot push:
+    a negative top tension is a sensor fault (its sign, offset or wiring), and taken, the tension
+    feed-forward would drive the drum against the load. Such a sample is not taken (the
+    feed-forward's tension ages past ``winch.tension_timeout``: WARN stale, feed-forward off)."""
+    if not tension < 0.0:  # (NaN: the core reports it and uses 0 N)
+        return None
+    return Health("input", Level.ERROR,
+                  f"/tow/angle: effort (tow_line top tension) = {tension:.6g} N is negative: a line "
+                  "cannot push (a load cell's sign, offset or wiring?); not taken, the tension "
+                  "feed-forward goes stale",
+                  {"topic": "/tow/angle", "field": "effort", "value": f"{tension:.6g}"})
 
 
 class WinchDriverNode(Node):
@@ -91,6 +107,7 @@ class WinchDriverNode(Node):
         self.tension_clock = SampleClock()  # sim time: stamps of /tow/angle (tension) samples
         self.tensions: deque[tuple[float, float]] = deque()  # (stamp s, tension N), sim time
         self.pending: deque[tuple[float, float, float, float]] = deque()  # setpoints (t, m, m/s, wall)
+        self.setpoint_clock = SetpointClock(self.winch.config.setpoint_timeout)  # live setpoint times
         self.input_health = Health("input", Level.OK, "setpoint messages well formed")
         self.stamp_report_wall = -1e9
         self.last_levels: tuple[int, ...] = ()
@@ -100,10 +117,12 @@ class WinchDriverNode(Node):
         max_stamp_offset, max_rate = input_limits(params)
         self.stamps = StampCheck(self, max_stamp_offset)
         self.stamp_health: Health | None = None  # the last stamp rejection, until a good sample
-        # a load cell frozen to the last bit (live only: the simulated tension is exact) is
-        # not taken: the feed-forward's tension then ages past winch.tension_timeout
+        # a load cell frozen to the last bit, or reading below 0 N (live only: the simulated
+        # tension is exact), is not taken: the feed-forward's tension then ages past
+        # winch.tension_timeout
         self.frozen_tension = frozen_watch(self, params, "/tow/angle")
-        self.frozen_health: Health | None = None  # the frozen tension's ERROR, until it moves
+        #: The ERROR of the load cell's last refused sample (frozen, negative), until one is taken
+        self.tension_problem: Health | None = None
         live = not self.sim_time
         # A sim-time setpoint waits for the tension sample due at its stamp (release_setpoints),
         # whichever of the two the executor serves first.
@@ -176,13 +195,15 @@ class WinchDriverNode(Node):
         stamp = stamp_to_seconds(msg.header.stamp)
         if not self.sim_time:
             frozen = self.frozen_tension.check(stamp, (tension,))
-            if frozen is not None:
-                first = self.frozen_health is None
-                self.frozen_health = Health("input", frozen.level, frozen.message, frozen.values)
+            refused = (Health("input", frozen.level, frozen.message, frozen.values) if frozen is not None
+                       else negative_tension(tension))
+            if refused is not None:
+                first = self.tension_problem is None
+                self.tension_problem = refused
                 if first:
-                    self.publish_reports([self.frozen_health])
+                    self.publish_reports([refused])
                 return
-            self.frozen_health = None
+            self.tension_problem = None
             self.tension = tension  # a non-finite value is replaced by 0 N and reported by the core
             self.tension_stamp = stamp  # the load cell's sample time, for the tension feed-forward
             return
@@ -242,7 +263,10 @@ class WinchDriverNode(Node):
         else:
             t = self.now_ns() * 1e-9
             self.winch.run_to(t, self.tension, self.tension_stamp)  # advance; its state unread
-            self.winch.command(position, rate, t)
+            # placed by its stamp, not its arrival (SetpointClock): bursts and jitter keep the
+            # stamps' spacing, so the jump check and the derived acceleration see the real rate
+            placed = self.setpoint_clock.place(stamp_to_seconds(msg.header.stamp), t)
+            self.winch.command(position, rate, placed)
 
     def on_timer(self) -> None:
         if self.pending:
@@ -280,10 +304,10 @@ class WinchDriverNode(Node):
 
     def on_diagnostics_timer(self) -> None:
         """Every second: the winch's statuses and each input's rate over the period."""
-        items = [*self.last_health, *(stream.status() for stream in self.inputs),
+        items = [*self.last_health, *(h for stream in self.inputs for h in stream.statuses()),
                  *self.parameters.statuses()]
-        if self.frozen_health is not None:
-            items = [self.frozen_health, *(h for h in items if h.name != "input")]
+        if self.tension_problem is not None:
+            items = [self.tension_problem, *(h for h in items if h.name != "input")]
         self.pub_diag.publish(diagnostic_array(self, items))
 
 

@@ -176,14 +176,14 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
     noise = random.Random(3)
 
     def run(position: float, until: Callable[[], bool], angle: bool, timeout: float = 20.0,
-            frozen: bool = False) -> bool:
+            frozen: bool = False, tension: float = 950.0) -> bool:
         end = time.monotonic() + timeout
         msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
         while time.monotonic() < end:
             if angle:
                 msg.header.stamp = seconds_to_stamp(time.time())
                 # a load cell has noise (0.5 N here); a frozen one repeats its value to the bit
-                msg.effort = [950.0 if frozen else 950.0 + noise.gauss(0.0, 0.5)]
+                msg.effort = [tension if frozen else tension + noise.gauss(0.0, 0.5)]
                 probe.pub_angle.publish(msg)
             probe.setpoint(position, stamp=time.time())
             if probe.spin_until(until, 0.02):
@@ -209,6 +209,95 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
             statuses(n, "input"))
         assert run(4.0, lambda: any(lv == 1 and "stale" in m for lv, m in statuses(n, "tension")),
                    angle=True, frozen=True), statuses(n, "tension")
+        # a load cell reading below 0 N (its sign or offset wrong): ERROR naming it, not taken, so
+        # the feed-forward never pushes the drum against the load. Before: taken, `tension` OK
+        # "feed-forward on" with -950 N
+        n = len(probe.diags)
+        assert run(4.0, lambda: any(lv == 2 and "is negative" in m and "effort" in m
+                                    for lv, m in statuses(n, "input")), angle=True, tension=-950.0), (
+            statuses(n, "input"))
+        n = len(probe.diags)
+        assert run(4.0, lambda: any(lv == 1 and "stale" in m for lv, m in statuses(n, "tension")),
+                   angle=True, tension=-950.0), statuses(n, "tension")
+        n = len(probe.diags)
+        run(4.0, lambda: False, angle=True, tension=-950.0, timeout=1.5)
+        assert not any(lv == 0 for lv, _ in statuses(n, "tension")), statuses(n, "tension")
         assert proc.poll() is None, "node died"
         assert all(math.isfinite(s.position[0]) and math.isfinite(s.effort[0]) for s in probe.states)
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_two_setpoint_publishers_are_refused_and_the_winch_holds(probe: Probe) -> None:
+    """Two compensators on /winch/setpoint (here a second publisher sending 0 m beside the first
+    one's 20 mm): before, the live winch took both by turns and settled between them (17 mm)
+    with `setpoint` OK half of the time. Now: ERROR `publishers /winch/setpoint` naming the
+    count, no setpoint taken (STALE, holding where it was); one publisher again: tracking."""
+    with driver("winch.setpoint_timeout:=0.3") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        assert probe.stream(0.02, lambda: abs(probe.states[-1].position[0] - 0.02) < 0.001)
+        second = probe.node.create_publisher(JointState, "/winch/setpoint", STREAM_QOS)
+
+        def statuses(since: int, name: str) -> list[tuple[int, str]]:
+            return [(s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message)
+                    for arr in probe.diags[since:] for s in arr.status if s.name == f"winch_driver: {name}"]
+
+        def both(until: Callable[[], bool], timeout: float = 10.0) -> bool:
+            end = time.monotonic() + timeout
+            while time.monotonic() < end:
+                probe.setpoint(0.02, stamp=time.time())
+                other = JointState(name=["winch"], position=[0.0], velocity=[0.0])
+                other.header.stamp = seconds_to_stamp(time.time() + 0.005)
+                second.publish(other)
+                if probe.spin_until(until, 0.01):
+                    return True
+            return until()
+
+        n = len(probe.diags)
+        assert both(lambda: any(lv == 2 and "2 publishers" in m
+                                for lv, m in statuses(n, "publishers /winch/setpoint"))), (
+            statuses(n, "publishers /winch/setpoint"))
+        n_state = len(probe.states)
+        assert both(lambda: len(probe.states) - n_state > 250)  # 2.5 s of both at 100 Hz
+        # from 0.5 s after the ERROR (the stale timeout and the brake) the winch holds still: it
+        # follows neither. (Where it holds: at 20 mm, unless a sample of the second publisher
+        # arrived before the graph listed it, a discovery race seen once under load.)
+        held = [s.position[0] for s in probe.states[n_state + 50:]]
+        assert max(held) - min(held) < 1e-3, (min(held), max(held))
+        assert -0.001 < held[-1] < 0.021
+        assert any(lv == 3 for lv, _ in statuses(n, "setpoint"))  # none taken: stale, holding
+        probe.node.destroy_publisher(second)
+        n = len(probe.diags)
+        assert probe.stream(0.03, lambda: abs(probe.states[-1].position[0] - 0.03) < 0.001
+                            and any(lv == 0 for lv, _ in statuses(n, "publishers /winch/setpoint")))
+        assert proc.poll() is None, "node died"
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
+def test_setpoints_in_bursts_are_placed_by_their_stamps_and_tracked(probe: Probe) -> None:
+    """A compensator whose setpoints reach the live winch in bursts (10 every 100 ms, stamps 10 ms
+    apart) on a 1 m/s motion (0.16 m, 1 s). Before, timed by arrival, the setpoints of a burst
+    were a jump (1 cm in microseconds: `setpoint jumped faster than winch.rate_max`, holding,
+    0.4 m off); even one at a time, the arrival jitter made jumps. Now placed by their stamps
+    (SetpointClock): `tracking the setpoint`, no jump, within one burst of the motion."""
+    with driver("scenario:=preliminary") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        probe.setpoint(0.0, 1.0, stamp=time.time())
+        probe.spin_until(lambda: False, 0.2)
+        n, t0, k = len(probe.diags), time.time(), 1
+        while time.time() - t0 < 4.0:
+            now = time.time()
+            while t0 + 0.01 * k <= now:
+                t = 0.01 * k
+                w = 2 * math.pi
+                probe.setpoint(0.16 * math.sin(w * t), 0.16 * w * math.cos(w * t), stamp=t0 + t)
+                k += 1
+            probe.spin_until(lambda: False, 0.1)
+        levels = probe.setpoint_status(n)
+        assert not [m for _, m in levels if "jumped" in m], levels[:5]
+        assert any(lv == 0 and "tracking" in m for lv, m in levels)
+        late = [s for s in probe.states if stamp_to_seconds(s.header.stamp) > t0 + 1.0]
+        truth = [0.16 * math.sin(2 * math.pi * (stamp_to_seconds(s.header.stamp) - t0)) for s in late]
+        worst = max(abs(s.position[0] - x) for s, x in zip(late, truth, strict=True))
+        assert worst < 0.16 * 2 * math.pi * 0.15, worst  # within 150 ms of the 1 m/s motion
+        assert proc.poll() is None, "node died"
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
