@@ -58,6 +58,7 @@ from tow_sim.static_tow import StaticSolveError, solve_static
 from tow_sim.tow_config import TowConfig
 
 SPLIT_AT = 1.6  # first link split when longer than this many nominal link lengths
+MAX_OCEAN_DEPTH = 11000.0  # m, deeper than the deepest sounding (Challenger Deep, ~10 935 m)
 MERGE_AT = 0.35  # first link merged with the next when shorter than this
 TAUT_CHECK_S = 60.0  # s of generated ship motion checked by TowModel.slack_under_motion
 TAUT_CHECK_DT = 0.01  # s, its sampling (the sim step)
@@ -634,8 +635,17 @@ class TowModel:
 
     def _check_submerged(self) -> None:
         """Refuse a steady tow with the body not fully under water (it would ride or float at
-        the surface: submerged fraction ``f_b < 1``, depth of its centre below ``D/2``)."""
+        the surface: submerged fraction ``f_b < 1``, depth of its centre below ``D/2``), or
+        deeper than any ocean (:data:`MAX_OCEAN_DEPTH`: no seabed is modelled, so a 20 km line
+        settled its body 16 km down)."""
         depth = self.cfg.waterline_z - float(self._x[-1, 2])
+        if depth > MAX_OCEAN_DEPTH:
+            from tow_common.scenario import ScenarioError
+
+            raise ScenarioError(
+                f"{self.cfg.length:g} m: the steady tow puts the body {depth:.4g} m deep, deeper "
+                f"than any ocean ({MAX_OCEAN_DEPTH:g} m, the Challenger Deep); the model has no "
+                "seabed: shorten the line", key="cable.length")
         if hd.body_submerged_fraction(float(self._x[-1, 2]), self._par) < 1.0:
             from tow_common.scenario import ScenarioError
 

@@ -144,6 +144,7 @@ def _preliminary(**overrides: object) -> dict[str, object]:
     ({"cable.density": 7.85}, "cable.density", "a density in g/cm^3 is 1000 times too small"),
     ({"cable.density": 7.85e6}, "cable.density", "outside [100, 25000] kg/m^3"),
     ({"water.density": 1.025}, "water.density", "sea water is 1025"),
+    ({"cable.length": 40000.0}, "cable.length", "deeper than any ocean (11000 m"),
 ])
 def test_unworkable_scenarios_are_refused_in_one_line(overrides, key, words) -> None:
     from tow_common.scenario import ScenarioError
