@@ -124,8 +124,7 @@ def simulate(
         with_settled_angle(scenario.params(node_for(method)), steady.top_angle_deg), method)
     to_sheave = ImuToSheave.from_params(scenario.params("imu_to_sheave"))  # what the compensator sees
     winch = Winch.from_params(scenario.params("winch_driver"))
-    winch.check_holds(steady.top_tension_n)  # refused before the run, not dragged out in it
-    check_drum_line_coupling(winch, loop.model.line_inertia)
+    check_winch_on_tow(winch, loop.model, steady.top_tension_n)  # refused before the run
 
     trace = RunTrace()
     steps = round(duration / config.step_period)
@@ -199,6 +198,15 @@ def simulate(
 #: acts), Simplified Sheave against the ideal winch on the same line: 0.67-0.74 within 0.9x, 0.83
 #: 1.8x, 0.99 4.7x; `none` itself 3.3x at 0.87 (a zero setpoint), blow-ups from about 1.
 DRUM_LINE_RATIO_MAX = 0.8
+
+
+def check_winch_on_tow(winch: Winch, model: TowModel, tension: float) -> None:
+    """ScenarioError (one line) if the simulated winch cannot run the settled tow of ``model``
+    (top tension ``tension`` N): it cannot hold the line (:meth:`Winch.check_holds`: dragged out
+    at once), or it is a drive too light for the line (:func:`check_drum_line_coupling`). The
+    checks ``tow batch`` and ``tow launch``'s preflight both make before a run."""
+    winch.check_holds(tension)
+    check_drum_line_coupling(winch, model.line_inertia)
 
 
 def check_drum_line_coupling(winch: Winch, line_inertia: float) -> None:

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from tow_bringup.batch import check_drum_line_coupling, nominal_angle_off, with_settled_angle
+from tow_bringup.batch import check_winch_on_tow, nominal_angle_off, with_settled_angle
 from tow_common.methods import node_for
 from tow_common.scenario import Params, Scenario
 from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator
@@ -52,8 +52,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
                 duration: float | None = None) -> Preflight:
     """Raise ScenarioError (one line, the key and value) if a node of the graph of ``methods`` on
     ``scenario`` would refuse its configuration; for a simulated graph (``live`` False) also if
-    the simulated winch cannot hold the settled tow (:meth:`Winch.check_holds`) or is too light for
-    its line (:func:`tow_bringup.batch.check_drum_line_coupling`), or if a recorded
+    the simulated winch cannot run the settled tow (:func:`tow_bringup.batch.check_winch_on_tow`:
+    it cannot hold the line, or is a drive too light for it), or if a recorded
     ship motion is shorter than the run's ``duration`` s (:meth:`RecordedMotion.check_covers`;
     None: not checked). The warnings are
     those of a law whose nominal tow angle is not the settled tow's
@@ -84,8 +84,7 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     SimNodeConfig.from_params(sim)
     AngleSensor.from_params(sim)
     assert model is not None and steady is not None and settled is not None
-    winch.check_holds(steady.top_tension_n)
-    check_drum_line_coupling(winch, model.line_inertia)
+    check_winch_on_tow(winch, model, steady.top_tension_n)
     warnings = [f"{law.method}: {line}" for law in laws
                 for line in nominal_angle_off(law.config, settled)]
     return Preflight(warnings, resolved)

@@ -90,11 +90,6 @@ BACKLOG_WHOLE = 10
 BACKLOG_MAX = 100
 #: An input stream's unexpected exceptions and rejections are reported at most this often, s.
 REPORT_INTERVAL_S = 1.0
-#: How often an input asks the ROS graph how many publishers its topic has, s (monotonic): 0,
-#: with every callback (``count_publishers`` costs about 4 us here), so a second publisher is
-#: refused from its first sample the graph already knows it by. With 0.1 s, a second
-#: compensator's setpoints 5 ms after the first's moved a live winch within that period.
-PUBLISHER_CHECK_PERIOD_S = 0.0
 
 
 def message_class(msgtype: str) -> Any:
@@ -232,9 +227,10 @@ class InputStream:
       of every other input's (``/tow/angle`` behind thousands of ``/ship/imu`` events, stale after
       1 s); polled from the burst's own callbacks, the other inputs are served within one callback.
 
-    One source per input, live and simulated: with every callback (:data:`PUBLISHER_CHECK_PERIOD_S`)
-    the stream asks the graph how many publishers its topic has. With more than one (two IMUs or
-    MRUs on ``/ship/*``, two angle sensors, two compensators on ``/winch/setpoint``) no sample
+    One source per input, live and simulated: with every callback the stream asks the graph how
+    many publishers its topic has (``count_publishers``, about 4 us; a check every 0.1 s let a
+    second compensator's setpoints 5 ms after the first's move a live winch). With more than one
+    (two IMUs or MRUs on ``/ship/*``, two angle sensors, two compensators on ``/winch/setpoint``) no sample
     is taken, counted as rejected, and :meth:`statuses` carries an ERROR naming the topic, the
     count and the publishing nodes (``publishers <topic>``, reported at once through ``report``)
     until one publisher is left: interleaved samples of two sources cannot be told apart (rclpy's
@@ -267,7 +263,6 @@ class InputStream:
         self.subscription = node.create_subscription(msg_type, topic, self._on_message, qos, raw=raw)
         self.context = node.context
         self._node = weakref.ref(node)
-        self._publishers_checked = -math.inf  # monotonic s of the last graph check
         #: Publishers of the topic at the last check (-1: not checked yet), and the ERROR while
         #: more than one: no sample is taken meanwhile (class docstring).
         self.publishers = -1
@@ -284,7 +279,7 @@ class InputStream:
             now = time.monotonic()
             if self.counter.received(now) and self.report is not None:
                 self.report([self.counter.status(now)])
-            if self.single_source(now):
+            if self.single_source():
                 self.callback(msg)
             else:
                 self.counter.rejected()
@@ -320,7 +315,7 @@ class InputStream:
             return
         now = time.monotonic()
         burst = self.counter.received(now, len(batch))
-        if not self.single_source(now):
+        if not self.single_source():
             self.counter.rejected(len(batch))
             return
         if len(batch) > BACKLOG_WHOLE:
@@ -360,12 +355,10 @@ class InputStream:
             kept = [kept[(i + 1) * n // k - 1] for i in range(k)]
         return kept
 
-    def single_source(self, now: float) -> bool:
+    def single_source(self) -> bool:
         """False while the topic has more than one publisher (class docstring); asks the graph
-        at most every :data:`PUBLISHER_CHECK_PERIOD_S` s of ``now`` (monotonic s)."""
-        if now - self._publishers_checked >= PUBLISHER_CHECK_PERIOD_S:
-            self._publishers_checked = now
-            self._check_publishers()
+        now (about 4 us)."""
+        self._check_publishers()
         return self.publishers_problem is None
 
     def _check_publishers(self) -> None:

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import math
+import os
+import shutil
 from pathlib import Path
 
 import pytest
@@ -409,8 +411,6 @@ def test_rate_is_checked_on_the_ship_streams_only(tmp_path: Path) -> None:
 def test_a_recorded_motion_is_read_once_per_recording(tmp_path: Path) -> None:
     """``tow batch --method all`` builds the motion once per method: the recording is decoded
     once, and again only when its files change."""
-    import shutil
-
     from tow_sim.recorded_motion import RecordedMotion
 
     bag = tmp_path / "motion"
@@ -420,8 +420,6 @@ def test_a_recorded_motion_is_read_once_per_recording(tmp_path: Path) -> None:
     assert RecordedMotion.from_params(params) is first
     data = next(f for f in sorted(bag.iterdir()) if f.suffix == ".mcap")
     stat = data.stat()
-    import os
-
     os.utime(data, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # written again
     again = RecordedMotion.from_params(params)
     assert again is not first and (again.t == first.t).all()
