@@ -221,6 +221,11 @@ _SPECS: list[KeySpec] = [
     _k("heave.max_rate", "float", "m/s", 10.0, "largest plausible heave rate", **_POS),
     _k("heave.max_horizontal", "float", "m", 30.0, "largest plausible horizontal displacement",
        **_POS),
+    _k("heave.max_drift", "float", "m", 0.1, "largest slow part of the heave estimate (periods "
+       "beyond 4 mean wave periods) plus heave.max_drift_fraction x the significant heave: beyond it "
+       "ERROR, no output, the bias fitted again (a ship-scale default; a flume needs mm)", **_POS),
+    _k("heave.max_drift_fraction", "float", "", 0.1, "share of the estimate's significant heave "
+       "(4 rms) added to heave.max_drift", **_NONNEG),
     # --- compensator --------------------------------------------------------------------------------
     _k("compensator.nominal_tow_angle_deg", "float_or_auto", "deg", REQUIRED,
        "theta0 of the simplified laws; auto = the settled top angle of the scenario's tow, which "

@@ -156,6 +156,7 @@ from scipy.linalg import expm
 from tow_common.health import Level
 from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_int
 from tow_common.stream_sync import STAMP_TOLERANCE_S
+from tow_compensation.heave_drift import Drift, HeaveDriftMonitor
 
 Matrix = NDArray[np.float64]
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -186,6 +187,10 @@ TAYLOR_MAX_NORM = 0.01
 
 #: Shortest re-acquisition window, s (a fit needs some samples whatever the period).
 MIN_REACQUIRE_TIME = 2.0
+#: Re-acquisition window after a drift, in re-acquisition windows: the bias is fitted there too,
+#: and over 5 mean periods of a 2 m JONSWAP sea its fit was 13 % off (1.13 mg for a 1 mg step:
+#: 190 mm of heave error after), over 10 periods 0.1 % (60 mm, the estimator's own 52 mm).
+DRIFT_REFIT_FACTOR = 2.0
 
 MEASURING, SETTLING, OK = "measuring", "settling", "ok"  #: :attr:`HeaveEstimator.state` values
 REACQUIRING = "reacquiring"  #: :attr:`HeaveEstimator.state` after a dropout from ``ok``
@@ -224,6 +229,8 @@ class HeaveFilterConfig:
     max_displacement: float = 15.0
     max_rate: float = 10.0
     max_horizontal: float = 30.0
+    max_drift: float = 0.1
+    max_drift_fraction: float = 0.1
 
     @classmethod
     def from_params(cls, p: Params) -> HeaveFilterConfig:
@@ -234,7 +241,8 @@ class HeaveFilterConfig:
         ``imu.gravity`` (m/s^2 within 0.1 of 9.80665, or ``auto``, the default),
         ``heave.gravity_window`` (s, >= 1, default 60), ``heave.settle_time`` (s, >= 0, default
         derived), ``heave.max_displacement`` (m, 15), ``heave.max_rate`` (m/s, 10),
-        ``heave.max_horizontal`` (m, 30)."""
+        ``heave.max_horizontal`` (m, 30), ``heave.max_drift`` (m, 0.1) and
+        ``heave.max_drift_fraction`` (0.1) (:mod:`tow_compensation.heave_drift`)."""
         cfg = cls(
             cutoff_period=get_float(p, "heave.cutoff_period", cls.cutoff_period, low=1.0),
             order=get_int(p, "heave.order", cls.order, low=2),
@@ -256,6 +264,9 @@ class HeaveFilterConfig:
             max_displacement=get_float(p, "heave.max_displacement", cls.max_displacement, positive=True),
             max_rate=get_float(p, "heave.max_rate", cls.max_rate, positive=True),
             max_horizontal=get_float(p, "heave.max_horizontal", cls.max_horizontal, positive=True),
+            max_drift=get_float(p, "heave.max_drift", cls.max_drift, positive=True),
+            max_drift_fraction=get_float(p, "heave.max_drift_fraction", cls.max_drift_fraction,
+                                         non_negative=True),
         )
         if cfg.max_cutoff_period < cfg.min_cutoff_period:
             raise ScenarioError(
@@ -746,6 +757,40 @@ def baseline_motion(t: NDArray[np.float64], accel: NDArray[np.float64]
     return disp, vel + v0
 
 
+def baseline_motion_and_offset(t: NDArray[np.float64], accel: NDArray[np.float64]
+                               ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Displacement (m), velocity (m/s) and the constant acceleration offset (m/s^2) of a window,
+    per axis, from its accelerations alone (shapes as :func:`baseline_motion`): the fit after a
+    drift, when what is left of the bias is not known (``heave_drift``).
+
+    With ``Z``, ``V`` the double and single integrals from rest (as :func:`baseline_motion`), the
+    true motion is ``z = Z - (c0 + c1 tau + c2 tau^2)`` and ``v = V - (c1 + 2 c2 tau)``, where
+    ``c0``, ``c1`` are the integration constants and ``2 c2`` the constant offset in the
+    accelerations (it integrates to ``c2 tau^2``). Wave motion has no trend, so the constants are
+    the Hann-weighted least-squares quadratic of ``Z`` (weights :func:`hann_weights`; ``tau`` scaled
+    to the window for conditioning). For a 4 cm / 2 s wave the offset is then within 25 ug over 5
+    to 5.5 periods and 1.3 ug over 7.7 to 10.2 (the plain Hann mean of the acceleration: 76 and
+    14 ug; ``tests/compensation/test_heave_drift.py``).
+    """
+    tau = t - t[0]
+    h = np.diff(tau)[:, None]
+    a0, a1 = accel[:-1], accel[1:]
+    zeros = np.zeros((1, accel.shape[1]))
+    vel = np.vstack([zeros, np.cumsum(0.5 * (a0 + a1) * h, axis=0)])
+    disp = np.vstack([zeros, np.cumsum(vel[:-1] * h + (2.0 * a0 + a1) * h * h / 6.0, axis=0)])
+    length = tau[-1] if tau[-1] > 0.0 else 1.0
+    x = tau / length
+    basis = np.column_stack([np.ones_like(x), x, x * x])
+    w = hann_weights(t)
+    if not w.sum() > 0.0 or tau.size < 3:
+        return disp, vel, np.zeros(accel.shape[1])
+    coef = np.linalg.solve(basis.T @ (w[:, None] * basis), basis.T @ (w[:, None] * disp))
+    c1, c2 = coef[1] / length, coef[2] / length**2  # m/s, m/s^2 (per unscaled tau)
+    disp = disp - basis @ coef
+    vel = vel - (c1[None, :] + 2.0 * np.outer(tau, c2))
+    return disp, vel, 2.0 * c2
+
+
 def window_period(t: NDArray[np.float64], accel: NDArray[np.float64], velocity: NDArray[np.float64]
                   ) -> float:
     """Mean period (s) of the motion over a window: ``2 pi sqrt(<v^2> / <a^2>)``, Hann-weighted
@@ -834,7 +879,9 @@ class _Reacquisition:
     seakeeping) collected so far."""
 
     length: float
-    offset: NDArray[np.float64]  # the constant part of the acceleration before the gap, m/s^2
+    #: the constant part of the acceleration before the gap, m/s^2; None: fit it to the window
+    #: (after a drift, :func:`baseline_motion_and_offset`)
+    offset: NDArray[np.float64] | None
     times: list[float] = field(default_factory=list)
     accels: list[tuple[float, float, float]] = field(default_factory=list)
     collected: float = 0.0
@@ -862,9 +909,12 @@ class HeaveEstimator:
         self.settle_time = default_settle_time(cfg) if cfg.settle_time is None else cfg.settle_time
         self.frame = frame
         self.window = GravityWindow(cfg.gravity_window)
+        self.drift = HeaveDriftMonitor(cfg.max_drift, cfg.max_drift_fraction,
+                                       cfg.period_time_constant)
         self.restarts = 0  #: filter restarts after dropouts
         self.reacquisitions = 0  #: dropouts re-acquired from new data (no warm-up)
-        self.faults = 0  #: frame, gravity, implausible or diverged faults
+        self.faults = 0  #: frame, gravity, implausible, diverged or drift faults
+        self.drifts = 0  #: drifts beyond the tolerance (``heave_drift``), each re-acquired
         self.ignored = 0  #: samples ignored as invalid input
         self.reset()
 
@@ -992,7 +1042,13 @@ class HeaveEstimator:
                 if self.elapsed < self.settle_time:
                     return False
                 self.state, self.fault, self.fault_kind = OK, None, None
+                self.drift.reset()
                 self._epoch += 1
+            else:
+                drift = self.drift.update(dt, zl[2], self.wave_period())
+                if drift is not None:
+                    self._drift(drift)
+                    return False
         cfg = self.config
         if abs(zl[2]) > cfg.max_displacement:
             what = f"heave {zl[2]:.4g} m beyond heave.max_displacement {cfg.max_displacement:g} m"
@@ -1056,20 +1112,30 @@ class HeaveEstimator:
             self.restarts += 1
             self._start_filter(reason)
 
-    def reacquire_time(self) -> float:
-        """Length of the re-acquisition window, s: ``reacquire_periods`` x the mean wave period
-        (measured, else ``cutoff_period / cutoff_ratio``, the period the filter is designed
-        for), at least :data:`MIN_REACQUIRE_TIME`."""
-        cfg = self.config
+    def wave_period(self) -> float:
+        """The mean wave period, s: measured, else ``cutoff_period / cutoff_ratio`` (the period
+        the filter is designed for)."""
         period = self.filter.mean_period
         if not 0.0 < period < math.inf:
-            period = self.filter.cutoff_period / cfg.cutoff_ratio
-        return max(MIN_REACQUIRE_TIME, cfg.reacquire_periods * period)
+            period = self.filter.cutoff_period / self.config.cutoff_ratio
+        return period
 
-    def _start_reacquisition(self, reason: str) -> None:
-        """From ``ok``, a dropout (``reason`` names it): collect new data (``reacquiring``)."""
-        self._reacq = _Reacquisition(length=self.reacquire_time(),
-                                     offset=self.filter.bank.input_offset())
+    def reacquire_time(self) -> float:
+        """Length of the re-acquisition window, s: ``reacquire_periods`` x :meth:`wave_period`,
+        at least :data:`MIN_REACQUIRE_TIME`."""
+        return max(MIN_REACQUIRE_TIME, self.config.reacquire_periods * self.wave_period())
+
+    def _start_reacquisition(self, reason: str, *, fit_offset: bool = False) -> None:
+        """From ``ok``, a dropout or a drift (``reason`` names it): collect new data
+        (``reacquiring``). ``fit_offset`` (a drift, or a dropout while re-acquiring one): the
+        bias left is fitted to the new data, not taken from the filter."""
+        refit = fit_offset or (self._reacq is not None and self._reacq.offset is None)
+        if refit:
+            self._reacq = _Reacquisition(length=DRIFT_REFIT_FACTOR * self.reacquire_time(),
+                                         offset=None)
+        else:
+            self._reacq = _Reacquisition(length=self.reacquire_time(),
+                                         offset=self.filter.bank.input_offset())
         self.reacquisitions += 1
         self.state = REACQUIRING
         self.reason = reason
@@ -1088,10 +1154,13 @@ class HeaveEstimator:
             return False
         times, accels = np.array(b.times), np.array(b.accels)
         bank = self.filter.bank
-        # what is left of the bias, from the filter before the gap; the wave is the rest
-        offset = b.offset
-        wave = accels - offset
-        disp, vel = baseline_motion(times, wave)
+        if b.offset is None:  # after a drift: the bias left is fitted with the wave
+            disp, vel, offset = baseline_motion_and_offset(times, accels)
+            wave = accels - offset
+        else:  # what is left of the bias, from the filter before the gap; the wave is the rest
+            offset = b.offset
+            wave = accels - offset
+            disp, vel = baseline_motion(times, wave)
         fallback = b.length / self.config.reacquire_periods
         periods = [window_period(times, wave[:, k], vel[:, k]) for k in range(3)]
         omega = [2.0 * math.pi / (p if 0.0 < p < math.inf else fallback) for p in periods]
@@ -1109,6 +1178,7 @@ class HeaveEstimator:
             return False
         self.displacement, self.velocity, self.acceleration = zl, vl, list(a)
         self.state, self.fault, self.fault_kind = OK, None, None
+        self.drift.reset()
         self._epoch += 1
         return True
 
@@ -1157,6 +1227,21 @@ class HeaveEstimator:
         elif self.state == MEASURING:  # a numeric g, measured again after a fault
             self._start_filter(self.reason)
         self._epoch += 1
+
+    def _drift(self, drift: Drift) -> None:
+        """The estimate's slow part is beyond the tolerance (``heave_drift``): an ERROR, no output,
+        and a re-acquisition that fits the bias left to new data (the filter state still holds
+        the wave; only the bias changed)."""
+        cfg = self.config
+        self.faults += 1
+        self.drifts += 1
+        self.fault_kind = "drift"
+        self.fault = (f"heave estimate drifting: its slow part is {drift.offset:+.3g} m, beyond "
+                      f"{drift.tolerance:.3g} m (heave.max_drift {cfg.max_drift:g} m + "
+                      f"heave.max_drift_fraction {cfg.max_drift_fraction:g} x the significant "
+                      f"heave {drift.hs:.3g} m): an accelerometer bias that changed, or an "
+                      "attitude error")
+        self._start_reacquisition("after the drift", fit_offset=True)
 
     def _fail(self, kind: str, message: str) -> None:
         """An implausible or diverged estimate: no output, reset, warm-up from the start."""
@@ -1217,6 +1302,8 @@ class HeaveEstimator:
             "restarts": str(self.restarts),
             "reacquisitions": str(self.reacquisitions),
             "faults": str(self.faults),
+            "drifts": str(self.drifts),
+            "drift_m": f"{self.drift.offset:.3e}",
             "fault": self.fault_kind or "",
         }
         self._status_key, self._status = key, HeaveStatus(level, self.state, message, values)

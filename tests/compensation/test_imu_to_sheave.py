@@ -24,7 +24,9 @@ DEG = math.pi / 180.0
 G = 9.80665  # m/s^2, what a real IMU reports (ImuModel's 9.81 is the assumption of old)
 #: The heave filter without a warm-up, for the tests of the IMU path's arithmetic (frames, lever
 #: arms, holds): the gravity of tow_sim's ImuModel given, no settling hold.
-NO_WARM_UP = {"imu.gravity": 9.81, "heave.settle_time": 0.0}
+#: Output from the first sample: no gravity window, no settling, and no drift check (the start-up
+#: transient it would see, metres with settle_time 0, is the warm-up's job)
+NO_WARM_UP = {"imu.gravity": 9.81, "heave.settle_time": 0.0, "heave.max_drift": 1e9}
 #: A flume-scale heave filter (docs/ship-motion.md): fixed 20 s cut-off (10 x a 2 s wave period),
 #: settle time 2.66 x 20 = 53.2 s, bounds for a rig with a few centimetres of stroke.
 FLUME = {"heave.adaptive": False, "heave.cutoff_period": 20.0, "heave.gravity_window": 20.0,
@@ -277,10 +279,10 @@ def test_still_imu_gives_no_false_heave_for_an_hour(gravity: float, rate: float)
 
 
 def test_still_imu_check_is_sensitive_to_an_assumed_gravity() -> None:
-    # the same still IMU with the old behaviour (g assumed 9.81, no bias estimate, no hold) gives
-    # metres within minutes: what the test above would catch
+    # the same still IMU with the old behaviour (g assumed 9.81, no bias estimate, no hold, no
+    # drift check) gives metres within minutes: what the test above would catch
     bias = 0.5e-3 * G
-    core = _core(input="imu", **{"imu.gravity": 9.81, "heave.settle_time": 0.0,
+    core = _core(input="imu", **{"imu.gravity": 9.81, "heave.settle_time": 0.0, "heave.max_drift": 1e9,
                                  "heave.max_displacement": 1e4, "heave.max_horizontal": 1e4})
     _, worst, _ = _still_imu_run(core, (bias, bias, G + bias), 50.0, 600.0)
     assert worst > 1.0

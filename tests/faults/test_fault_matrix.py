@@ -373,8 +373,9 @@ def test_winch_driver_killed_mid_run_leaves_the_rest_running(mru: ShipScript) ->
 # --- IMU-only input -------------------------------------------------------------------------
 
 #: flume-scale warm-up: a fixed 10 s cut-off for the 2 s motion and a 10 s gravity window
-#: (about 37 s before OK: docs/ship-motion.md).
-FLUME_IMU = ("input:=imu", *FLUME_HEAVE, "heave.gravity_window:=10.0")
+#: (about 37 s before OK: docs/ship-motion.md), and the flume's drift tolerance (5 mm + 0.1 Hs;
+#: the 0.1 m default is ship scale).
+FLUME_IMU = ("input:=imu", *FLUME_HEAVE, "heave.gravity_window:=10.0", "heave.max_drift:=0.005")
 
 
 @pytest.fixture
@@ -477,6 +478,44 @@ def test_moving_imu_survives_a_far_stamp_and_a_three_second_dropout(ros_domain: 
             assert n > 400, f"not tracking after the re-acquisition: {rec.levels_at(script.now())}"
             assert worst < BOUND_IMU, worst
             assert rec.all_ok(script.now() - 0.5, grace=0.0), rec.levels_at(script.now())
+            assert_alive(procs)
+    finally:
+        script.close()
+
+
+def test_accelerometer_bias_step_while_ok_is_an_error_then_refitted(ros_domain: int) -> None:
+    # the heaving rig's IMU (4 cm / 2 s, 0.5 mg bias measured at warm-up), OK; then its z bias
+    # steps by 1 mg (a MEMS bias shifting with temperature). Unchecked that was 50 mm of heave on
+    # the 40 mm motion at OK; now ERROR "heave estimate drifting" naming heave.max_drift within
+    # 4 s, the winch holds, and after the re-fit (2 x 5 design periods) OK and tracking again
+    bias = 0.5e-3 * 9.80665
+    script = ShipScript("/ship/imu", SENSOR_QOS, bias=(bias, bias, bias))
+    try:
+        with live_graph(*FLUME_IMU) as procs:
+            start(script, procs)
+            rec = script.record
+            script.play(60.0, until=lambda: bool(rec.messages(OK, "imu_to_sheave: input")))
+            assert rec.messages(OK, "imu_to_sheave: input"), f"never OK: {rec.messages()[-3:]}"
+            script.play(3.0)
+            t_step = script.now()
+
+            def stepped(_t: float, s: Sample) -> Sample:
+                ax, ay, az = s.linear_acceleration
+                s.linear_acceleration = (ax, ay, az + 1e-3 * 9.80665)
+                return s
+
+            script.play(16.0, stepped)
+            drifting = [(a, m) for a, n, lv, m in rec.statuses
+                        if a > t_step and lv == ERROR and "heave estimate drifting" in m]
+            assert drifting, f"no drift ERROR: {rec.messages()[-5:]}"
+            t_err, message = drifting[0]
+            assert t_err - t_step < 4.0 and "heave.max_drift" in message, (t_err - t_step, message)
+            held = [sp for sp in rec.setpoints if t_err + 1.0 < sp[0] < t_err + 6.0]
+            assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "not holding after the drift"
+            script.play(6.0, stepped)
+            worst, n = rec.worst_error_while_ok(true_setpoint, start=t_err)
+            assert n > 300, f"not tracking after the re-fit: {rec.levels_at(script.now())}"
+            assert worst < BOUND_IMU, worst
             assert_alive(procs)
     finally:
         script.close()
