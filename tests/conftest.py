@@ -3,14 +3,12 @@ SIGINT the child processes can receive."""
 
 from __future__ import annotations
 
-import itertools
-import os
 import signal
 from collections.abc import Iterator
 
 import pytest
 
-from tow_common.middleware import apply_host_only
+from tow_common.middleware import DomainLease, apply_host_only
 
 apply_host_only()
 
@@ -22,13 +20,16 @@ apply_host_only()
 if signal.getsignal(signal.SIGINT) is signal.SIG_IGN:
     signal.signal(signal.SIGINT, signal.default_int_handler)
 
-_counter = itertools.count()
-
 
 @pytest.fixture
 def ros_domain(monkeypatch: pytest.MonkeyPatch, tmp_path) -> Iterator[int]:
-    """A ROS_DOMAIN_ID of this test's own (1-100), exported so child processes inherit it."""
-    domain = 1 + (os.getpid() * 13 + next(_counter) * 7) % 100
-    monkeypatch.setenv("ROS_DOMAIN_ID", str(domain))
-    monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "ros_log"))
-    yield domain
+    """A ROS_DOMAIN_ID of this test's own (1-100), exported so child processes inherit it.
+
+    Leased (:class:`DomainLease`, a file lock per domain) for the test's length, so two test
+    sessions on one host (two checkouts, or helpers beside CI) never share a domain: a pid-based
+    pick did, and one session's graph read the other's ``/ship/pose``. ``tow launch`` leases its
+    graphs' domains from 101-199."""
+    with DomainLease(first=1, last=100) as lease:
+        monkeypatch.setenv("ROS_DOMAIN_ID", str(lease.domain))
+        monkeypatch.setenv("ROS_LOG_DIR", str(tmp_path / "ros_log"))
+        yield lease.domain

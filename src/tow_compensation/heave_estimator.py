@@ -721,6 +721,19 @@ def hann_weights(t: NDArray[np.float64]) -> NDArray[np.float64]:
     return np.sin(np.pi * tau / length) ** 2 * spacing
 
 
+def _integrals_from_rest(tau: NDArray[np.float64], accel: NDArray[np.float64]
+                         ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """``(Z, V)``: the double (m) and single (m/s) integrals from rest of the piecewise linear
+    acceleration ``accel`` (m/s^2, shape (samples, axes)) at times ``tau`` s, exactly (the
+    recurrences of :func:`baseline_motion`)."""
+    h = np.diff(tau)[:, None]
+    a0, a1 = accel[:-1], accel[1:]
+    zeros = np.zeros((1, accel.shape[1]))
+    vel = np.vstack([zeros, np.cumsum(0.5 * (a0 + a1) * h, axis=0)])
+    disp = np.vstack([zeros, np.cumsum(vel[:-1] * h + (2.0 * a0 + a1) * h * h / 6.0, axis=0)])
+    return disp, vel
+
+
 def baseline_motion(t: NDArray[np.float64], accel: NDArray[np.float64]
                     ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
     """Displacement (m) and velocity (m/s) at every sample of a window, per axis, from its
@@ -742,11 +755,7 @@ def baseline_motion(t: NDArray[np.float64], accel: NDArray[np.float64]
     Motion at periods longer than the window is not seen.
     """
     tau = t - t[0]
-    h = np.diff(tau)[:, None]
-    a0, a1 = accel[:-1], accel[1:]
-    zeros = np.zeros((1, accel.shape[1]))
-    vel = np.vstack([zeros, np.cumsum(0.5 * (a0 + a1) * h, axis=0)])
-    disp = np.vstack([zeros, np.cumsum(vel[:-1] * h + (2.0 * a0 + a1) * h * h / 6.0, axis=0)])
+    disp, vel = _integrals_from_rest(tau, accel)
     w = hann_weights(t)
     total = w.sum()
     if not total > 0.0:
@@ -773,11 +782,7 @@ def baseline_motion_and_offset(t: NDArray[np.float64], accel: NDArray[np.float64
     14 ug; ``tests/compensation/test_heave_drift.py``).
     """
     tau = t - t[0]
-    h = np.diff(tau)[:, None]
-    a0, a1 = accel[:-1], accel[1:]
-    zeros = np.zeros((1, accel.shape[1]))
-    vel = np.vstack([zeros, np.cumsum(0.5 * (a0 + a1) * h, axis=0)])
-    disp = np.vstack([zeros, np.cumsum(vel[:-1] * h + (2.0 * a0 + a1) * h * h / 6.0, axis=0)])
+    disp, vel = _integrals_from_rest(tau, accel)
     length = tau[-1] if tau[-1] > 0.0 else 1.0
     x = tau / length
     basis = np.column_stack([np.ones_like(x), x, x * x])

@@ -378,6 +378,24 @@ def test_winch_driver_killed_mid_run_leaves_the_rest_running(mru: ShipScript) ->
 FLUME_IMU = ("input:=imu", *FLUME_HEAVE, "heave.gravity_window:=10.0", "heave.max_drift:=0.005")
 
 
+@contextmanager
+def warmed_moving_imu() -> Iterator[tuple[ShipScript, dict]]:
+    """The heaving rig's best-effort IMU (4 cm / 2 s, a 0.5 mg bias on every axis) on the live
+    path with the flume-scale warm-up, played until its estimate is OK; yields the script and the
+    processes."""
+    bias = 0.5e-3 * 9.80665
+    script = ShipScript("/ship/imu", SENSOR_QOS, bias=(bias, bias, bias))
+    try:
+        with live_graph(*FLUME_IMU) as procs:
+            start(script, procs)
+            rec = script.record
+            script.play(60.0, until=lambda: bool(rec.messages(OK, "imu_to_sheave: input")))
+            assert rec.messages(OK, "imu_to_sheave: input"), f"never OK: {rec.messages()[-3:]}"
+            yield script, procs
+    finally:
+        script.close()
+
+
 @pytest.fixture
 def imu(ros_domain: int) -> Iterator[ShipScript]:
     # a still IMU that reports standard gravity and a 0.5 mg bias on every axis (a MEMS unit):
@@ -444,43 +462,35 @@ def test_moving_imu_survives_a_far_stamp_and_a_three_second_dropout(ros_domain: 
     # 2 s, with the 0.5 mg bias), warmed up; one sample stamped 300 s ahead (refused, nothing
     # else changes), then 3 s of silence: WARN re-acquiring, the winch holds, and tracking again
     # 5 design periods (5 x 1 s for the 10 s cut-off) after the data returns, within BOUND_IMU
-    bias = 0.5e-3 * 9.80665
-    script = ShipScript("/ship/imu", SENSOR_QOS, bias=(bias, bias, bias))
-    try:
-        with live_graph(*FLUME_IMU) as procs:
-            start(script, procs)
-            rec = script.record
-            script.play(60.0, until=lambda: bool(rec.messages(OK, "imu_to_sheave: input")))
-            assert rec.messages(OK, "imu_to_sheave: input"), f"never OK: {rec.messages()[-3:]}"
-            t_bad = script.now() + 2.0
+    with warmed_moving_imu() as (script, procs):
+        rec = script.record
+        t_bad = script.now() + 2.0
 
-            def far(t: float, s: Sample) -> Sample:
-                if abs(t - t_bad) < 0.005:
-                    s.stamp_ns += round(300.0 * 1e9)
-                return s
+        def far(t: float, s: Sample) -> Sample:
+            if abs(t - t_bad) < 0.005:
+                s.stamp_ns += round(300.0 * 1e9)
+            return s
 
-            script.play(5.0, far)
-            assert [m for m in rec.messages(ERROR, "/ship/imu") if "300" in m or "299" in m], \
-                f"the far stamp was not named: {rec.messages()[-3:]}"
-            worst, n = rec.worst_error_while_ok(true_setpoint, start=t_bad + 1.0)
-            assert n > 100 and worst < BOUND_IMU, (worst, n)
-            t_gap = script.now()
-            script.idle(3.0)
-            t_back = script.now()
-            script.play(12.0)
-            assert rec.messages(WARN, "re-acquiring"), f"no 're-acquiring' WARN: {rec.messages()[-5:]}"
-            held = [sp for sp in rec.setpoints if t_gap + 1.0 < sp[0] < t_back + 4.0]
-            assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "not holding while re-acquiring"
-            ok_again = next((a for a, name, lv, _ in rec.statuses
-                             if a > t_back and "imu_to_sheave: input" in name and lv == OK), None)
-            assert ok_again is not None and ok_again - t_back < 5.0 + 1.5, (ok_again, t_back)
-            worst, n = rec.worst_error_while_ok(true_setpoint, start=t_back)
-            assert n > 400, f"not tracking after the re-acquisition: {rec.levels_at(script.now())}"
-            assert worst < BOUND_IMU, worst
-            assert rec.all_ok(script.now() - 0.5, grace=0.0), rec.levels_at(script.now())
-            assert_alive(procs)
-    finally:
-        script.close()
+        script.play(5.0, far)
+        assert [m for m in rec.messages(ERROR, "/ship/imu") if "300" in m or "299" in m], \
+            f"the far stamp was not named: {rec.messages()[-3:]}"
+        worst, n = rec.worst_error_while_ok(true_setpoint, start=t_bad + 1.0)
+        assert n > 100 and worst < BOUND_IMU, (worst, n)
+        t_gap = script.now()
+        script.idle(3.0)
+        t_back = script.now()
+        script.play(12.0)
+        assert rec.messages(WARN, "re-acquiring"), f"no 're-acquiring' WARN: {rec.messages()[-5:]}"
+        held = [sp for sp in rec.setpoints if t_gap + 1.0 < sp[0] < t_back + 4.0]
+        assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "not holding while re-acquiring"
+        ok_again = next((a for a, name, lv, _ in rec.statuses
+                         if a > t_back and "imu_to_sheave: input" in name and lv == OK), None)
+        assert ok_again is not None and ok_again - t_back < 5.0 + 1.5, (ok_again, t_back)
+        worst, n = rec.worst_error_while_ok(true_setpoint, start=t_back)
+        assert n > 400, f"not tracking after the re-acquisition: {rec.levels_at(script.now())}"
+        assert worst < BOUND_IMU, worst
+        assert rec.all_ok(script.now() - 0.5, grace=0.0), rec.levels_at(script.now())
+        assert_alive(procs)
 
 
 def test_accelerometer_bias_step_while_ok_is_an_error_then_refitted(ros_domain: int) -> None:
@@ -488,34 +498,26 @@ def test_accelerometer_bias_step_while_ok_is_an_error_then_refitted(ros_domain: 
     # steps by 1 mg (a MEMS bias shifting with temperature). Unchecked that was 50 mm of heave on
     # the 40 mm motion at OK; now ERROR "heave estimate drifting" naming heave.max_drift within
     # 4 s, the winch holds, and after the re-fit (2 x 5 design periods) OK and tracking again
-    bias = 0.5e-3 * 9.80665
-    script = ShipScript("/ship/imu", SENSOR_QOS, bias=(bias, bias, bias))
-    try:
-        with live_graph(*FLUME_IMU) as procs:
-            start(script, procs)
-            rec = script.record
-            script.play(60.0, until=lambda: bool(rec.messages(OK, "imu_to_sheave: input")))
-            assert rec.messages(OK, "imu_to_sheave: input"), f"never OK: {rec.messages()[-3:]}"
-            script.play(3.0)
-            t_step = script.now()
+    with warmed_moving_imu() as (script, procs):
+        rec = script.record
+        script.play(3.0)
+        t_step = script.now()
 
-            def stepped(_t: float, s: Sample) -> Sample:
-                ax, ay, az = s.linear_acceleration
-                s.linear_acceleration = (ax, ay, az + 1e-3 * 9.80665)
-                return s
+        def stepped(_t: float, s: Sample) -> Sample:
+            ax, ay, az = s.linear_acceleration
+            s.linear_acceleration = (ax, ay, az + 1e-3 * 9.80665)
+            return s
 
-            script.play(16.0, stepped)
-            drifting = [(a, m) for a, n, lv, m in rec.statuses
-                        if a > t_step and lv == ERROR and "heave estimate drifting" in m]
-            assert drifting, f"no drift ERROR: {rec.messages()[-5:]}"
-            t_err, message = drifting[0]
-            assert t_err - t_step < 4.0 and "heave.max_drift" in message, (t_err - t_step, message)
-            held = [sp for sp in rec.setpoints if t_err + 1.0 < sp[0] < t_err + 6.0]
-            assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "not holding after the drift"
-            script.play(6.0, stepped)
-            worst, n = rec.worst_error_while_ok(true_setpoint, start=t_err)
-            assert n > 300, f"not tracking after the re-fit: {rec.levels_at(script.now())}"
-            assert worst < BOUND_IMU, worst
-            assert_alive(procs)
-    finally:
-        script.close()
+        script.play(16.0, stepped)
+        drifting = [(a, m) for a, n, lv, m in rec.statuses
+                    if a > t_step and lv == ERROR and "heave estimate drifting" in m]
+        assert drifting, f"no drift ERROR: {rec.messages()[-5:]}"
+        t_err, message = drifting[0]
+        assert t_err - t_step < 4.0 and "heave.max_drift" in message, (t_err - t_step, message)
+        held = [sp for sp in rec.setpoints if t_err + 1.0 < sp[0] < t_err + 6.0]
+        assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "not holding after the drift"
+        script.play(6.0, stepped)
+        worst, n = rec.worst_error_while_ok(true_setpoint, start=t_err)
+        assert n > 300, f"not tracking after the re-fit: {rec.levels_at(script.now())}"
+        assert worst < BOUND_IMU, worst
+        assert_alive(procs)
