@@ -15,6 +15,9 @@ what is safe to do with a rejected sample; the guard only says what is wrong.
   sample reaches a core, so the core's :class:`StreamGuard` never adopts such a stamp as its
   newest one: one sample stamped 60 s ahead would otherwise make every later valid sample "out
   of order" for 60 s. :class:`StreamGuard` runs the same check itself when given ``now``.
+* :class:`ClockRateCheck` finds a sensor clock running at the wrong rate (a driver stamping
+  sample counts at a wrong nominal rate): the slope of the stamps against the node's clock over
+  a sliding window, long before the offset grows past ``input.max_stamp_offset``.
 * :class:`InputCounter` counts one stream's samples per diagnostics period (received, dropped
   from a backlog, rejected) and reports the rate, WARN above ``input.max_rate`` or in a burst.
 
@@ -24,6 +27,7 @@ Health names are ``"input <topic>"`` so a diagnostics viewer groups them per str
 from __future__ import annotations
 
 import math
+from collections import deque
 from collections.abc import Mapping, Sequence
 
 from tow_common.health import Health, Level
@@ -552,3 +556,178 @@ class InputCounter:
         self._window_end, self._window_count, self._peak = -math.inf, 0, 0  # windows start afresh
         self._flagged = False
         return health
+
+
+#: Defaults of ``input.max_clock_rate_error`` (a fraction) and ``input.clock_rate_window`` (s).
+DEFAULT_MAX_CLOCK_RATE_ERROR = 0.002
+DEFAULT_CLOCK_RATE_WINDOW = 20.0
+#: Bins of one window (:class:`ClockRateCheck`): a bin spans at least ``window / RATE_BINS`` s
+#: of the node's clock and at least :data:`RATE_BIN_SAMPLES` samples.
+RATE_BINS = 20
+RATE_BIN_SAMPLES = 3
+#: A stamp this much older than the newest one (s), or a node clock this much before its last
+#: reading, is a step back (not a late sample, not a reading of the same instant): the rate
+#: estimate starts again (a new time line).
+RATE_RESTART_STEP_S = 1.0
+
+
+def _slope(points: Sequence[tuple[float, float]]) -> tuple[float, float]:
+    """Least-squares slope b of ``y = a + b x`` through ``points`` ``(x, y)`` (at least two, not
+    all at one x), ``b = sum (x - xm)(y - ym) / sum (x - xm)^2``, and its standard error from the
+    residuals, ``sqrt(sum r^2 / (n - 2) / sum (x - xm)^2)`` (0 for two points)."""
+    n = len(points)
+    xm = sum(p[0] for p in points) / n
+    ym = sum(p[1] for p in points) / n
+    sxx = sum((p[0] - xm) ** 2 for p in points)
+    if not sxx > 0.0:
+        return 0.0, math.inf
+    b = sum((p[0] - xm) * (p[1] - ym) for p in points) / sxx
+    if n <= 2:
+        return b, 0.0
+    rss = sum((p[1] - ym - b * (p[0] - xm)) ** 2 for p in points)
+    return b, math.sqrt(rss / (n - 2) / sxx)
+
+
+class ClockRateCheck:
+    """The rate of one stream's stamps against the receiving node's clock: a sensor clock running
+    fast or slow, found long before its offset reaches ``input.max_stamp_offset``.
+
+    Causes: a driver that stamps ``sample_count * nominal_dt`` while the sensor runs at 99.5 Hz
+    (0.5 % fast), a free-running sensor oscillator, a wrong configured rate. The stamps' dt is
+    then off by that fraction: the heave estimator integrates over the wrong dt (about 1 mm of IMU
+    heave per 1 % on the flume motion), and the live winch places setpoints by their stamps.
+
+    **Estimate.** For each sample the node's clock ``r`` (s) when it is taken and its stamp ``s``
+    (s) give the offset ``y = s - r``. With stamps running at ``1 + e`` times the node's rate,
+    ``y = y0 + e r - delay``: the rate error ``e`` is the slope of ``y`` against ``r``. The delivery
+    delay (DDS jitter of milliseconds, a stall of a loaded machine, a burst) is one-sided: it only
+    lowers ``y``. So the samples are put in bins of at least ``window / 20`` s (1 s) of the
+    node's clock and :data:`RATE_BIN_SAMPLES` (3) samples, and each bin keeps only its
+    least-delayed sample (the largest ``y``): of the 100 samples of a 1 s bin at 100 Hz one sits on
+    the delivery floor (tens of us on shared memory), and a stall or burst shorter than a bin
+    changes nothing. ``e`` is the least-squares slope through the bins of the last ``window`` s of
+    the node's clock: ``e = sum (r_i - rm)(y_i - ym) / sum (r_i - rm)^2``.
+
+    **Precision.** With N bins over T s and a per-bin scatter sigma of the floor, the slope's
+    standard error is ``sigma sqrt(12 / N) / T``: 1 ms over 20 bins of 20 s is 39 ppm. Whatever the
+    scatter, a per-bin error bounded by E moves the slope by at most ``3 E / T``: 0.015 % per ms
+    over 20 s (the default ``window``), 0.075 % for a floor that wanders by 5 ms, which takes a
+    machine loaded for whole seconds. A shorter window is proportionally worse: 4 s, 0.075 % per ms.
+
+    **Verdict.** ERROR when ``|e| > max_error + 3 s_e`` over a window at least 80 % full (and 6
+    bins), ``s_e`` the slope's standard error from the fit's own residuals (a coarse clock, a
+    1 Hz stream with a scattered floor: the fit cannot tell 0.2 %, so it does not claim it), and
+    each half of the window's bins has a slope of the same sign, beyond ``max_error / 2``. A rate
+    error runs through the whole window; a step of the offset (a clock stepped, a driver
+    restarted, a dropout after which the stamps resume elsewhere) lies in one half or between
+    them, and the other half is flat: a step is not a rate and is not reported as one (a step
+    beyond ``input.max_stamp_offset`` is refused as such). The ERROR holds while the window says
+    so: once the stamps agree again it clears, at most half a window later. A node clock that
+    goes back (a recording looped on ``/clock``, a clock stepped back) or a stamp more than
+    :data:`RATE_RESTART_STEP_S` before the previous one (a new time line) starts the estimate
+    again, as does a dropout longer than the window (its bins leave the window).
+
+    **Threshold** (``input.max_clock_rate_error``, default 0.002 = 0.2 %). A sensor's crystal is
+    within 20-100 ppm, and a node clock that NTP slews moves at most 500 ppm (ntpd's limit): the
+    default is 20 times the worst crystal and 4 times the slew, and 2.7 times the worst-case
+    error of the estimate over a 5 ms wander of the delivery floor. Below it the harm is small:
+    0.2 % is 0.2 mm of flume heave and 0.2 % of a setpoint interval. Above it are the faults
+    named above (0.5 % for 99.5 Hz stamped as 100 Hz), which the offset check would find only
+    after ``input.max_stamp_offset / e`` (200 s at 0.5 %, 500 s at 0.2 %). 0 turns it off.
+
+    ``observe(stamp, now)`` costs a few comparisons per sample; the fit runs when a bin closes.
+    """
+
+    def __init__(self, topic: str, max_error: float = DEFAULT_MAX_CLOCK_RATE_ERROR,
+                 window: float = DEFAULT_CLOCK_RATE_WINDOW) -> None:
+        if not (max_error >= 0.0 and math.isfinite(max_error)):
+            raise ValueError(f"{topic}: input.max_clock_rate_error must be >= 0, got {max_error}")
+        if not (window > 0.0 and math.isfinite(window)):
+            raise ValueError(f"{topic}: input.clock_rate_window must be positive s, got {window}")
+        self.topic = topic
+        self.max_error = float(max_error)
+        self.window = float(window)
+        self.bin_width = self.window / RATE_BINS
+        #: The newest estimate (None: the window not full enough yet), its span s and samples.
+        self.rate_error: float | None = None
+        self.span = 0.0
+        self.samples = 0
+        #: The ERROR while the rate is wrong (None: agreeing, or not known yet).
+        self.problem: Health | None = None
+        self.restarts = 0  #: estimates started again (a new time line)
+        self._reset()
+
+    def _reset(self) -> None:
+        self._origin: float | None = None  # node clock at the start of the time line, s
+        self._last_now = -math.inf
+        self._last_stamp = -math.inf
+        self._bins: deque[tuple[float, float, int]] = deque()  # (r - origin, y, samples) per bin
+        self._bin_end = -math.inf  # node clock (from the origin) at which the open bin may close
+        self._bin_x = 0.0
+        self._bin_y = -math.inf  # the open bin's least-delayed sample
+        self._bin_n = 0
+        self.rate_error = None
+        self.span = 0.0
+        self.samples = 0
+        self.problem = None
+
+    def observe(self, stamp: float, now: float | None) -> Health | None:
+        """Take one sample's ``stamp`` (s) and the node's clock ``now`` (s; None: no clock yet);
+        the ERROR while the stamps' rate is wrong, else None."""
+        if self.max_error == 0.0 or now is None or not math.isfinite(stamp):
+            return None
+        if (now < self._last_now - RATE_RESTART_STEP_S
+                or stamp < self._last_stamp - RATE_RESTART_STEP_S):
+            self.restarts += 1
+            self._reset()
+        self._last_now = now
+        self._last_stamp = max(stamp, self._last_stamp)
+        if self._origin is None:
+            self._origin = now
+        x = now - self._origin
+        y = stamp - now
+        if x >= self._bin_end and self._bin_n >= RATE_BIN_SAMPLES:
+            self._close_bin()
+        if self._bin_n == 0:
+            self._bin_end = x + self.bin_width
+        self._bin_n += 1
+        if y > self._bin_y:
+            self._bin_x, self._bin_y = x, y
+        return self.problem
+
+    def _close_bin(self) -> None:
+        bins = self._bins
+        bins.append((self._bin_x, self._bin_y, self._bin_n))
+        self._bin_n, self._bin_y = 0, -math.inf
+        newest = bins[-1][0]
+        while bins and bins[0][0] < newest - self.window:
+            bins.popleft()
+        self.span = newest - bins[0][0]
+        self.samples = sum(b[2] for b in bins)
+        if len(bins) < 6 or self.span < 0.8 * self.window:
+            self.rate_error = None
+            self.problem = None
+            return
+        points = [(b[0], b[1]) for b in bins]
+        e, error = _slope(points)
+        self.rate_error = e
+        mid = 0.5 * (points[0][0] + points[-1][0])
+        first = [p for p in points if p[0] <= mid]
+        second = [p for p in points if p[0] > mid]
+        halves = [_slope(half)[0] if len(half) >= 2 else 0.0 for half in (first, second)]
+        wrong = (abs(e) > self.max_error + 3.0 * error
+                 and all(h * e > 0.0 and abs(h) > 0.5 * self.max_error for h in halves))
+        self.problem = self._report(e) if wrong else None
+
+    def _report(self, e: float) -> Health:
+        side = "fast" if e > 0 else "slow"
+        return Health(
+            health_name(self.topic), Level.ERROR,
+            f"{self.topic}: header.stamp runs {abs(e) * 100:.2f} % {side} against the node's clock "
+            f"over the last {self.span:.0f} s ({self.samples} samples; tolerance "
+            f"input.max_clock_rate_error = {self.max_error:g}): a sensor clock at the wrong rate, or "
+            "a driver stamping its sample count at a wrong nominal rate? samples dropped until the "
+            "stamps agree again",
+            {"topic": self.topic, "field": "header.stamp", "value": f"{e:.6g}",
+             "rate_error": f"{e:.6g}", "window_s": f"{self.span:.6g}",
+             "tolerance": f"{self.max_error:g}"})

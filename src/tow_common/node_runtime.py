@@ -24,6 +24,9 @@ from typing import Any, ClassVar
 
 from tow_common.health import Health, Level
 from tow_common.input_guard import (
+    DEFAULT_CLOCK_RATE_WINDOW,
+    DEFAULT_MAX_CLOCK_RATE_ERROR,
+    ClockRateCheck,
     FrozenWatch,
     InputCounter,
     check_stamp_offset,
@@ -131,21 +134,38 @@ def frozen_watch(node: Node, params: Mapping[str, Any], topic: str) -> FrozenWat
     return FrozenWatch(topic, 0.0 if node.get_parameter("use_sim_time").value else timeout)
 
 
+def clock_rate_limits(params: Mapping[str, Any]) -> tuple[float, float]:
+    """``(input.max_clock_rate_error, input.clock_rate_window s)`` of a node's input streams
+    (:class:`tow_common.input_guard.ClockRateCheck`; an error of 0 turns the check off)."""
+    return (get_float(params, "input.max_clock_rate_error", DEFAULT_MAX_CLOCK_RATE_ERROR,
+                      non_negative=True),
+            get_float(params, "input.clock_rate_window", DEFAULT_CLOCK_RATE_WINDOW, positive=True))
+
+
 class StampCheck:
-    """:func:`tow_common.input_guard.check_stamp_offset` against the node's clock.
+    """:func:`tow_common.input_guard.check_stamp_offset` and, per topic, a
+    :class:`tow_common.input_guard.ClockRateCheck` against the node's clock.
 
     On wall time the clock is the system clock (what ``get_clock()`` reads without
     ``use_sim_time``, read here without the rclpy call). In simulated time it is the node's
     ``/clock``; there the check is skipped until that clock has started (it reads 0 before the
     first ``/clock``). In a lockstep graph a node's inputs are stamped with the current step or the
     next one (``/tow/angle(t_k)`` precedes ``/clock t_k``), so the offset stays within one
-    ``sim.step_period``, far inside any tolerance.
+    ``sim.step_period``, far inside any tolerance; and both run at the rate of ``/clock``.
+
+    The rate check sees every sample, the far ones too (so it knows when the stamps agree
+    again); a sample is refused for its offset first, else for its stream's rate while that is
+    wrong: the same ERROR path, so the node's consumer holds on a stale input the same way.
+    ``rate`` ``(input.max_clock_rate_error, input.clock_rate_window s)``; None: the defaults.
     """
 
-    def __init__(self, node: Node, tolerance: float) -> None:
+    def __init__(self, node: Node, tolerance: float, rate: tuple[float, float] | None = None) -> None:
         self.node = node
         self.tolerance = float(tolerance)
         self.sim_time = bool(node.get_parameter("use_sim_time").value)
+        self.rate_limits = rate or (DEFAULT_MAX_CLOCK_RATE_ERROR, DEFAULT_CLOCK_RATE_WINDOW)
+        #: The rate check of each topic seen.
+        self.rates: dict[str, ClockRateCheck] = {}
 
     def now(self) -> float | None:
         """The node clock, s (None: a simulated clock that has not started)."""
@@ -155,8 +175,15 @@ class StampCheck:
         return ns * 1e-9 if ns > 0 else None
 
     def check(self, topic: str, stamp: float) -> Health | None:
-        """ERROR naming topic and offset if ``stamp`` (s) is too far from the clock, else None."""
-        return check_stamp_offset(topic, stamp, self.now(), self.tolerance)
+        """ERROR naming topic and offset if ``stamp`` (s) is too far from the clock, or naming
+        topic and rate error while the topic's stamps run at the wrong rate; else None."""
+        now = self.now()
+        rate = self.rates.get(topic)
+        if rate is None:
+            rate = self.rates[topic] = ClockRateCheck(topic, *self.rate_limits)
+        wrong_rate = rate.observe(stamp, now)
+        far = check_stamp_offset(topic, stamp, now, self.tolerance)
+        return far if far is not None else wrong_rate
 
 
 def guarded_callback(node: Node, what: str, callback: Callable[..., Any], *,

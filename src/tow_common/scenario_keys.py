@@ -184,6 +184,13 @@ _SPECS: list[KeySpec] = [
     _k("input.max_stamp_offset", "float", "s", 1.0, "largest accepted offset of an input stamp "
        "from the node's clock (wall time; simulated time: the /clock once started), ahead or behind",
        role=NODE, **_POS),
+    _k("input.max_clock_rate_error", "float", "", 0.002, "largest accepted rate error of an input's "
+       "stamps against the node's clock (a fraction: 0.002 = 0.2 %), fitted over "
+       "input.clock_rate_window; beyond it the stream is refused (ERROR) until they agree; 0 = off",
+       role=NODE, high=1.0, **_NONNEG),
+    _k("input.clock_rate_window", "float", "s", 20.0, "sliding window of node-clock time over which "
+       "an input's stamp rate is fitted (a delivery floor that wanders by E s moves the fit by at "
+       "most 3 E / window)", role=NODE, **_POS),
     _k("input.max_rate", "float", "Hz", 1000.0, "an input stream faster than this (over a period or "
        "in a 0.1 s burst) is reported WARN", role=NODE, **_POS),
     _k("input.frozen_timeout", "float", "s", 2.0, "a live sensor stream (/ship/pose, /ship/imu, /tow/angle) "

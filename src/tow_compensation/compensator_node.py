@@ -53,6 +53,7 @@ from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
     StampCheck,
+    clock_rate_limits,
     deserialize_fallback,
     diagnostic_array,
     frozen_watch,
@@ -128,7 +129,7 @@ class CompensatorNode(Node):
         self.pub_setpoint = self.create_publisher(JointState, SETPOINT_TOPIC, STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         max_stamp_offset, max_rate = input_limits(params)
-        self.stamps = StampCheck(self, max_stamp_offset)
+        self.stamps = StampCheck(self, max_stamp_offset, clock_rate_limits(params))
         live = not self.sim_time
         self.inputs: list[InputStream] = []
         # Whichever of the angle and the displacement of step t_k is served first, the

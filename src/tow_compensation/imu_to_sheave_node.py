@@ -41,6 +41,7 @@ from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
     StampCheck,
+    clock_rate_limits,
     deserialize_fallback,
     diagnostic_array,
     frozen_watch,
@@ -77,7 +78,7 @@ class ImuToSheaveNode(Node):
         max_stamp_offset, max_rate = input_limits(params)
         sim_time = bool(self.get_parameter("use_sim_time").value)
         self.frozen = frozen_watch(self, params, cfg.topic)
-        self.stamps = StampCheck(self, max_stamp_offset)
+        self.stamps = StampCheck(self, max_stamp_offset, clock_rate_limits(params))
         self.pub_disp = self.create_publisher(Vector3Stamped, "/sheave/displacement", STREAM_QOS)
         self.pub_vel = self.create_publisher(Vector3Stamped, "/sheave/velocity", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)

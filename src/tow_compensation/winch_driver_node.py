@@ -47,6 +47,7 @@ from tow_common.node_runtime import (
     STREAM_QOS,
     InputStream,
     StampCheck,
+    clock_rate_limits,
     diagnostic_array,
     frozen_watch,
     guarded_callback,
@@ -115,7 +116,7 @@ class WinchDriverNode(Node):
         self.pub_state = self.create_publisher(JointState, "/winch/state", STREAM_QOS)
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         max_stamp_offset, max_rate = input_limits(params)
-        self.stamps = StampCheck(self, max_stamp_offset)
+        self.stamps = StampCheck(self, max_stamp_offset, clock_rate_limits(params))
         self.stamp_health: Health | None = None  # the last stamp rejection, until a good sample
         # a load cell frozen to the last bit, or reading below 0 N (live only: the simulated
         # tension is exact), is not taken: the feed-forward's tension then ages past

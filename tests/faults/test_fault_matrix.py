@@ -151,6 +151,46 @@ def test_duplicated_and_backward_stamps_are_dropped(mru: ShipScript, kind: str) 
         assert_alive(procs)
 
 
+def test_a_sensor_clock_running_fast_is_refused_the_winch_holds_then_tracks_again(
+        mru: ShipScript) -> None:
+    """The MRU's stamps run 5 % fast (a driver stamping its sample count at a wrong nominal
+    rate), then at the right rate again from where they were. On a 3 s input.clock_rate_window
+    (the default is 20 s; the same check): ERROR naming the topic, the rate and the key within the
+    window, the samples refused while the stamps are still well inside input.max_stamp_offset, the
+    compensator holds on a stale displacement; once the stamps agree, OK and tracking again."""
+    with live_graph("input.clock_rate_window:=3.0") as procs:
+        start(mru, procs)
+        t0 = mru.now()
+        fixed: dict[str, float] = {}
+
+        def fast(t: float, s: Sample) -> Sample:
+            s.stamp_ns += round(0.05 * (t - t0) * 1e9)
+            return s
+
+        def agreeing(t: float, s: Sample) -> Sample:
+            s.stamp_ns += round(fixed.setdefault("offset", 0.05 * (t - t0)) * 1e9)
+            return s
+
+        t_fix = mru.play(5.5, fast)
+        mru.play(5.0, agreeing)
+        rec = mru.record
+        named = [(a, m) for a, n, lv, m in rec.statuses if lv == ERROR and "/ship/pose: header.stamp "
+                 "runs 5.0" in m and "% fast against the node's clock" in m
+                 and "input.max_clock_rate_error" in m]
+        assert named, f"the fast clock was not flagged: {rec.messages()[-5:]}"
+        t_err = named[0][0]
+        assert t_err < t0 + 3.0 + 1.0, f"flagged late, {t_err - t0:.2f} s after the clock went fast"
+        assert not rec.messages(text="input.max_stamp_offset"), "refused for its offset, not its rate"
+        held = [sp for sp in rec.setpoints if t_err + 1.2 < sp[0] < t_fix]
+        assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "the winch was not held"
+        assert len({p for _, _, p, _ in held[-5:]}) == 1, "the held payout moved"
+        cleared = [a for a in (t_fix + 0.1 * k for k in range(50)) if rec.all_ok(a)]
+        assert cleared and cleared[0] < t_fix + 3.0, f"not OK again after the fix: {rec.levels_at(mru.now())}"
+        moving = [sp for sp in rec.setpoints if sp[0] > cleared[0] and sp[3] != 0.0]
+        assert len(moving) > 100, "not tracking again once the stamps agree"
+        assert_alive(procs)
+
+
 # --- bad values -----------------------------------------------------------------------------
 
 
