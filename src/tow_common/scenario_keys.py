@@ -212,8 +212,9 @@ _SPECS: list[KeySpec] = [
     _k("heave.max_cutoff_period", "float", "s", 200.0, "longest cut-off period of the filter bank "
        "(>= heave.min_cutoff_period)", low=1.0),
     _k("heave.period_time_constant", "float", "s", 120.0, "averaging time of the mean period", **_POS),
-    _k("heave.max_gap", "float", "s", 0.1, "longest stamp gap the filter steps over; a longer one "
-       "restarts it and re-enters the warm-up", **_POS),
+    _k("heave.max_gap", "float", "s", 0.1, "longest stamp gap the filter steps over (raised to 2.5 of "
+       "the IMU's own steps for a 10-25 Hz IMU; a slower one is refused until this is set for it); "
+       "a longer one restarts it and re-enters the warm-up", **_POS),
     _k("heave.max_dropout", "float", "s", 30.0, "longest dropout from a settled estimate that is "
        "re-acquired from new data (heave.reacquire_periods mean periods); a longer one restarts the "
        "filter and re-enters the warm-up; 0: always the warm-up", **_NONNEG),

@@ -106,6 +106,23 @@ the gap. Before the estimate was ``ok`` (and for a gap longer than ``heave.max_d
 filter restarts from rest and re-enters ``settling`` (keeping ``g``, ``b`` and the measured
 period); a dropout while ``measuring`` restarts the window.
 
+Slow IMUs. The filter is discretised exactly for each step on the piecewise-linear acceleration
+between samples; what a slow IMU loses is that interpolation: about ``(2 pi / N)^2 / 12`` of
+the amplitude for N samples per wave period, and the phase with it. Measured (a sinusoidal
+heave, fixed cut-off 10 wave periods, whose own in-band error is 0.97 % at 100 Hz; largest error
+in % of the amplitude): a 2 s wave 0.97 / 1.50 / 6.1 / 38 % at 100 / 10 / 5 / 2 Hz; 5 s: 0.97 /
+0.89 / 1.08 / 6.1 %; 8 s: 0.98 / 0.93 / 0.88 / 2.3 %; 15 s: 0.98 / 0.96 / 0.93 / 0.92 %. So the
+filter needs about 20 samples per wave period (:data:`SAMPLES_PER_PERIOD`): 10 Hz for the
+flume's 2 s, 5 Hz for a ship's 5-15 s (an MRU's 5 % with room). The gap limit is
+``max(heave.max_gap, 2.5 m)``, ``m`` the stream's own step (the median of its last 5 steps, from
+the third on), for ``m`` up to 0.11 s: a 10-25 Hz IMU is taken as it is, and a dropout is still
+two missing samples in a row (0.25 s at 10 Hz); at 25 Hz and above (the shipped 100 Hz) ``2.5 m``
+is below 0.1 s and nothing changes. A slower stream is refused from its third step, ERROR
+``steps of 0.2 s (5 Hz) exceed heave.max_gap 0.1 s, so every step is a dropout; the heave filter
+needs 20 samples per wave period ...: for waves of 4 s or longer set heave.max_gap: 0.5``: only
+the user knows whether the waves are long enough for the rate, and says so with the key (the
+limit is then ``max(heave.max_gap, 2.5 m)`` for any ``m``).
+
 Re-acquisition (``reacquiring``: from ``ok``, a gap up to ``heave.max_dropout``). Gravity and bias
 are still known, so only the motion state is lost, and restarting the filter from rest would cost
 the whole settling time (532 s by default) for the unknown initial velocity alone. Instead the
@@ -145,6 +162,7 @@ from __future__ import annotations
 
 import bisect
 import math
+from collections import deque
 from dataclasses import dataclass, field, replace
 from functools import lru_cache
 from math import comb
@@ -186,6 +204,20 @@ TAYLOR_MAX_NORM = 0.01
 
 #: Shortest re-acquisition window, s (a fit needs some samples whatever the period).
 MIN_REACQUIRE_TIME = 2.0
+
+#: The IMU's own step (s) is the median of its last :data:`RATE_STEPS` steps (dropouts among
+#: them), once it has at least :data:`RATE_MIN_STEPS`; see "Slow IMUs" in the module docstring.
+RATE_STEPS = 5
+RATE_MIN_STEPS = 3
+#: A stream slower than 25 Hz steps over up to this many of its own steps (a dropout is then
+#: two samples missing in a row, as 0.1 s is at 30 Hz).
+GAP_STEPS = 2.5
+#: Samples per wave period the filter needs ("Slow IMUs": 1.5 % of the heave at 20, 6 % at 10).
+SAMPLES_PER_PERIOD = 20
+#: Longest own step (s) that raises the gap limit by itself: 10 Hz (and 10 % of stamp jitter),
+#: 20 samples per period of the shortest shipped wave (the flume's 2 s); a slower stream is
+#: refused (ERROR) until ``heave.max_gap`` is set for it (module docstring).
+MAX_RATE_STEP = 0.11
 
 MEASURING, SETTLING, OK = "measuring", "settling", "ok"  #: :attr:`HeaveEstimator.state` values
 REACQUIRING = "reacquiring"  #: :attr:`HeaveEstimator.state` after a dropout from ``ok``
@@ -859,6 +891,7 @@ class HeaveEstimator:
             AdaptiveIntegrator(cfg) if cfg.adaptive else DriftFreeIntegrator(cfg)
         )
         self.max_gap = cfg.max_gap if max_gap is None else max_gap
+        self._steps: deque[float] = deque(maxlen=RATE_STEPS)  # the stream's latest steps, s
         self.settle_time = default_settle_time(cfg) if cfg.settle_time is None else cfg.settle_time
         self.frame = frame
         self.window = GravityWindow(cfg.gravity_window)
@@ -903,6 +936,7 @@ class HeaveEstimator:
         cfg = self.config
         self.filter.reset()
         self.window.reset()
+        self._steps.clear()
         self._t: float | None = None
         self.gravity = math.nan if cfg.gravity is None else cfg.gravity  #: m/s^2 in use
         self.bias: tuple[float, float, float] = (0.0, 0.0, 0.0)  #: m/s^2, IMU axes
@@ -954,9 +988,14 @@ class HeaveEstimator:
         dt = 0.0
         if self._t is not None:
             dt = t - self._t
-            if not 0.0 < dt <= self.max_gap + STAMP_TOLERANCE_S:
+            self._steps.append(dt)
+            if not 0.0 < dt <= self.max_gap + STAMP_TOLERANCE_S and not (
+                    dt > 0.0 and dt <= self.gap_limit + STAMP_TOLERANCE_S):
                 self._dropout(dt)
                 dt = 0.0
+            elif self.fault_kind == "rate":  # the stream is fast enough again
+                self.fault, self.fault_kind = None, None
+                self._epoch += 1
         self._t = t
         if self._fresh:  # the filter (re)starts at this sample: nothing to integrate yet
             dt, self._fresh = 0.0, False
@@ -1023,11 +1062,42 @@ class HeaveEstimator:
         self._window_open = True
         self._epoch += 1
 
+    @property
+    def own_step(self) -> float | None:
+        """The stream's own step, s: the median of its last :data:`RATE_STEPS` steps (None before
+        :data:`RATE_MIN_STEPS`)."""
+        if len(self._steps) < RATE_MIN_STEPS:
+            return None
+        return sorted(self._steps)[len(self._steps) // 2]
+
+    @property
+    def gap_limit(self) -> float:
+        """The longest step stepped over, s: ``max(heave.max_gap, 2.5 own_step)`` for an own step
+        of at most 0.11 s (10 Hz) or of at most ``heave.max_gap``, else ``heave.max_gap`` ("Slow
+        IMUs")."""
+        if not self._steps or max(self._steps) <= self.max_gap:  # (the usual case: nothing to do)
+            return self.max_gap
+        m = self.own_step
+        if m is None or not 0.0 < m <= max(MAX_RATE_STEP, self.max_gap + STAMP_TOLERANCE_S):
+            return self.max_gap
+        return max(self.max_gap, GAP_STEPS * m)
+
     def _dropout(self, dt: float) -> None:
-        """A step of ``dt`` s that is not in ``(0, max_gap]``: re-acquisition (from ``ok``, at most
-        ``max_dropout``) or a restart; nothing is interpolated."""
+        """A step of ``dt`` s that is not in ``(0, gap_limit]``: re-acquisition (from ``ok``, at
+        most ``max_dropout``) or a restart; nothing is interpolated. A stream whose own step is
+        longer than the limit is refused as too slow (ERROR, fault ``rate``)."""
+        m = self.own_step
+        if dt > 0.0 and m is not None and m > self.gap_limit + STAMP_TOLERANCE_S:
+            if self.fault_kind != "rate":
+                self.faults += 1
+            self.fault, self.fault_kind = (
+                f"steps of {m:.3g} s ({1.0 / m:.3g} Hz) exceed heave.max_gap "
+                f"{self.max_gap:g} s, so every step is a dropout; the heave filter needs "
+                f"{SAMPLES_PER_PERIOD} samples per wave period (1.5 % of the heave; 6 % at 10): for "
+                f"waves of {SAMPLES_PER_PERIOD * m:.3g} s or longer set heave.max_gap: "
+                f"{GAP_STEPS * m:.3g}"), "rate"
         if dt > 0.0:
-            reason = f"after a {dt:.3g} s dropout (heave.max_gap {self.max_gap:g} s)"
+            reason = f"after a {dt:.3g} s dropout (heave.max_gap {self.gap_limit:g} s)"
         else:
             reason = f"after the stamps went back {-dt:.3g} s"
         self._interrupt(reason, reacquire=self.state == OK and 0.0 < dt <= self.config.max_dropout)

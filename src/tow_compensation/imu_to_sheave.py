@@ -401,7 +401,7 @@ class ImuToSheave:
         if stamp_problem or self._last is None:
             return None, bad
         if self.config.input == "imu" and not (
-            self._heave.ready and float(stamp) - self._last.stamp <= self._heave.max_gap
+            self._heave.ready and float(stamp) - self._last.stamp <= self._heave.gap_limit
         ):  # the heave estimate is not trustworthy any more: nothing to hold
             self._last = None
             return None, bad

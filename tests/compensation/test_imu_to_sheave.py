@@ -665,3 +665,62 @@ def test_an_imu_heading_far_from_the_seakeeping_axis_is_refused() -> None:
                  **NO_WARM_UP)
     out, bad = core.on_imu(0.0, [0, 0, 0, 1], [0.0, 0.0, 0.0], [0.0, 0.0, -9.81])
     assert not bad
+
+
+def _largest_error(rate: float, period: float, **extra: object) -> tuple[ImuToSheave, float, list]:
+    """A flume-scale 4 cm heave of ``period`` s at ``rate`` Hz, 20 s of OK estimate after the
+    warm-up, then a 0.4 s gap and 30 s more: the core, its largest error while OK before the gap
+    (m), and the per-sample answers after it."""
+    core = _core(input="imu", **{**FLUME, **extra})
+    t_ok = 20.0 + core.heave.settle_time
+    gap = (t_ok + 20.0, 0.4)
+    t, est, true, problems = _heave_run(core, 0.04, period, rate, gap[0] + gap[1] + 30.0, gap=gap)
+    ok = ~np.isnan(est) & (t < gap[0])
+    assert ok.sum() > 10 * rate, f"{rate} Hz: no estimate after the warm-up"
+    after = [p for ti, p in zip(t, problems, strict=True) if ti >= gap[0] + gap[1]]
+    return core, float(np.max(np.abs(est - true)[ok])), after
+
+
+def test_a_ten_hertz_imu_is_taken_within_its_stated_accuracy_and_its_dropouts_are_seen() -> None:
+    # heave.max_gap is 0.1 s: a 10 Hz IMU whose steps jitter past it restarted at every one. The
+    # limit is 2.5 of the stream's own steps (0.25 s): the flume's 2 s wave, 20 samples a period,
+    # within 1 % of the heave of the 100 Hz run (seen: 0.96 mm against 0.64 mm of 40); a real
+    # dropout (0.5 s step) is still re-acquired as one
+    _, err_100, _ = _largest_error(100.0, 2.0)
+    core, err_10, after = _largest_error(10.0, 2.0)
+    assert core.heave.gap_limit == pytest.approx(0.25)
+    assert err_10 < err_100 + 0.01 * 0.04, (err_10, err_100)
+    assert "0.5 s dropout (heave.max_gap 0.25 s)" in after[0][0].message
+    assert core.heave.reacquisitions == 1 and core.heave.restarts == 0
+
+
+def test_a_five_hertz_imu_is_refused_in_one_line_naming_heave_max_gap_then_taken_once_set() -> None:
+    # 5 Hz: 10 samples per 2 s wave, 6 % of the heave off; refused at its third step, with the
+    # line that says what to set; with heave.max_gap 0.5 (the user's waves are 5 s: 25 samples a
+    # period) it warms up within 0.5 % of the heave of a 100 Hz IMU, and still sees a dropout
+    core = _core(input="imu", **FLUME)
+    q, w0, f = [0, 0, 0, 1], [0, 0, 0], [0, 0, G]
+    answers = [core.on_imu(0.2 * k, q, w0, f) for k in range(4)]
+    assert all(out is None for out, _ in answers)
+    status = core.poll(0.6)[0]
+    assert status.level == Level.ERROR and status.values["fault"] == "rate"
+    assert status.message.startswith(
+        "/ship/imu: steps of 0.2 s (5 Hz) exceed heave.max_gap 0.1 s, so every step is a dropout; "
+        "the heave filter needs 20 samples per wave period (1.5 % of the heave; 6 % at 10): for "
+        "waves of 4 s or longer set heave.max_gap: 0.5;"), status.message
+    assert answers[2][1][0].level == Level.WARN and answers[3][1][0].level == Level.ERROR  # (3rd step)
+    cutoff = {"heave.cutoff_period": 50.0}
+    _, err_100, _ = _largest_error(100.0, 5.0, **cutoff)
+    core, err_5, after = _largest_error(5.0, 5.0, **cutoff, **{"heave.max_gap": 0.5})
+    assert err_5 < err_100 + 0.005 * 0.04, (err_5, err_100)
+    assert "0.6 s dropout (heave.max_gap 0.5 s)" in after[0][0].message
+    assert core.heave.reacquisitions == 1 and core.heave.restarts == 0 and core.heave.faults == 0
+
+
+def test_at_100_hz_the_gap_limit_is_heave_max_gap() -> None:
+    core = _core(input="imu", **NO_WARM_UP, **{"heave.max_dropout": 0.0})
+    for k in range(10):
+        core.on_imu(0.01 * k, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
+    assert core.heave.gap_limit == 0.1
+    core.on_imu(0.09 + 0.15, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
+    assert core.heave.restarts == 1 and core.heave.gap_limit == 0.1
