@@ -1080,7 +1080,8 @@ class HeaveEstimator:
         m = self.own_step
         if m is None or not 0.0 < m <= max(MAX_RATE_STEP, self.max_gap + STAMP_TOLERANCE_S):
             return self.max_gap
-        return max(self.max_gap, GAP_STEPS * m)
+        raised = GAP_STEPS * m
+        return raised if raised > self.max_gap + STAMP_TOLERANCE_S else self.max_gap
 
     def _dropout(self, dt: float) -> None:
         """A step of ``dt`` s that is not in ``(0, gap_limit]``: re-acquisition (from ``ok``, at
@@ -1097,7 +1098,9 @@ class HeaveEstimator:
                 f"waves of {SAMPLES_PER_PERIOD * m:.3g} s or longer set heave.max_gap: "
                 f"{GAP_STEPS * m:.3g}"), "rate"
         if dt > 0.0:
-            reason = f"after a {dt:.3g} s dropout (heave.max_gap {self.gap_limit:g} s)"
+            limit = self.gap_limit
+            raised = f", raised to 2.5 steps of the IMU: {limit:.3g} s" if limit > self.max_gap else ""
+            reason = f"after a {dt:.3g} s dropout (heave.max_gap {self.max_gap:g} s{raised})"
         else:
             reason = f"after the stamps went back {-dt:.3g} s"
         self._interrupt(reason, reacquire=self.state == OK and 0.0 < dt <= self.config.max_dropout)

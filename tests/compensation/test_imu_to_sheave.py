@@ -690,7 +690,8 @@ def test_a_ten_hertz_imu_is_taken_within_its_stated_accuracy_and_its_dropouts_ar
     core, err_10, after = _largest_error(10.0, 2.0)
     assert core.heave.gap_limit == pytest.approx(0.25)
     assert err_10 < err_100 + 0.01 * 0.04, (err_10, err_100)
-    assert "0.5 s dropout (heave.max_gap 0.25 s)" in after[0][0].message
+    assert ("0.5 s dropout (heave.max_gap 0.1 s, raised to 2.5 steps of the IMU: 0.25 s)"
+            in after[0][0].message)
     assert core.heave.reacquisitions == 1 and core.heave.restarts == 0
 
 
