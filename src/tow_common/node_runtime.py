@@ -153,17 +153,25 @@ class StampCheck:
     next one (``/tow/angle(t_k)`` precedes ``/clock t_k``), so the offset stays within one
     ``sim.step_period``, far inside any tolerance; and both run at the rate of ``/clock``.
 
-    The rate check sees every sample, the far ones too (so it knows when the stamps agree
-    again); a sample is refused for its offset first, else for its stream's rate while that is
-    wrong: the same ERROR path, so the node's consumer holds on a stale input the same way.
+    The rate check (live only) sees every sample, the far ones too (so it knows when the stamps
+    agree again); a sample is refused for its offset first, else for its stream's rate while that
+    is wrong: the same ERROR path, so the node's consumer holds on a stale input the same way.
     ``rate`` ``(input.max_clock_rate_error, input.clock_rate_window s)``; None: the defaults.
+    On simulated time the rate check is off. In lockstep the stamps come from the clock's own
+    source, so there is nothing to measure; and a free-running replay (``tow bag play`` publishing
+    ``/clock``) advances the clock at its own pace whatever the node does, so the node's
+    processing lag reads as rate: at ``--rate`` 10 and above a node a few tens of ms of wall time
+    behind is seconds of ``/clock`` behind, and a backlog that grows for a while read as "68 %
+    slow" (seen in a test that replayed 100 times faster than real time). So a recorded sensor
+    clock's rate is not checked on replay (``--restamp-now`` replaces its stamps with wall time).
     """
 
     def __init__(self, node: Node, tolerance: float, rate: tuple[float, float] | None = None) -> None:
         self.node = node
         self.tolerance = float(tolerance)
         self.sim_time = bool(node.get_parameter("use_sim_time").value)
-        self.rate_limits = rate or (DEFAULT_MAX_CLOCK_RATE_ERROR, DEFAULT_CLOCK_RATE_WINDOW)
+        max_error, window = rate or (DEFAULT_MAX_CLOCK_RATE_ERROR, DEFAULT_CLOCK_RATE_WINDOW)
+        self.rate_limits = (0.0 if self.sim_time else max_error, window)
         #: The rate check of each topic seen.
         self.rates: dict[str, ClockRateCheck] = {}
 

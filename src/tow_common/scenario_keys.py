@@ -186,7 +186,8 @@ _SPECS: list[KeySpec] = [
        role=NODE, **_POS),
     _k("input.max_clock_rate_error", "float", "", 0.002, "largest accepted rate error of an input's "
        "stamps against the node's clock (a fraction: 0.002 = 0.2 %), fitted over "
-       "input.clock_rate_window; beyond it the stream is refused (ERROR) until they agree; 0 = off",
+       "input.clock_rate_window; beyond it the stream is refused (ERROR) until they agree; 0 = off; "
+       "not on simulated time",
        role=NODE, high=1.0, **_NONNEG),
     _k("input.clock_rate_window", "float", "s", 20.0, "sliding window of node-clock time over which "
        "an input's stamp rate is fitted (a delivery floor that wanders by E s moves the fit by at "

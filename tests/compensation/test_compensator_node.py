@@ -347,3 +347,45 @@ def test_sim_time_node_follows_a_recording_played_again_from_its_start(sim_time_
         assert sim_time_node.poll() is None
     finally:
         h.close()
+
+
+def test_sim_time_replay_fast_looped_and_with_a_fast_sensor_clock_raises_no_clock_rate_error(ros_domain):
+    """A recording replayed on /clock as fast as it goes (``tow bag play --rate`` N, bursts of 10
+    samples a spin: about 100 times real time), 25 s of simulated time at 20 Hz, then looped (clock
+    and stamps 25 s back) for 25 s, then 25 s with stamps 2 % fast: the clock-rate check is off on
+    simulated time (``node_runtime.StampCheck``). Before it was, this replay read as "68 % slow":
+    the node's processing lag behind a /clock that does not wait for it. Setpoints flow throughout."""
+    from rosgraph_msgs.msg import Clock
+
+    with tow_node("simplified_sheave", "scenario:=preliminary", "use_sim_time:=true") as proc:
+        h = Harness()
+        try:
+            pub_clock = h.node.create_publisher(Clock, "/clock", 10)
+            assert h.spin_until(
+                lambda: (h.pub_disp.get_subscription_count() > 0 and pub_clock.get_subscription_count() > 0
+                         and h.node.count_publishers("/winch/setpoint") > 0), timeout=30.0,
+            ), f"node did not come up: {proc.poll()}"
+            h.spin_until(lambda: False, 0.3)
+
+            def play(t0: float, n: int, rate_error: float = 0.0) -> float:
+                for k in range(n):
+                    t = t0 + 0.05 * k
+                    msg = Clock()
+                    msg.clock = seconds_to_stamp(t)
+                    pub_clock.publish(msg)
+                    stamp = t0 + 0.05 * k * (1.0 + rate_error)
+                    h.vector(h.pub_vel, stamp, (0.0, 0.0, 0.1))
+                    h.vector(h.pub_disp, stamp, (0.0, 0.0, 0.001 * (k % 50)))
+                    if k % 10 == 9:
+                        h.executor.spin_once(timeout_sec=0.005)
+                return stamp
+
+            play(100.0, 500)
+            play(75.0, 500)  # the loop: 25 s back
+            last = play(100.0, 500, rate_error=0.02)
+            assert h.spin_until(lambda: h.has_setpoint(last), 20.0), "the replay's setpoints did not come"
+            assert not h.diag_has("against the node's clock"), [
+                d for d in h.diagnostics if "against the node's clock" in d][:2]
+            assert proc.poll() is None
+        finally:
+            h.close()
