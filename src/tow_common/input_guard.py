@@ -622,10 +622,11 @@ class ClockRateCheck:
     restarted, a dropout after which the stamps resume elsewhere) lies in one half or between
     them, and the other half is flat: a step is not a rate and is not reported as one (a step
     beyond ``input.max_stamp_offset`` is refused as such). The ERROR holds while the window says
-    so: once the stamps agree again it clears, at most half a window later. A node clock that
-    goes back (a recording looped on ``/clock``, a clock stepped back) or a stamp more than
-    :data:`RATE_RESTART_STEP_S` before the previous one (a new time line) starts the estimate
-    again, as does a dropout longer than the window (its bins leave the window).
+    so: once the stamps agree again it clears about half a window later (when the newer half is
+    flat; 1.9 s on a 3 s window in the live test). A node clock that goes back, or a stamp
+    before the newest, by more than :data:`RATE_RESTART_STEP_S` (a new time line: a clock stepped
+    back, a looped recording, a restarted driver) starts the estimate again; a dropout longer
+    than the window empties it (its bins leave the window).
 
     **Threshold** (``input.max_clock_rate_error``, default 0.002 = 0.2 %). A sensor's crystal is
     within 20-100 ppm, and a node clock that NTP slews moves at most 500 ppm (ntpd's limit): the

@@ -172,7 +172,7 @@ def test_a_sensor_clock_running_fast_is_refused_the_winch_holds_then_tracks_agai
             return s
 
         t_fix = mru.play(5.5, fast)
-        mru.play(5.0, agreeing)
+        mru.play(7.0, agreeing)
         rec = mru.record
         named = [(a, m) for a, n, lv, m in rec.statuses if lv == ERROR and "/ship/pose: header.stamp "
                  "runs 5.0" in m and "% fast against the node's clock" in m
@@ -184,8 +184,10 @@ def test_a_sensor_clock_running_fast_is_refused_the_winch_holds_then_tracks_agai
         held = [sp for sp in rec.setpoints if t_err + 1.2 < sp[0] < t_fix]
         assert held and max(abs(r) for *_, r in held[-5:]) < 1e-9, "the winch was not held"
         assert len({p for _, _, p, _ in held[-5:]}) == 1, "the held payout moved"
-        cleared = [a for a in (t_fix + 0.1 * k for k in range(50)) if rec.all_ok(a)]
-        assert cleared and cleared[0] < t_fix + 3.0, f"not OK again after the fix: {rec.levels_at(mru.now())}"
+        # OK again: the newer half of the window flat (1.5 s), then the compensator's resume ramp
+        # (seen 1.9 s alone, 3.5 s with the whole matrix running on a loaded 2-core machine)
+        cleared = [a for a in (t_fix + 0.1 * k for k in range(60)) if rec.all_ok(a)]
+        assert cleared and cleared[0] < t_fix + 5.0, f"not OK again after the fix: {rec.levels_at(mru.now())}"
         moving = [sp for sp in rec.setpoints if sp[0] > cleared[0] and sp[3] != 0.0]
         assert len(moving) > 100, "not tracking again once the stamps agree"
         assert_alive(procs)
