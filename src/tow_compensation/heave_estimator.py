@@ -1094,8 +1094,8 @@ class HeaveEstimator:
             self.fault, self.fault_kind = (
                 f"steps of {m:.3g} s ({1.0 / m:.3g} Hz) exceed heave.max_gap "
                 f"{self.max_gap:g} s, so every step is a dropout; the heave filter needs "
-                f"{SAMPLES_PER_PERIOD} samples per wave period (1.5 % of the heave; 6 % at 10): for "
-                f"waves of {SAMPLES_PER_PERIOD * m:.3g} s or longer set heave.max_gap: "
+                f"{SAMPLES_PER_PERIOD} samples per wave period (its error: 1.5 % of the heave at 20, "
+                f"6 % at 10): for waves of {SAMPLES_PER_PERIOD * m:.3g} s or longer set heave.max_gap: "
                 f"{GAP_STEPS * m:.3g}"), "rate"
         if dt > 0.0:
             limit = self.gap_limit

@@ -707,8 +707,8 @@ def test_a_five_hertz_imu_is_refused_in_one_line_naming_heave_max_gap_then_taken
     assert status.level == Level.ERROR and status.values["fault"] == "rate"
     assert status.message.startswith(
         "/ship/imu: steps of 0.2 s (5 Hz) exceed heave.max_gap 0.1 s, so every step is a dropout; "
-        "the heave filter needs 20 samples per wave period (1.5 % of the heave; 6 % at 10): for "
-        "waves of 4 s or longer set heave.max_gap: 0.5;"), status.message
+        "the heave filter needs 20 samples per wave period (its error: 1.5 % of the heave at 20, 6 % "
+        "at 10): for waves of 4 s or longer set heave.max_gap: 0.5;"), status.message
     assert answers[2][1][0].level == Level.WARN and answers[3][1][0].level == Level.ERROR  # (3rd step)
     cutoff = {"heave.cutoff_period": 50.0}
     _, err_100, _ = _largest_error(100.0, 5.0, **cutoff)
