@@ -175,6 +175,7 @@ from tow_common.health import Level
 from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_int
 from tow_common.stream_sync import STAMP_TOLERANCE_S
 from tow_compensation.heave_drift import Drift, HeaveDriftMonitor
+from tow_compensation.spike_guard import SpikeGuard
 
 Matrix = NDArray[np.float64]
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -947,6 +948,7 @@ class HeaveEstimator:
         self.settle_time = default_settle_time(cfg) if cfg.settle_time is None else cfg.settle_time
         self.frame = frame
         self.window = GravityWindow(cfg.gravity_window)
+        self.spikes = SpikeGuard()  #: one-sample spikes of the corrected acceleration (spike_guard)
         self.drift = HeaveDriftMonitor(cfg.max_drift, cfg.max_drift_fraction,
                                        cfg.period_time_constant)
         self.restarts = 0  #: filter restarts after dropouts
@@ -1011,6 +1013,7 @@ class HeaveEstimator:
         self._status_key: tuple[int, int] | None = None
         self._status: HeaveStatus | None = None
         self._reacq: _Reacquisition | None = None
+        self.spikes.reset()
 
     # --- samples --------------------------------------------------------------------------------
 
@@ -1064,17 +1067,35 @@ class HeaveEstimator:
                 self._close_window()
         if self.state == MEASURING:
             return False
+        if self._fresh:  # (re)started at this very sample (the window just closed)
+            dt, self._fresh = 0.0, False
         b0, b1, b2 = self.bias
         # a = R (f - b) - g e_z
         a = (rf0 - (r00 * b0 + r01 * b1 + r02 * b2), rf1 - (r10 * b0 + r11 * b1 + r12 * b2),
              rf2 - (r20 * b0 + r21 * b1 + r22 * b2) - self.gravity)
+        samples = self.spikes.offer(t, dt, a)
+        if not samples:  # held: a spike, or the first sample of a real change (spike_guard)
+            if self.state != OK:
+                return False
+            self.displacement = [z + v * dt for z, v in zip(self.displacement, self.velocity,
+                                                            strict=True)]
+            return True
+        valid = False
+        for ts, dts, accel in samples:
+            if self.state == MEASURING:  # a fault on the first of two: the second is not taken
+                return False
+            valid = self._integrate(ts, dts, accel)
+        return valid
+
+    def _integrate(self, t: float, dt: float, a: tuple[float, float, float]) -> bool:
+        """Integrate one corrected acceleration ``a`` (m/s^2, seakeeping) at ``t`` s, ``dt`` s after
+        the last, in the state the estimator is in; the checks of the estimate follow. True when
+        the estimate may be used."""
         if self.state == REACQUIRING:
             if not self._reacquire(t, a):
                 return False
             zl, vl = self.displacement, self.velocity
         else:
-            if self._fresh:  # (re)started at this very sample (the window just closed)
-                dt, self._fresh = 0.0, False
             zl, vl = self.filter.update_lists(dt, a)
             total = zl[0] + zl[1] + zl[2] + vl[0] + vl[1] + vl[2]
             if not total - total == 0.0:  # an inf or NaN among them (or a sum beyond 1e308)
@@ -1111,6 +1132,7 @@ class HeaveEstimator:
     def _start_filter(self, reason: str) -> None:
         """Restart the filter from rest (keeping g, b and the period estimate): ``settling``."""
         self.filter.restart()
+        self.spikes.reset()
         self._reacq = None
         self._fresh = True
         self.elapsed = 0.0
@@ -1177,6 +1199,7 @@ class HeaveEstimator:
 
     def _interrupt(self, reason: str, *, reacquire: bool) -> None:
         """Stop the estimate for ``reason``: re-acquire (``reacquire``) or restart."""
+        self.spikes.reset()
         if self._window_open:
             self.window.reset()
         if reacquire:
@@ -1208,6 +1231,7 @@ class HeaveEstimator:
         (``reacquiring``). ``fit_offset`` (a drift, or a dropout while re-acquiring one): the
         bias left is fitted to the new data, not taken from the filter."""
         refit = fit_offset or (self._reacq is not None and self._reacq.offset is None)
+        self.spikes.reset()
         if refit:
             self._reacq = _Reacquisition(length=DRIFT_REFIT_FACTOR * self.reacquire_time(),
                                          offset=None)
@@ -1326,6 +1350,7 @@ class HeaveEstimator:
         self.faults += 1
         self.fault, self.fault_kind = message, kind
         self.filter.reset()
+        self.spikes.reset()
         self._reacq = None
         self.displacement = [0.0, 0.0, 0.0]
         self.velocity = [0.0, 0.0, 0.0]
@@ -1381,6 +1406,7 @@ class HeaveEstimator:
             "reacquisitions": str(self.reacquisitions),
             "faults": str(self.faults),
             "drifts": str(self.drifts),
+            "spikes_replaced": str(self.spikes.replaced),
             "drift_m": f"{self.drift.offset:.3e}",
             "fault": self.fault_kind or "",
         }

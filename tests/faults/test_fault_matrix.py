@@ -563,3 +563,27 @@ def test_accelerometer_bias_step_while_ok_is_an_error_then_refitted(ros_domain: 
         assert n > 300, f"not tracking after the re-fit: {rec.levels_at(script.now())}"
         assert worst < BOUND_IMU, worst
         assert_alive(procs)
+
+
+def test_a_one_sample_acceleration_spike_while_ok_leaves_the_setpoint_right(ros_domain: int) -> None:
+    # one sample of the heaving rig's IMU 0.5 g off (a glitch within the 16 g full scale):
+    # unguarded it was a velocity step that put the heave 63 mm off the 40 mm motion with status
+    # OK; now it is replaced by its neighbours' line, and the setpoint stays within BOUND_IMU
+    with warmed_moving_imu() as (script, procs):
+        rec = script.record
+        t_spike = script.now() + 2.0
+        spiked: list[float] = []
+
+        def spike(t: float, s: Sample) -> Sample:
+            if t >= t_spike and not spiked:  # exactly one sample
+                spiked.append(t)
+                ax, ay, az = s.linear_acceleration
+                s.linear_acceleration = (ax, ay, az + 0.5 * 9.80665)
+            return s
+
+        script.play(8.0, spike)
+        assert len(spiked) == 1
+        worst, n = rec.worst_error_while_ok(true_setpoint, start=t_spike - 1.0)
+        assert n > 400, f"not tracking through the spike: {rec.levels_at(script.now())}"
+        assert worst < BOUND_IMU, worst
+        assert_alive(procs)
