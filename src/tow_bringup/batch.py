@@ -467,6 +467,9 @@ def _run_methods(
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
+    # the tow's own refusals (a mesh too coarse for the motion, a line that would go slack, ...)
+    # before the warning about its settled top angle (the static solve is kept: simulate reuses it)
+    TowModel.from_params(scenario.params("tow_sim"))
     coarse = coarse_top(scenario.params("tow_sim"))
     if coarse and progress:
         print(f"tow batch: warning: {coarse}", file=sys.stderr)

@@ -54,6 +54,11 @@ from tow_sim.cable_dynamics import (
 )
 from tow_sim.errors import SimError
 from tow_sim.flow import SpeedSchedule, Turbulence, profile_arrays
+from tow_sim.mesh_dynamics import (
+    SIGNIFICANT_ACCEL,  # noqa: F401 (its home was here; the step-period docstring names it)
+    coarse_for_motion,
+    fastest_significant_hz,
+)
 from tow_sim.static_tow import StaticSolveError, solve_static
 from tow_sim.tow_config import TowConfig
 
@@ -417,9 +422,6 @@ def _static_solution(sheave: np.ndarray, L: np.ndarray, par: np.ndarray, prof_d:
 #: Lockstep steps per period of the tow point's fastest significant motion component at least
 #: (:func:`_check_step_period`).
 STEPS_PER_PERIOD = 35
-#: A motion component is significant when its tow-point acceleration amplitude is at least this
-#: fraction of the largest component's.
-SIGNIFICANT_ACCEL = 0.05
 
 
 def _check_step_period(p: Mapping[str, Any], motion: Any, offset: np.ndarray) -> None:
@@ -434,19 +436,17 @@ def _check_step_period(p: Mapping[str, Any], motion: Any, offset: np.ndarray) ->
     fastest significant component is the highest frequency ``f_max`` whose tow-point acceleration
     amplitude ``omega^2 (|c_surge| + |c_sway| + |c_heave| + r (|c_roll| + |c_pitch| + |c_yaw|))``
     (``r = |sheave.offset|`` m, the lever arm of the rotations) is at least ``SIGNIFICANT_ACCEL``
-    of the largest; the step must be at most ``1 / (STEPS_PER_PERIOD f_max)`` s (``preliminary``:
+    of the largest (:func:`tow_sim.mesh_dynamics.fastest_significant_hz`); the step must be at
+    most ``1 / (STEPS_PER_PERIOD f_max)`` s (``preliminary``:
     0.7 Hz, 0.0408 s; ``deep_tow``: 0.25 Hz, 0.114 s; the default 0.01 s takes up to 2.86 Hz)."""
     from tow_common.scenario import ScenarioError, get_float
 
     if motion.omega.size == 0:
         return
     step = get_float(p, "sim.step_period", 0.01, positive=True, high=1.0)
-    c = np.abs(motion.coeff)
-    lever = float(np.linalg.norm(offset))
-    accel = motion.omega**2 * (c[:3].sum(axis=0) + lever * c[3:].sum(axis=0))
-    if not np.any(accel > 0.0):
+    f_max = fastest_significant_hz(motion.omega, motion.coeff, float(np.linalg.norm(offset)))
+    if f_max is None:
         return
-    f_max = float(np.max(motion.omega[accel >= SIGNIFICANT_ACCEL * np.max(accel)])) / (2 * math.pi)
     most = 1.0 / (STEPS_PER_PERIOD * f_max)
     if step > most:
         raise ScenarioError(
@@ -669,6 +669,9 @@ class TowModel:
             offset = np.array(model.cfg.sheave_offset, dtype=float)
             motion = ShipMotion.from_params(p)
             _check_step_period(p, motion, offset)
+            if fastest_significant_hz(motion.omega, motion.coeff,
+                                      float(np.linalg.norm(offset))) is not None:
+                model.check_mesh_for_motion()
             why = model.slack_under_motion(_check_track(motion, offset, build_up), TAUT_CHECK_DT)
             if why is not None:
                 from tow_common.scenario import ScenarioError
@@ -676,7 +679,36 @@ class TowModel:
                 if why.jolt:
                     why = replace(why, hint=_build_up_hint(model, motion, offset, build_up))
                 raise ScenarioError(why.message, key="motion.type")
+        elif p.get("motion.type") == "bag":  # a recorded ship motion moves the tow point
+            model.check_mesh_for_motion()
         return model
+
+    def check_mesh_for_motion(self) -> None:
+        """Refuse (ScenarioError on ``cable.links``) a settled mesh too coarse for the line's
+        dynamics under a moving tow point (:func:`tow_sim.mesh_dynamics.coarse_for_motion`: a
+        tension step between adjacent links above ``MAX_LOAD_FRACTION``), naming the smallest
+        link count that passes. Reads the static tensions of :meth:`settle` (microseconds); only
+        a refused mesh solves the static shape again, at the link counts it tries."""
+        from tow_common.scenario import ScenarioError
+        from tow_sim.tow_config import MAX_LINKS, MIN_LINK_FRACTION
+
+        cfg = self.cfg
+        reach = cfg.length + max(abs(c) for c in cfg.sheave_offset)
+        most = min(MAX_LINKS, math.floor(cfg.length / (MIN_LINK_FRACTION * reach)))
+
+        def tensions_at(n: int) -> np.ndarray | None:
+            trial = replace(cfg, links=n)
+            try:
+                _, tension = solve_static(self._sheave.copy(), np.full(n, trial.link_length),
+                                          _pack_parameters(trial), self._prof_d.copy(),
+                                          self._prof_f.copy())
+            except StaticSolveError:
+                return None
+            return tension
+
+        why = coarse_for_motion(cfg.links, cfg.link_length, self._steady_tension, tensions_at, most)
+        if why is not None:
+            raise ScenarioError(why, key="cable.links")
 
     def slack_under_motion(self, displacement: np.ndarray, dt: float) -> Slack | None:
         """Why the line cannot follow a tow point motion taut (:class:`Slack`), else None.
