@@ -1,0 +1,144 @@
+"""A mesh too coarse for the line's dynamics under a moving tow point is refused (``cable.links``).
+
+``deep_tow`` at 5 links settled within 1 % of 160 links but gave 2.0 times the converged
+uncompensated ellipse, silently. The criterion (tow_sim.mesh_dynamics): the settled tension may
+step by at most ``MAX_LOAD_FRACTION`` (10 %) between adjacent links. The study cases below are
+from scripts/mesh_dynamics_study.py (docs/simulator.md, "Mesh convergence of the dynamics"):
+the 95 % area of ``none`` over 60 s (settle 10 s) against 160 links.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tow_common.scenario import ScenarioError, load_scenario, shipped_scenarios
+from tow_sim.mesh_dynamics import MAX_LOAD_FRACTION, load_fraction
+from tow_sim.tow_config import TowConfig
+from tow_sim.tow_model import TowModel
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _params(name: str, **overrides: object) -> dict[str, object]:
+    return load_scenario(name).with_overrides(overrides).params("tow_sim")
+
+
+def test_the_tension_step_of_a_line_hanging_in_still_water_is_one_link_of_wet_weight() -> None:
+    """No flow: the line hangs straight down and each node carries half of each adjacent link's
+    wet weight ``w l`` (N/m x m), the body node also the body's ``W``; so the last link holds
+    ``W + w l / 2``, the one above ``W + 3 w l / 2``, and the largest relative step is at the
+    bottom: ``eps = w l / (W + w l / 2)``."""
+    for links in (4, 10, 40):
+        p = _params("preliminary", **{"flow.speed": 0.0, "cable.links": links})
+        p.pop("motion.type")
+        model = TowModel.from_params(p)
+        cfg = model.cfg
+        w, W = cfg.wet_weight_per_length, cfg.body_wet_weight
+        link_w = w * cfg.link_length  # one link's wet weight, N
+        tension = model.tensions
+        assert tension[-1] == pytest.approx(W + link_w / 2, rel=1e-6)
+        eps, link = load_fraction(tension)
+        assert link == links - 2
+        assert eps == pytest.approx(link_w / (W + link_w / 2), rel=1e-6)
+
+
+def test_the_tension_step_falls_as_one_over_the_link_count() -> None:
+    """deep_tow: 0.190 at 5 links, 0.100 at 10, 0.051 at 20 (the study's figures; the settled
+    line built without the run's checks, which refuse 5 links)."""
+    eps = {n: load_fraction(TowModel(TowConfig.from_params(_params(
+        "deep_tow", **{"cable.links": n}))).tensions)[0] for n in (5, 10, 20)}
+    assert eps[5] == pytest.approx(0.190, abs=5e-4)
+    assert eps[20] == pytest.approx(0.051, abs=5e-4)
+    assert eps[5] / eps[20] == pytest.approx(4.0, rel=0.1)
+
+
+# (scenario, overrides, links, the study's area against 160 links)
+REFUSED = [
+    ("deep_tow", {}, 5, 2.04),
+    ("deep_tow", {}, 8, 1.17),
+    ("deep_tow", {"motion.type": "sinusoid", "motion.heave.amplitude": 1.0,
+                  "motion.heave.frequency": 1 / 16.0, "motion.surge.amplitude": 0.0,
+                  "motion.roll.amplitude_deg": 0.0, "motion.pitch.amplitude_deg": 0.0}, 8, 0.53),
+    ("deep_tow", {"cable.length": 3000.0}, 10, 1.18),
+    ("preliminary", {}, 3, 0.81),
+    ("preliminary_irregular", {}, 4, 0.82),
+]
+PASSED = [
+    ("deep_tow", {}, 12, 0.93),
+    ("deep_tow", {}, 20, 0.97),
+    ("deep_tow", {"cable.length": 3000.0}, 24, 0.92),
+    ("preliminary", {}, 10, 1.00),
+    ("preliminary_irregular", {}, 20, 0.99),
+]
+
+
+@pytest.mark.parametrize(("name", "overrides", "links", "ratio"), REFUSED)
+def test_a_mesh_the_study_found_off_is_refused_naming_the_count_that_passes(
+        name: str, overrides: dict[str, object], links: int, ratio: float) -> None:
+    """Off by 17 % to 2x in the study: refused as cable.links in one line, and the count it names
+    passes while the one below it does not."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params(name, **overrides, **{"cable.links": links}))
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert message.startswith(f"cable.links: {links}: links of ")
+    assert "too long for the line's dynamics under the ship motion" in message
+    named = int(message.rsplit("cable.links: ", 1)[1].removesuffix(" passes"))
+    assert named > links
+    TowModel.from_params(_params(name, **overrides, **{"cable.links": named}))
+    if named - 1 > links:
+        with pytest.raises(ScenarioError, match="too long for the line's dynamics"):
+            TowModel.from_params(_params(name, **overrides, **{"cable.links": named - 1}))
+
+
+def test_deep_tow_at_5_links_names_its_tension_step_and_10_links() -> None:
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("deep_tow", **{"cable.links": 5}))
+    message = str(err.value)
+    assert "links of 300 m" in message
+    assert "steps by 19 % from link 4 to link 5 (13834 to 11628 N)" in message
+    assert message.endswith("; cable.links: 10 passes")
+
+
+@pytest.mark.parametrize(("name", "overrides", "links", "ratio"), PASSED)
+def test_a_mesh_the_study_found_within_8_per_cent_runs(
+        name: str, overrides: dict[str, object], links: int, ratio: float) -> None:
+    model = TowModel.from_params(_params(name, **overrides, **{"cable.links": links}))
+    assert load_fraction(model.tensions)[0] <= MAX_LOAD_FRACTION
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_shipped_scenario_passes_at_its_own_link_count(name: str) -> None:
+    model = TowModel.from_params(_params(name))
+    assert load_fraction(model.tensions)[0] < 0.06
+
+
+def test_a_tow_point_that_does_not_move_is_not_checked() -> None:
+    """Stationary (or a sinusoid of zero amplitudes): no motion for the mesh to carry; the static
+    shape's own check stands."""
+    TowModel.from_params(_params("deep_tow", **{"cable.links": 5, "motion.type": "stationary"}))
+    zero = {"motion.type": "sinusoid", **{f"motion.{d}.amplitude": 0.0 for d in ("surge", "heave")},
+            **{f"motion.{d}.amplitude_deg": 0.0 for d in ("roll", "pitch")}}
+    TowModel.from_params(_params("deep_tow", **{"cable.links": 5, **zero}))
+
+
+def test_a_recorded_ship_motion_is_checked_too() -> None:
+    """motion.type bag (a recording moves the tow point): deep_tow's line on the sample bag."""
+    bag = str(REPO / "bags" / "dsto_style_ship_motion")
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("deep_tow", **{"cable.links": 5, "motion.type": "bag",
+                                                    "motion.bag": bag}))
+    assert err.value.key == "cable.links"
+    # the flume lines it was made for pass at any count (their tension steps below 1 %)
+    for links in (3, 20):
+        model = TowModel.from_params(_params("flume_13cm", **{"cable.links": links}))
+        assert load_fraction(model.tensions)[0] < 0.01
+
+
+def test_load_fraction_of_a_slack_link_is_infinite() -> None:
+    assert load_fraction(np.array([10.0, 0.0]))[0] == math.inf
+    assert load_fraction(np.array([5.0])) == (0.0, 0)
