@@ -137,7 +137,9 @@ def coarse_for_motion(links: int, link_length: float, tensions: np.ndarray,
         # eps falls as 1 / links: the next estimate from this count's own (5 % on where none settles)
         n = max(n + 1, math.ceil(n * (frac / MAX_LOAD_FRACTION if frac is not None else 1.05)))
     if found is None:
-        return f"{head}; no link count up to {min(n, most)} passes"
+        return (f"{head}; no link count up to {min(n, most)} passes (the most this line takes "
+                f"is {most}): its tension is too small against its load there, which a heavier "
+                "body or a shorter line raises")
     for _ in range(PASS_TRIES):  # an estimate can overshoot: the smallest count that passes
         frac = fraction_at(found - 1) if found - 1 > links else None
         if frac is None or frac > MAX_LOAD_FRACTION:

@@ -77,13 +77,14 @@ def test_cli_rejects_bad_input(argv: list[str], message: str, capsys: pytest.Cap
 
 
 def test_a_nominal_angle_the_tow_no_longer_has_is_said_for_the_laws_that_use_it() -> None:
-    """deep_tow's theta0 (62 deg) is its 2000 m line's settled angle; on 4000 m of line the tow
-    settles at 54.1 deg. The laws resting on theta0 say so in ``problems`` (tow batch prints it);
+    """deep_tow's theta0 (62 deg) is its 2000 m line's settled angle; on 4000 m of line (30
+    links: 20 are refused as too coarse for the motion, tow_sim.mesh_dynamics) the tow settles
+    at 54.1 deg. The laws resting on theta0 say so in ``problems`` (tow batch prints it);
     Rigorous Sheave on the measured angle does not rest on it."""
     from tow_bringup.batch import NOMINAL_OFF
 
     result = run_batch("deep_tow", ["simplified_sheave", "rigorous_sheave"], 4.0, settle_s=1.0,
-                       overrides={"cable.length": 4000.0})
+                       overrides={"cable.length": 4000.0, "cable.links": 30})
     runs = {r["method"]: r for r in result["runs"]}
     said = [p for p in runs["simplified_sheave"]["problems"] if p.startswith(NOMINAL_OFF)]
     assert len(said) == 1
@@ -134,7 +135,7 @@ def test_nominal_angle_auto_is_the_settled_top_angle_to_the_last_digit() -> None
     from tow_bringup.batch import NOMINAL_OFF
     from tow_sim.tow_model import TowModel
 
-    tow = {"cable.length": 4000.0}
+    tow = {"cable.length": 4000.0, "cable.links": 30}  # (20 links: too coarse for the motion)
     settled = TowModel.from_params(load_scenario("deep_tow", tow).params("tow_sim")).settle().top_angle_deg
     auto = run_batch("deep_tow", ["simplified_sheave"], 3.0, settle_s=1.0,
                      overrides={**tow, "compensator.nominal_tow_angle_deg": "auto"})["runs"][0]
@@ -149,14 +150,13 @@ def test_launch_preflight_hands_the_nodes_the_settled_angle_for_auto() -> None:
     from tow_bringup.preflight import check_graph
     from tow_sim.tow_model import TowModel
 
-    scenario = load_scenario("deep_tow", {"cable.length": 4000.0,
-                                          "compensator.nominal_tow_angle_deg": "auto"})
+    tow = {"cable.length": 4000.0, "cable.links": 30}  # (20 links: too coarse for the motion)
+    scenario = load_scenario("deep_tow", {**tow, "compensator.nominal_tow_angle_deg": "auto"})
     settled = TowModel.from_params(scenario.params("tow_sim")).settle().top_angle_deg
     for live in (False, True):
         found = check_graph(scenario, ["simplified_sheave"], live=live)
         assert found.warnings == []
-        assert found.overrides({"cable.length": 4000.0}) == {
-            "cable.length": 4000.0, "compensator.nominal_tow_angle_deg": settled}
+        assert found.overrides(tow) == {**tow, "compensator.nominal_tow_angle_deg": settled}
     plain = check_graph(load_scenario("deep_tow"), ["simplified_sheave"], live=True)
     assert plain.overrides({}) == {}  # nothing solved or handed on without auto
 
@@ -231,13 +231,15 @@ def test_a_run_held_at_the_payout_envelope_says_so() -> None:
 #: 200 m of 6 cm hose of 1050 kg/m^3 and a 30 kg body at 2.5 m/s from the preliminary sheave
 #: (2.5 m up) in a calm sea: the line runs nearly level in the water and climbs to the sheave
 #: through the air as a catenary of a = H / w_air = 1216 N / 29.1 N/m = 42 m, whose tangent at
-#: the sheave is asinh(sinh(x/a)) with a (cosh(x/a) - 1) = 2.5 m: 19.4 deg.
+#: the sheave is asinh(sinh(x/a)) with a (cosh(x/a) - 1) = 2.5 m: 19.4 deg. The ship does not
+#: move: under any motion 20 links of this hose are refused as too coarse for the line's
+#: dynamics (its tension steps by 177 % into the last link; tow_sim.mesh_dynamics).
 HOSE = {
     "cable.length": 200.0, "cable.diameter": 0.06, "cable.density": 1050.0, "body.mass": 30.0,
     "body.volume": 0.028, "body.diameter": 0.15, "body.length": 1.6, "flow.speed": 2.5,
     "compensator.nominal_tow_angle_deg": "auto", "sim.build_up_time": 10.0,
-    "motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
-    "motion.roll.amplitude_deg": 1.5, "motion.pitch.amplitude_deg": 0.5,
+    "motion.surge.amplitude": 0.0, "motion.heave.amplitude": 0.0,
+    "motion.roll.amplitude_deg": 0.0, "motion.pitch.amplitude_deg": 0.0,
 }
 
 

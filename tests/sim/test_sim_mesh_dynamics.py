@@ -142,3 +142,21 @@ def test_a_recorded_ship_motion_is_checked_too() -> None:
 def test_load_fraction_of_a_slack_link_is_infinite() -> None:
     assert load_fraction(np.array([10.0, 0.0]))[0] == math.inf
     assert load_fraction(np.array([5.0])) == (0.0, 0)
+
+
+def test_a_line_no_mesh_within_its_limits_resolves_is_refused_saying_so() -> None:
+    """200 m of 6 cm hose with a 30 kg body (0.7 N wet) at 2.5 m/s under a small sea: its
+    tension falls to 35 N at the body, so the step into the last link stays above 10 % up to the
+    finest mesh the line's length takes (486 links; round-off below 0.41 m links)."""
+    moving = {"motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
+              "motion.roll.amplitude_deg": 1.5, "motion.pitch.amplitude_deg": 0.5}
+    p = _params("preliminary", **{
+        "cable.length": 200.0, "cable.diameter": 0.06, "cable.density": 1050.0, "body.mass": 30.0,
+        "body.volume": 0.028, "body.diameter": 0.15, "body.length": 1.6, "flow.speed": 2.5,
+        "sim.build_up_time": 10.0, **moving})
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(p)
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert "steps by 177 % from link 19 to link 20 (95.9 to 34.6 N)" in message
+    assert "no link count up to 486 passes (the most this line takes is 486)" in message
