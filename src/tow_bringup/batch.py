@@ -465,11 +465,11 @@ def _run_methods(
     """:func:`run_batch` on a loaded scenario."""
     build_up = SimNodeConfig.from_params(scenario.params("tow_sim")).build_up_time
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
+    # the tow's own refusals (a mesh too coarse for the motion, a line that would go slack, ...)
+    # before any warning: a refused tow is one line (the static solve is kept: simulate reuses it)
+    TowModel.from_params(scenario.params("tow_sim"))
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
-    # the tow's own refusals (a mesh too coarse for the motion, a line that would go slack, ...)
-    # before the warning about its settled top angle (the static solve is kept: simulate reuses it)
-    TowModel.from_params(scenario.params("tow_sim"))
     coarse = coarse_top(scenario.params("tow_sim"))
     if coarse and progress:
         print(f"tow batch: warning: {coarse}", file=sys.stderr)

@@ -2,9 +2,10 @@
 
 The static shape of a coarse mesh is checked where the tow is built (``TowModel._unsettled``:
 a shape that does not settle is refused). A mesh that settles can still be too coarse for the
-motion: ``deep_tow`` at 5 links settles within 1 % of 160 links, yet its uncompensated ellipse
-area is 2.0 times the converged one (3 links: 3.1 times; a 16 s heave: 4.9 times), and nothing
-said so. This module holds the criterion that predicts it from the settled line alone.
+motion: ``deep_tow`` at 5 links settles close to 160 links (depth, trail and tension within
+0.5 %, top angle 1 deg), yet its uncompensated ellipse area is 2.0 times the converged one (3
+links: 3.1 times; under a 16 s heave: 4.9 times), and nothing said so. This module holds the
+criterion that predicts it from the settled line alone.
 
 **The criterion: the load one link carries against the tension.** A lumped chain carries the
 line's distributed load (wet weight, drag; ``q`` N/m) as point loads at its nodes, so the tension
@@ -34,7 +35,7 @@ heave of 1-16 s on those lines, a 3000 m deep tow, a 15 m line, a 200 m hose) at
 225 meshes. With ``MAX_LOAD_FRACTION = 0.10`` every one of the 49 meshes off by more than 20 %
 is refused (the smallest ``eps`` among them 0.111: the hose at 320 links, +36 %; ``deep_tow`` at
 5 links, ``eps = 0.19``: 2.0 times, under a 16 s heave 4.9 times); of the 141 that pass, 137 are
-within 10 % and the worst are ``deep_tow`` at 10 links (``eps = 0.100``, -15 %) and a 15 m line
+within 10 % and the worst are ``deep_tow`` at 10 links (``eps = 0.09996``, -15 %) and a 15 m line
 at 3 links under a 3 s heave (``eps = 0.057``, +17 %). It errs on the side of refusing: 17 of the
 84 refused meshes were within 10 % (preliminary at 5 links, ``eps = 0.1002``: -3 % under Table 2
 motion, -15 % under the irregular sea). Every shipped scenario passes at its own link count
@@ -49,6 +50,13 @@ links with ``n = 6.0``. These lines are heavily drag-damped (a transverse wave d
 here), so what reaches the body is the motion passed along the line, not a transverse wave. Nor
 the bend between links (the preliminary line is right at 5 links with 23 deg, ``deep_tow``
 wrong at 8 with 6 deg).
+
+**Not covered:** the hose passes at 400 links (``eps = 0.088``: +8 % and -9 % against 486), but
+486 is the finest mesh its length takes (shorter links drown in round-off), so its convergence
+is not shown; a hose with a lighter body finds no count that passes and is refused saying so. The
+criterion is of the uncompensated line under tow-point motion: turbulence and the compensated
+runs (Rigorous Sheave on the measured angle loses its compensation on *fine* meshes,
+docs/simulator.md) are outside it; a ``stationary`` tow is not checked.
 """
 
 from __future__ import annotations

@@ -90,47 +90,78 @@ def _one_line(done: subprocess.CompletedProcess) -> str:
 def test_a_drive_too_light_for_its_line_is_refused_before_the_run():
     """A 1500 m line on the 600 kg drive of preliminary_winch: the line's inertia is 2.6x the
     drum's, where the one-step drum-line coupling of the simulator oscillates (docs/simulator.md,
-    "Known limits"). Refused before the run, naming the key and a mass that is accepted."""
-    line = _one_line(_batch("-p", "cable.length:=1500"))
+    "Known limits"). Refused before the run, naming the key and a mass that is accepted. (191
+    links: 20 links of 75 m are refused first, as too coarse for the motion.)"""
+    line = _one_line(_batch("-p", "cable.length:=1500", "-p", "cable.links:=191"))
     assert "preliminary_winch.yaml: winch.drive.mass: the line's inertia along the payout" in line, line
     assert "2.58x the drive's reflected 600 kg" in line and "winch.model: ideal" in line, line
     assert "simulation blew up" not in line
     mass = float(line.split("winch.drive.mass >= ")[1].split()[0])
     scale = mass / 600.0
     scenario = load_scenario("preliminary_winch", {
-        "cable.length": 1500.0, "winch.drive.mass": mass, "winch.drive.line_pull_max": 9200.0 * 3 * scale,
+        "cable.length": 1500.0, "cable.links": 191, "winch.drive.mass": mass,
+        "winch.drive.line_pull_max": 9200.0 * 3 * scale,
         "winch.drive.power_max": 12700.0 * 3 * scale})
     model = TowModel.from_params(scenario.params("tow_sim"))
     model.settle()
     check_drum_line_coupling(Winch.from_params(scenario.params("winch_driver")), model.line_inertia)
     # the same line on the ideal winch (the drum holds whatever the line does) runs
-    ok = _batch("-p", "cable.length:=1500", "-p", "winch.model:=ideal")
+    ok = _batch("-p", "cable.length:=1500", "-p", "cable.links:=191", "-p", "winch.model:=ideal")
     assert ok.returncode == 0, ok.stderr[-500:]
 
 
-def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line():
-    """800 m on a 1200 kg drive (inertia ratio 0.77, accepted): the start's jolt drives the
-    one-step coupling into oscillation. The run fails in one line that names the cause and the
-    ways out."""
-    line = _one_line(_batch("-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"))
+#: The blow-up below needs the 40 m links of 800 m on 20 links, which the run now refuses as too
+#: coarse for the motion (tow_sim.mesh_dynamics: the tension steps by 52 % into the last link); at
+#: the 101 links that check asks, the same line on the same drive runs. The blow-up line's wording
+#: is what these two tests hold, so they run that mesh with the check switched off.
+COARSE_800 = ["-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"]
+
+
+@pytest.fixture
+def coarse_mesh_allowed(monkeypatch: pytest.MonkeyPatch) -> None:
+    monkeypatch.setattr(TowModel, "check_mesh_for_motion", lambda self: None)
+
+
+def _batch_here(capsys: pytest.CaptureFixture[str], *args: str) -> list[str]:
+    """``tow batch preliminary_winch`` in this process: exit 2 and its ``tow`` lines on stderr."""
+    from tow_bringup.batch import main
+
+    assert main(["preliminary_winch", "--duration", "4", "--settle", "1", *args]) == 2
+    err = capsys.readouterr().err
+    assert "Traceback" not in err
+    return [line.lstrip("\r") for line in err.splitlines() if line.lstrip("\r").startswith("tow")]
+
+
+def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line(
+        coarse_mesh_allowed: None, capsys: pytest.CaptureFixture[str]) -> None:
+    """800 m on a 1200 kg drive (inertia ratio 0.77, accepted) on 20 links: the start's jolt
+    drives the one-step coupling into oscillation. The run fails in one line that names the cause
+    and the ways out."""
+    lines = _batch_here(capsys, "--method", "none", *COARSE_800)
+    assert len(lines) == 1, lines
+    line = lines[0]
     assert "simulation blew up" in line
     assert "the line drove the drum out at" in line
     assert "past the winch's 3.7 m/s" in line
     assert "winch.model: ideal" in line and "sim.build_up_time" in line
 
 
-def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run():
+def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run(
+        coarse_mesh_allowed: None, capsys: pytest.CaptureFixture[str]) -> None:
     """With several methods, the one-line blow-up says which method blew up, which finished
     before it and which were not run (the table is not printed): the 800 m line on the 1200 kg
     drive above, ``none`` first."""
-    done = subprocess.run(
-        [sys.executable, "-m", "tow_bringup.cli", "batch", "preliminary_winch", "--method",
-         "none,rigorous_sheave", "--duration", "4", "--settle", "1", "-p", "cable.length:=800",
-         "-p", "winch.drive.mass:=1200"],
-        capture_output=True, text=True, timeout=120,
-    )
-    assert done.returncode == 2
-    lines = [line for line in done.stderr.splitlines() if line.startswith("tow")]
-    assert len(lines) == 1, done.stderr
+    lines = _batch_here(capsys, "--method", "none,rigorous_sheave", *COARSE_800)
+    assert len(lines) == 1, lines
     assert lines[0].startswith("tow batch: none: simulation blew up at t=")
     assert lines[0].endswith("(methods finished before it: -; not run: rigorous_sheave)")
+
+
+def test_the_800_m_line_on_the_links_the_mesh_check_asks_is_refused_then_runs() -> None:
+    """What the two tests above bypass: 20 links refused naming 101, and 101 run to the end
+    (the drum stays within its speed: an undersized-drive warning, no blow-up)."""
+    line = _one_line(_batch(*COARSE_800))
+    assert "cable.links: 20: links of 40 m are too long for the line's dynamics" in line, line
+    assert line.endswith("cable.links: 101 passes"), line
+    done = _batch(*COARSE_800, "-p", "cable.links:=101")
+    assert done.returncode == 0 and "simulation blew up" not in done.stderr, done.stderr[-500:]

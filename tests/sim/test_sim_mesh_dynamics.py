@@ -145,7 +145,7 @@ def test_load_fraction_of_a_slack_link_is_infinite() -> None:
 
 
 def test_a_line_no_mesh_within_its_limits_resolves_is_refused_saying_so() -> None:
-    """200 m of 6 cm hose with a 30 kg body (0.7 N wet) at 2.5 m/s under a small sea: its
+    """200 m of 6 cm hose with a 30 kg body (1.3 kg wet) at 2.5 m/s under a small sea: its
     tension falls to 35 N at the body, so the step into the last link stays above 10 % up to the
     finest mesh the line's length takes (486 links; round-off below 0.41 m links)."""
     moving = {"motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
