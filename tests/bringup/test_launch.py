@@ -127,14 +127,39 @@ def test_composed_graph_gives_the_same_result(
     assert _area(tmp_path / "composed") == pytest.approx(_area(record), rel=1e-12)
 
 
+def _jumping_ship(path: Path, jump_m: float = 3.0, at_s: float = 2.7) -> Path:
+    """A 10 s /ship/pose recording at 100 Hz of a ship at rest that heaves ``jump_m`` m between
+    two samples at ``at_s`` s (a glitch of the recording): the tow point jumps with it."""
+    from rosbags.rosbag2 import StoragePlugin, Writer
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    t = ts.types
+    pose_type = t["geometry_msgs/msg/PoseStamped"]
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        conn = writer.add_connection("/ship/pose", pose_type.__msgtype__, typestore=ts)
+        for k in range(1001):
+            ns = k * 10_000_000
+            msg = pose_type(
+                header=t["std_msgs/msg/Header"](
+                    stamp=t["builtin_interfaces/msg/Time"](sec=ns // 10**9, nanosec=ns % 10**9),
+                    frame_id="seakeeping"),
+                pose=t["geometry_msgs/msg/Pose"](
+                    position=t["geometry_msgs/msg/Point"](x=0.0, y=0.0, z=jump_m if k >= at_s * 100 else 0.0),
+                    orientation=t["geometry_msgs/msg/Quaternion"](x=0.0, y=0.0, z=0.0, w=1.0)))
+            writer.write(conn, ns, ts.serialize_cdr(msg, pose_type.__msgtype__))
+    return path
+
+
 def test_a_failing_node_stops_the_graph_and_is_named(tmp_path: Path) -> None:
     """A node that fails while the graph runs (a key a node refuses is refused before any node
     starts: tow_bringup.preflight, test_cli_bad_input). Here tow_sim's simulation blows up at
-    2.7 s: an 800 m line on a 1200 kg drive, which the start's jolt drives into the one-step
-    drum-line oscillation (docs/simulator.md, "Known limits"); its inertia ratio (0.77) passes
-    the preflight."""
+    2.7 s, where the recorded ship motion jumps 3 m (a glitch the preflight cannot see: it does
+    not read the recording's poses). (It was an 800 m line on a 1200 kg drive, whose blow-up came
+    from its 40 m links: the preflight now refuses that mesh as too coarse for the motion.)"""
+    bag = _jumping_ship(tmp_path / "jump")
     cmd = [sys.executable, "-m", "tow_bringup.cli", "launch", "preliminary_winch", "--method", "none",
-           "--duration", "5", "-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"]
+           "--duration", "5", "-p", "motion.type:=bag", "-p", f"motion.bag:={bag}"]
     proc = subprocess.run(cmd, capture_output=True, text=True, timeout=180, cwd=tmp_path)
     assert proc.returncode != 0
     assert "node tow_sim exited" in proc.stderr, proc.stderr[-2000:]

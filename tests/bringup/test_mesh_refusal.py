@@ -50,6 +50,19 @@ def test_tow_batch_names_the_scenario_file_the_coarse_mesh_came_from(
     assert lines[0].startswith(f"tow batch: {path}: {DEEP_TOW_5}")
 
 
+def test_tow_launch_refuses_it_in_one_line_before_any_node_starts(ros_domain: int,
+                                                                  tmp_path: Path) -> None:
+    done = subprocess.run(
+        [sys.executable, "-m", "tow_bringup.cli", "launch", "deep_tow", "--method", "none",
+         "--duration", "2", "-p", "cable.links:=5", "--record", str(tmp_path / "r")],
+        capture_output=True, text=True, timeout=120, cwd=REPO,
+        env={**os.environ, "PYTHONPATH": str(SRC)})
+    assert done.returncode == 1, done.stderr
+    lines = [line for line in done.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1 and lines[0].startswith(f"tow launch: -p: {DEEP_TOW_5}"), done.stderr
+    assert not (tmp_path / "r").exists()  # nothing started, nothing recorded
+
+
 def test_the_launch_preflight_refuses_it_before_any_node_starts() -> None:
     scenario = load_scenario("deep_tow", {"cable.links": 5})
     with pytest.raises(ScenarioError) as err:
