@@ -130,24 +130,27 @@ def coarse_for_motion(links: int, link_length: float, tensions: np.ndarray,
             f"{100 * MAX_LOAD_FRACTION:.0f} % within which the body's motion came out within 15 % of "
             "a fine mesh's (more, and it was off by up to 9 times: deep_tow at 5 links, a 19 % step, "
             "gave 2.0 times the ellipse; docs/simulator.md, 'Mesh convergence of the dynamics')")
+
     def fraction_at(n: int) -> float | None:
         trial = tensions_at(n)
         return None if trial is None else load_fraction(trial)[0]
 
-    n, found = max(links + 1, math.ceil(links * eps / MAX_LOAD_FRACTION)), None
+    n, found, tried = max(links + 1, math.ceil(links * eps / MAX_LOAD_FRACTION)), None, links
     for _ in range(PASS_TRIES):
         if n > most:
             break
-        frac = fraction_at(n)
+        frac, tried = fraction_at(n), n
         if frac is not None and frac <= MAX_LOAD_FRACTION:
             found = n
             break
         # eps falls as 1 / links: the next estimate from this count's own (5 % on where none settles)
         n = max(n + 1, math.ceil(n * (frac / MAX_LOAD_FRACTION if frac is not None else 1.05)))
+    if found is None and n > most:
+        return (f"{head}; no link count up to {most}, the most this line's length takes, passes: "
+                "its tension is too small there against its load (a heavier body or a shorter "
+                "line raises it)")
     if found is None:
-        return (f"{head}; no link count up to {min(n, most)} passes (the most this line takes "
-                f"is {most}): its tension is too small against its load there, which a heavier "
-                "body or a shorter line raises")
+        return f"{head}; none of the link counts tried up to {tried} passes"
     for _ in range(PASS_TRIES):  # an estimate can overshoot: the smallest count that passes
         frac = fraction_at(found - 1) if found - 1 > links else None
         if frac is None or frac > MAX_LOAD_FRACTION:

@@ -159,4 +159,4 @@ def test_a_line_no_mesh_within_its_limits_resolves_is_refused_saying_so() -> Non
     message = str(err.value)
     assert err.value.key == "cable.links" and "\n" not in message
     assert "steps by 177 % from link 19 to link 20 (95.9 to 34.6 N)" in message
-    assert "no link count up to 486 passes (the most this line takes is 486)" in message
+    assert "no link count up to 486, the most this line's length takes, passes" in message
