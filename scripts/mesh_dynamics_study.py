@@ -181,7 +181,7 @@ def main() -> int:
 
         rows = [json.loads(line) for line in args.table.read_text().splitlines() if line.strip()]
         for r in rows:  # (cells measured before a figure was recorded: computed now, cheaply)
-            if "eps" not in r:
+            if "eps" not in r and "area" in r:
                 name, overrides = CASES[r["case"]]
                 r.update(_criterion(load_scenario(name).with_overrides(
                     {**overrides, "cable.links": r["links"]})))
