@@ -5,9 +5,10 @@ measures whether the mesh also carries the tow point's motion to the body. Each 
 ``tow_bringup.batch.simulate`` of a case (a shipped scenario with overrides) with ``cable.links``
 overridden, method ``none`` (no compensation: the simulator's physics alone), ``--duration`` s
 simulated (60) with the first ``--settle`` s (10) excluded: the 95 % ellipse area of the body
-(m^2), its p-p x / z (m), and the settled line's figures: the criterion ``eps`` of
-``tow_sim.mesh_dynamics`` (the largest relative tension step between adjacent links) and the links
-per transverse wavelength at the motion's fastest significant period (tried, not predictive).
+(m^2), its p-p x / z (m), and the settled line's figures: the criterion's ``eps`` (the largest
+relative tension step between adjacent links) and bend (the largest angle between adjacent
+links, deg) of ``tow_sim.mesh_dynamics``, and the links per transverse wavelength at the motion's
+fastest significant period (tried, not predictive).
 The refusal of a coarse mesh is switched off in the workers: the study measures those meshes.
 A refused cell keeps its one-line refusal. One JSON line per finished cell goes to ``--out``
 (appended, so an interrupted study keeps what it measured), one line per cell to stderr, and a
@@ -55,6 +56,14 @@ _SHORT = {"cable.length": 15.0, "sim.build_up_time": 5.0}
 #: A 3000 m deep tow: deep_tow's cable and body on twice the wire.
 _DEEP3000 = {"cable.length": 3000.0}
 
+#: Two tows added after the threshold was set, to test it on tows it was not fitted to: a
+#: polyester rope (100 m of 12 mm, 1380 kg/m^3) with a 150 kg body at 2 m/s, and 400 m of
+#: deep_tow's cable with a 500 kg body at 2.5 m/s (drag, not weight, grows its tension).
+_ROPE = {"cable.length": 100.0, "cable.diameter": 0.012, "cable.density": 1380.0,
+         "cable.cd_normal": 1.2, "body.mass": 150.0, "flow.speed": 2.0, "sim.build_up_time": 5.0}
+_FAST = {"cable.length": 400.0, "body.mass": 500.0, "body.volume": 0.2, "flow.speed": 2.5,
+         "motion.spectrum.ship_speed": 2.5}
+
 #: case name -> (scenario, overrides).
 CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "preliminary": ("preliminary", {}),
@@ -72,6 +81,10 @@ CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "short_heave_1.5s": ("preliminary", {**_SHORT, **_heave(0.2, 1.5)}),
     "short_heave_3s": ("preliminary", {**_SHORT, **_heave(0.3, 3.0)}),
     "flume_13cm": ("flume_13cm", {}),
+    "rope_heave_2s": ("preliminary", {**_ROPE, **_heave(0.3, 2.0)}),
+    "rope_heave_6s": ("preliminary", {**_ROPE, **_heave(0.5, 6.0)}),
+    "fast_deep": ("deep_tow", _FAST),
+    "fast_deep_heave_6s": ("deep_tow", {**_FAST, **_heave(0.5, 6.0)}),
 }
 
 
@@ -114,12 +127,13 @@ def _measure_refused_meshes() -> None:
 
 
 def _criterion(scenario: Any) -> dict[str, Any]:
-    """The settled line's figures for its own link count: the criterion ``eps`` (largest relative
-    tension step between adjacent links, ``tow_sim.mesh_dynamics.load_fraction``) and, for the
-    record, the links per transverse wavelength ``n = min_i sqrt(T_i / m_n) P / l_i`` at the
-    motion's fastest significant period ``P`` (s; ``m_n`` line mass plus normal added mass, kg/m),
-    which the study found not to predict the error (docs/simulator.md)."""
-    from tow_sim.mesh_dynamics import fastest_significant_hz, load_fraction
+    """The settled line's figures for its own link count: the criterion's ``eps`` (largest
+    relative tension step between adjacent links, ``tow_sim.mesh_dynamics.load_fraction``) and
+    bend (deg, ``bend_deg``), and, for the record, the links per transverse wavelength
+    ``n = min_i sqrt(T_i / m_n) P / l_i`` at the motion's fastest significant period ``P`` (s;
+    ``m_n`` line mass plus normal added mass, kg/m), which the study found not to predict the
+    error (docs/simulator.md)."""
+    from tow_sim.mesh_dynamics import bend_deg, fastest_significant_hz, load_fraction
     from tow_sim.ship_motion import ShipMotion
     from tow_sim.tow_config import TowConfig
     from tow_sim.tow_model import TowModel
@@ -127,7 +141,8 @@ def _criterion(scenario: Any) -> dict[str, Any]:
     p = scenario.params("tow_sim")
     model = TowModel(TowConfig.from_params(p))  # the settled line, without the run's checks
     cfg, tension = model.cfg, model.tensions
-    out: dict[str, Any] = {"eps": load_fraction(tension)[0]}
+    out: dict[str, Any] = {"eps": load_fraction(tension)[0],
+                           "bend_deg": bend_deg(model.node_positions)[0]}
     if p.get("motion.type") in ("sinusoid", "spectrum"):
         motion = ShipMotion.from_params(p)
         f = fastest_significant_hz(motion.omega, motion.coeff,

@@ -21,7 +21,8 @@ of the settled tensions ``T_i`` (N, link 0 at the tow point) between adjacent li
 which is ``l / L_T`` with ``L_T = T / |dT/ds|`` the length (m) over which the line's tension
 changes by itself: the mesh must be fine against the scale on which the tension varies.
 A tow whose tow point moves (a generated ship motion with a significant component, or a
-recorded one) is refused when ``eps > MAX_LOAD_FRACTION``. Since ``eps`` falls as ``1 / links``,
+recorded one) is refused when ``eps > MAX_LOAD_FRACTION`` or a joint of the settled line turns by
+more than ``MAX_BEND_DEG`` (below). Since ``eps`` falls as ``1 / links``,
 the tension's variation along the line sets the link count: ``deep_tow``'s tension doubles along
 its 1500 m (10.6 to 21 kN) and needs 10 links, a 3000 m line of that cable triples it and needs
 20, the 40 m preliminary line (720 to 956 N) 6, a 200 m hose whose tension grows 25-fold
@@ -36,10 +37,21 @@ heave of 1-16 s on those lines, a 3000 m deep tow, a 15 m line, a 200 m hose) at
 is refused (the smallest ``eps`` among them 0.111: the hose at 320 links, +36 %; ``deep_tow`` at
 5 links, ``eps = 0.19``: 2.0 times, under a 16 s heave 4.9 times); of the 141 that pass, 137 are
 within 10 % and the worst are ``deep_tow`` at 10 links (``eps = 0.09996``, -15 %) and a 15 m line
-at 3 links under a 3 s heave (``eps = 0.057``, +17 %). It errs on the side of refusing: 17 of the
-84 refused meshes were within 10 % (preliminary at 5 links, ``eps = 0.1002``: -3 % under Table 2
-motion, -15 % under the irregular sea). Every shipped scenario passes at its own link count
-(20: ``deep_tow`` 0.051, the preliminary line 0.021, the flume lines below 0.001).
+at 3 links under a 3 s heave (``eps = 0.057``, +17 %).
+
+**The second clause, a joint's bend.** Four tows added afterwards tested that threshold. A fast
+deep tow (400 m of the cable, a 500 kg body at 2.5 m/s) came out as predicted. A polyester rope
+(100 m of 12 mm, 150 kg body at 2 m/s) did not: its tension hardly steps (``eps = 0.097`` at 10
+links) but it turns from 12 deg to the vertical within metres of its body, and a 10-link mesh
+takes that in one joint of 31 deg: +34 % under a 6 s heave (12 links, 29 deg: +18 %). So a joint
+may turn by at most ``MAX_BEND_DEG = 25`` deg too (the rope passes from 17 links, 24 deg, +4 %).
+It changes no other decision of the study (the largest bend at a passing ``eps`` elsewhere: 20.7
+deg, the preliminary line at 6 links, -3 %), but only the rope supports it. Over all 265 meshes
+the 59 off by more than 20 % are refused, and 153 of the 157 that pass are within 10 %. It errs on
+the side of refusing: 27 of the 108 refused were within 10 % (preliminary at 5 links,
+``eps = 0.1002``: -3 % under Table 2 motion, -15 % under the irregular sea). Every shipped
+scenario passes at its own link count (20: ``eps`` 0.051 ``deep_tow``, 0.021 the preliminary
+line, below 0.001 the flume lines; bends below 9 deg).
 
 **What was tried and does not predict it:** links per transverse wavelength at the motion's
 fastest significant period, ``n = min_i c_i P / l_i``. ``deep_tow`` under a 16 s heave is off by
@@ -74,6 +86,10 @@ SIGNIFICANT_ACCEL = 0.05
 #: docstring: every measured mesh off by more than 20 % was above it, 137 of the 141 at or below
 #: it within 10 %, the worst -15 % and +17 %).
 MAX_LOAD_FRACTION = 0.10
+#: Largest angle (deg) between adjacent links of the settled line, for a moving tow point: a
+#: bend of the line must be spread over several links (added after the threshold above missed a
+#: rope bent sharply at its body; docs/simulator.md, "Mesh convergence of the dynamics").
+MAX_BEND_DEG = 25.0
 #: Link counts tried at most, each way, for the smallest that passes (each one static solve).
 PASS_TRIES = 8
 
@@ -107,44 +123,72 @@ def load_fraction(tensions: np.ndarray) -> tuple[float, int]:
     return float(frac[i]), i
 
 
-def coarse_for_motion(links: int, link_length: float, tensions: np.ndarray,
-                      tensions_at: Callable[[int], np.ndarray | None], most: int) -> str | None:
-    """The refusal text (the ``cable.links`` value first, as ScenarioError's ``detail``) when the
-    settled line of ``links`` links of ``link_length`` m with link tensions ``tensions`` (N)
-    exceeds :data:`MAX_LOAD_FRACTION`, else None.
+def bend_deg(nodes: np.ndarray) -> tuple[float, int]:
+    """``(deg, j)``: the largest angle (deg) between adjacent links of the line through ``nodes``
+    (N+1, 3) m, and the joint ``j`` (node ``j + 1``, the one between links ``j`` and ``j + 1``, 0
+    at the tow point) where it is; ``(0.0, 0)`` for one link."""
+    d = np.diff(np.asarray(nodes, dtype=float), axis=0)
+    if d.shape[0] < 2:
+        return 0.0, 0
+    e = d / np.linalg.norm(d, axis=1)[:, None]
+    cosines = np.clip(np.sum(e[1:] * e[:-1], axis=1), -1.0, 1.0)
+    j = int(np.argmin(cosines))
+    return math.degrees(math.acos(float(cosines[j]))), j
 
-    ``tensions_at(n)`` gives the settled link tensions of the same tow at ``n`` links (None when
-    it does not settle); it is asked only for a refused mesh: from the estimate
-    ``n' = ceil(n eps_n / MAX_LOAD_FRACTION)`` (``eps`` falls as ``1 / links``), repeated with
-    each tried count's own ``eps`` (at most :data:`PASS_TRIES` counts, none above ``most``, the
+
+def _excess(nodes: np.ndarray, tensions: np.ndarray) -> float:
+    """How far the settled line is beyond the criterion: the larger of ``eps /
+    MAX_LOAD_FRACTION`` and ``bend / MAX_BEND_DEG`` (it passes at 1 or less)."""
+    return max(load_fraction(tensions)[0] / MAX_LOAD_FRACTION, bend_deg(nodes)[0] / MAX_BEND_DEG)
+
+
+def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tensions: np.ndarray,
+                      settled_at: Callable[[int], tuple[np.ndarray, np.ndarray] | None],
+                      most: int) -> str | None:
+    """The refusal text (the ``cable.links`` value first, as ScenarioError's ``detail``) when the
+    settled line of ``links`` links of ``link_length`` m (node positions ``nodes`` m, link
+    tensions ``tensions`` N) steps its tension by more than :data:`MAX_LOAD_FRACTION` or turns
+    by more than :data:`MAX_BEND_DEG` at a joint, else None.
+
+    ``settled_at(n)`` gives the settled nodes and tensions of the same tow at ``n`` links (None
+    when it does not settle); it is asked only for a refused mesh: from the estimate
+    ``n' = ceil(n x)`` (``x`` the :func:`_excess`, which falls about as ``1 / links``), repeated
+    with each tried count's own (at most :data:`PASS_TRIES` counts, none above ``most``, the
     largest count the tow's other limits take), then down while the count below passes too.
     The text names that smallest passing count, or that none up to there passes. (Each try is
     one static solve: milliseconds for ``deep_tow``, about 0.4 s for a 350-link light hose.)"""
     eps, i = load_fraction(tensions)
-    if eps <= MAX_LOAD_FRACTION:
+    bend, j = bend_deg(nodes)
+    if eps <= MAX_LOAD_FRACTION and bend <= MAX_BEND_DEG:
         return None
-    upper, lower = float(tensions[i]), float(tensions[i + 1])
+    if eps > MAX_LOAD_FRACTION:
+        what = (f"its settled tension steps by {100 * eps:.0f} % from link {i + 1} to link {i + 2} "
+                f"({_newtons(float(tensions[i]))} to {_newtons(float(tensions[i + 1]))} N), more "
+                f"than the {100 * MAX_LOAD_FRACTION:.0f} % within which the body's motion came out "
+                "within 15 % of a fine mesh's (more, and it was off by up to 9 times: deep_tow at "
+                "5 links, a 19 % step, gave 2.0 times the ellipse")
+    else:
+        what = (f"the settled line turns {bend:.0f} deg from link {j + 1} to link {j + 2}, more than "
+                f"the {MAX_BEND_DEG:.0f} deg a joint may take (a 100 m rope at 10 links, 31 deg "
+                "at its body, gave 1.34 times the ellipse")
     head = (f"{links}: links of {link_length:.4g} m are too long for the line's dynamics under the "
-            f"ship motion: its settled tension steps by {100 * eps:.0f} % from link {i + 1} to link "
-            f"{i + 2} ({_newtons(upper)} to {_newtons(lower)} N), more than the "
-            f"{100 * MAX_LOAD_FRACTION:.0f} % within which the body's motion came out within 15 % of "
-            "a fine mesh's (more, and it was off by up to 9 times: deep_tow at 5 links, a 19 % step, "
-            "gave 2.0 times the ellipse; docs/simulator.md, 'Mesh convergence of the dynamics')")
+            f"ship motion: {what}; docs/simulator.md, 'Mesh convergence of the dynamics')")
 
-    def fraction_at(n: int) -> float | None:
-        trial = tensions_at(n)
-        return None if trial is None else load_fraction(trial)[0]
+    def excess_at(n: int) -> float | None:
+        trial = settled_at(n)
+        return None if trial is None else _excess(*trial)
 
-    n, found, tried = max(links + 1, math.ceil(links * eps / MAX_LOAD_FRACTION)), None, links
+    n = max(links + 1, math.ceil(links * _excess(nodes, tensions)))
+    found, tried = None, links
     for _ in range(PASS_TRIES):
         if n > most:
             break
-        frac, tried = fraction_at(n), n
-        if frac is not None and frac <= MAX_LOAD_FRACTION:
+        x, tried = excess_at(n), n
+        if x is not None and x <= 1.0:
             found = n
             break
-        # eps falls as 1 / links: the next estimate from this count's own (5 % on where none settles)
-        n = max(n + 1, math.ceil(n * (frac / MAX_LOAD_FRACTION if frac is not None else 1.05)))
+        # the excess falls as 1 / links: the next estimate from this count's (5 % on if unsettled)
+        n = max(n + 1, math.ceil(n * (x if x is not None else 1.05)))
     if found is None and n > most:
         return (f"{head}; no link count up to {most}, the most this line's length takes, passes: "
                 "its tension is too small there against its load (a heavier body or a shorter "
@@ -152,8 +196,8 @@ def coarse_for_motion(links: int, link_length: float, tensions: np.ndarray,
     if found is None:
         return f"{head}; none of the link counts tried up to {tried} passes"
     for _ in range(PASS_TRIES):  # an estimate can overshoot: the smallest count that passes
-        frac = fraction_at(found - 1) if found - 1 > links else None
-        if frac is None or frac > MAX_LOAD_FRACTION:
+        x = excess_at(found - 1) if found - 1 > links else None
+        if x is None or x > 1.0:
             break
         found -= 1
     return f"{head}; cable.links: {found} passes"

@@ -686,9 +686,10 @@ class TowModel:
     def check_mesh_for_motion(self) -> None:
         """Refuse (ScenarioError on ``cable.links``) a settled mesh too coarse for the line's
         dynamics under a moving tow point (:func:`tow_sim.mesh_dynamics.coarse_for_motion`: a
-        tension step between adjacent links above ``MAX_LOAD_FRACTION``), naming the smallest
-        link count that passes. Reads the static tensions of :meth:`settle` (microseconds); only
-        a refused mesh solves the static shape again, at the link counts it tries."""
+        tension step between adjacent links above ``MAX_LOAD_FRACTION``, or a joint turning
+        more than ``MAX_BEND_DEG``), naming the smallest link count that passes. Reads the
+        static shape and tensions of :meth:`settle` (microseconds); only a refused mesh solves
+        the static shape again, at the link counts it tries."""
         from tow_common.scenario import ScenarioError
         from tow_sim.tow_config import MAX_LINKS, MIN_LINK_FRACTION
 
@@ -696,17 +697,17 @@ class TowModel:
         reach = cfg.length + max(abs(c) for c in cfg.sheave_offset)
         most = min(MAX_LINKS, math.floor(cfg.length / (MIN_LINK_FRACTION * reach)))
 
-        def tensions_at(n: int) -> np.ndarray | None:
+        def settled_at(n: int) -> tuple[np.ndarray, np.ndarray] | None:
             trial = replace(cfg, links=n)
             try:
-                _, tension = solve_static(self._sheave.copy(), np.full(n, trial.link_length),
-                                          _pack_parameters(trial), self._prof_d.copy(),
-                                          self._prof_f.copy())
+                return solve_static(self._sheave.copy(), np.full(n, trial.link_length),
+                                    _pack_parameters(trial), self._prof_d.copy(),
+                                    self._prof_f.copy())
             except StaticSolveError:
                 return None
-            return tension
 
-        why = coarse_for_motion(cfg.links, cfg.link_length, self._steady_tension, tensions_at, most)
+        why = coarse_for_motion(cfg.links, cfg.link_length, self._x, self._steady_tension,
+                                settled_at, most)
         if why is not None:
             raise ScenarioError(why, key="cable.links")
 

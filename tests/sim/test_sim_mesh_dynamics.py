@@ -1,8 +1,9 @@
 """A mesh too coarse for the line's dynamics under a moving tow point is refused (``cable.links``).
 
-``deep_tow`` at 5 links settled within 1 % of 160 links but gave 2.0 times the converged
+``deep_tow`` at 5 links settled close to 160 links but gave 2.0 times the converged
 uncompensated ellipse, silently. The criterion (tow_sim.mesh_dynamics): the settled tension may
-step by at most ``MAX_LOAD_FRACTION`` (10 %) between adjacent links. The study cases below are
+step by at most ``MAX_LOAD_FRACTION`` (10 %) between adjacent links, and a joint may turn by at
+most ``MAX_BEND_DEG`` (25 deg). The study cases below are
 from scripts/mesh_dynamics_study.py (docs/simulator.md, "Mesh convergence of the dynamics"):
 the 95 % area of ``none`` over 60 s (settle 10 s) against 160 links.
 """
@@ -16,7 +17,7 @@ import numpy as np
 import pytest
 
 from tow_common.scenario import ScenarioError, load_scenario, shipped_scenarios
-from tow_sim.mesh_dynamics import MAX_LOAD_FRACTION, load_fraction
+from tow_sim.mesh_dynamics import MAX_BEND_DEG, MAX_LOAD_FRACTION, bend_deg, load_fraction
 from tow_sim.tow_config import TowConfig
 from tow_sim.tow_model import TowModel
 
@@ -56,6 +57,36 @@ def test_the_tension_step_falls_as_one_over_the_link_count() -> None:
     assert eps[5] / eps[20] == pytest.approx(4.0, rel=0.1)
 
 
+#: The study's polyester rope: 100 m of 12 mm, 1380 kg/m^3, a 150 kg body at 2 m/s, under a 6 s
+#: heave of 0.5 m (faded in over 5 s); it bends sharply at its body (to 87 deg from 12).
+ROPE = {"cable.length": 100.0, "cable.diameter": 0.012, "cable.density": 1380.0,
+        "cable.cd_normal": 1.2, "body.mass": 150.0, "flow.speed": 2.0, "sim.build_up_time": 5.0,
+        "motion.type": "sinusoid", "motion.heave.amplitude": 0.5, "motion.heave.frequency": 1 / 6.0,
+        "motion.surge.amplitude": 0.0, "motion.roll.amplitude_deg": 0.0,
+        "motion.pitch.amplitude_deg": 0.0}
+
+
+def test_the_bend_of_a_right_angle_is_90_deg_at_its_joint() -> None:
+    nodes = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 0.0, -1.0]])
+    deg, joint = bend_deg(nodes)
+    assert deg == pytest.approx(90.0) and joint == 1
+    assert bend_deg(nodes[:2]) == (0.0, 0)
+
+
+def test_a_rope_bent_sharply_at_its_body_is_refused_by_its_bend() -> None:
+    """Its tension barely steps (0.097 at 10 links) but its last joint turns 31 deg: +34 % in
+    the study (12 links, 29 deg: +18 %; 17 links, 24 deg: +4 %, passed; 20 links: +2 %)."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("preliminary", **ROPE, **{"cable.links": 10}))
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert "the settled line turns 31 deg from link 9 to link 10, more than the 25 deg" in message
+    assert message.endswith("; cable.links: 17 passes")
+    model = TowModel.from_params(_params("preliminary", **ROPE, **{"cable.links": 17}))
+    assert bend_deg(model.node_positions)[0] <= MAX_BEND_DEG
+    assert load_fraction(model.tensions)[0] <= MAX_LOAD_FRACTION
+
+
 # (scenario, overrides, links, the study's area against 160 links)
 REFUSED = [
     ("deep_tow", {}, 5, 2.04),
@@ -66,6 +97,7 @@ REFUSED = [
     ("deep_tow", {"cable.length": 3000.0}, 10, 1.18),
     ("preliminary", {}, 3, 0.81),
     ("preliminary_irregular", {}, 4, 0.82),
+    ("preliminary", ROPE, 12, 1.18),
 ]
 PASSED = [
     ("deep_tow", {}, 12, 0.93),
@@ -73,6 +105,7 @@ PASSED = [
     ("deep_tow", {"cable.length": 3000.0}, 24, 0.92),
     ("preliminary", {}, 10, 1.00),
     ("preliminary_irregular", {}, 20, 0.99),
+    ("preliminary", ROPE, 20, 1.02),
 ]
 
 
@@ -109,12 +142,14 @@ def test_a_mesh_the_study_found_within_8_per_cent_runs(
         name: str, overrides: dict[str, object], links: int, ratio: float) -> None:
     model = TowModel.from_params(_params(name, **overrides, **{"cable.links": links}))
     assert load_fraction(model.tensions)[0] <= MAX_LOAD_FRACTION
+    assert bend_deg(model.node_positions)[0] <= MAX_BEND_DEG
 
 
 @pytest.mark.parametrize("name", shipped_scenarios())
 def test_every_shipped_scenario_passes_at_its_own_link_count(name: str) -> None:
     model = TowModel.from_params(_params(name))
     assert load_fraction(model.tensions)[0] < 0.06
+    assert bend_deg(model.node_positions)[0] < 9.0
 
 
 def test_a_tow_point_that_does_not_move_is_not_checked() -> None:
