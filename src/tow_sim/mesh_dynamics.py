@@ -1,0 +1,208 @@
+"""Whether ``cable.links`` is fine enough for the line's *dynamics* under a moving tow point.
+
+The static shape of a coarse mesh is checked where the tow is built (``TowModel._unsettled``:
+a shape that does not settle is refused). A mesh that settles can still be too coarse for the
+motion: ``deep_tow`` at 5 links settles close to 160 links (depth, trail and tension within
+0.5 %, top angle 1 deg), yet its uncompensated ellipse area is 2.0 times the converged one (3
+links: 3.1 times; under a 16 s heave: 4.9 times), and nothing said so. This module holds the
+criterion that predicts it from the settled line alone.
+
+**The criterion: the load one link carries against the tension.** A lumped chain carries the
+line's distributed load (wet weight, drag; ``q`` N/m) as point loads at its nodes, so the tension
+steps at every node by about ``q l`` instead of varying along the line (``l`` the link length,
+m). Where that step is a sizeable part of the tension the chain misrepresents what the tension
+sets in the dynamics: the local transverse stiffness and wave speed ``c = sqrt(T / m_n)`` (m/s;
+``m_n`` the line's mass plus normal added mass per length, kg/m), and the direction in which
+the motion passes along the line to the body. So the criterion is the largest relative step
+of the settled tensions ``T_i`` (N, link 0 at the tow point) between adjacent links::
+
+    eps = max_i |T_i - T_{i+1}| / min(T_i, T_{i+1})        (dimensionless)
+
+which is ``l / L_T`` with ``L_T = T / |dT/ds|`` the length (m) over which the line's tension
+changes by itself: the mesh must be fine against the scale on which the tension varies.
+A tow whose tow point moves (a generated ship motion with a significant component, or a
+recorded one) is refused when ``eps > MAX_LOAD_FRACTION`` or a joint of the settled line turns by
+more than ``MAX_BEND_DEG`` (below). Since ``eps`` falls as ``1 / links``,
+the tension's variation along the line sets the link count: ``deep_tow``'s tension doubles along
+its 1500 m (10.6 to 21 kN) and needs 10 links, a 3000 m line of that cable triples it and needs
+20, the 40 m preliminary line (720 to 956 N) 6, a 200 m hose whose tension grows 25-fold
+(60 N at its 4 kg-wet body to 1450 N) about 350. The ship motion's period does not enter.
+
+**The threshold and where it comes from** (docs/simulator.md, "Mesh convergence of the
+dynamics"; ``scripts/mesh_dynamics_study.py``): the 95 % ellipse area of the uncompensated body
+(method ``none``, 60 s, settle 10 s) against the finest mesh run (160 links; 486 for the hose),
+for 15 tows and motions (preliminary, preliminary_irregular, deep_tow, flume_13cm, sinusoidal
+heave of 1-16 s on those lines, a 3000 m deep tow, a 15 m line, a 200 m hose) at 3 to 400 links:
+225 meshes. With ``MAX_LOAD_FRACTION = 0.10`` every one of the 49 meshes off by more than 20 %
+is refused (the smallest ``eps`` among them 0.111: the hose at 320 links, +36 %; ``deep_tow`` at
+5 links, ``eps = 0.19``: 2.0 times, under a 16 s heave 4.9 times); of the 141 that pass, 137 are
+within 10 % and the worst are ``deep_tow`` at 10 links (``eps = 0.09996``, -15 %) and a 15 m line
+at 3 links under a 3 s heave (``eps = 0.057``, +17 %).
+
+**The second clause, a joint's bend.** Four tows added afterwards tested that threshold. A fast
+deep tow (400 m of the cable, a 500 kg body at 2.5 m/s) came out as predicted. A polyester rope
+(100 m of 12 mm, 150 kg body at 2 m/s) did not: its tension hardly steps (``eps = 0.097`` at 10
+links) but it turns from 12 deg to the vertical within metres of its body, and a 10-link mesh
+takes that in one joint of 31 deg: +34 % under a 6 s heave (12 links, 29 deg: +18 %). So a joint
+may turn by at most ``MAX_BEND_DEG = 25`` deg too (the rope passes from 17 links, 24 deg, +4 %).
+It changes no other decision of the study (the largest bend at a passing ``eps`` elsewhere: 20.7
+deg, the preliminary line at 6 links, -3 %), but only the rope supports it. Over all 265 meshes
+the 59 off by more than 20 % are refused, and 153 of the 157 that pass are within 10 %. It errs on
+the side of refusing: 27 of the 108 refused were within 10 % (preliminary at 5 links,
+``eps = 0.1002``: -3 % under Table 2 motion, -15 % under the irregular sea). Every shipped
+scenario passes at its own link count (20: ``eps`` 0.051 ``deep_tow``, 0.021 the preliminary
+line, below 0.001 the flume lines; bends below 9 deg).
+
+**What was tried and does not predict it:** links per transverse wavelength at the motion's
+fastest significant period, ``n = min_i c_i P / l_i``. ``deep_tow`` under a 16 s heave is off by
+-47 % at 8 links with ``n = 8.1``, while under a 4 s heave 5 links with ``n = 1.3`` (below the
+chain's cutoff ``n = pi``) are within 7 %; the preliminary line under a 3 s heave is -46 % at 3
+links with ``n = 6.0``. These lines are heavily drag-damped (a transverse wave decays as
+``exp(-b s / (2 sqrt(T m_n)))``, ``b`` the linearised normal drag N s/m^2: within tens of metres
+here), so what reaches the body is the motion passed along the line, not a transverse wave. Nor
+the bend between links (the preliminary line is right at 5 links with 23 deg, ``deep_tow``
+wrong at 8 with 6 deg).
+
+**Not covered:** the hose passes at 400 links (``eps = 0.088``: +8 % and -9 % against 486), but
+486 is the finest mesh its length takes (shorter links drown in round-off), so its convergence
+is not shown; a hose with a lighter body finds no count that passes and is refused saying so. The
+criterion is of the uncompensated line under tow-point motion: turbulence and the compensated
+runs (Rigorous Sheave on the measured angle loses its compensation on *fine* meshes,
+docs/simulator.md) are outside it; a ``stationary`` tow is not checked.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+
+import numpy as np
+
+#: A motion component is significant when its tow-point acceleration amplitude is at least this
+#: fraction of the largest component's (the rule of ``sim.step_period``'s refusal).
+SIGNIFICANT_ACCEL = 0.05
+#: Largest relative tension step between adjacent links of the settled line,
+#: ``|T_i - T_{i+1}| / min(T_i, T_{i+1})``, for a moving tow point (the study in the module
+#: docstring: every measured mesh off by more than 20 % was above it, 137 of the 141 at or below
+#: it within 10 %, the worst -15 % and +17 %).
+MAX_LOAD_FRACTION = 0.10
+#: Largest angle (deg) between adjacent links of the settled line, for a moving tow point: a
+#: bend of the line must be spread over several links (added after the threshold above missed a
+#: rope bent sharply at its body; docs/simulator.md, "Mesh convergence of the dynamics").
+MAX_BEND_DEG = 25.0
+#: Link counts tried at most, each way, for the smallest that passes (each one static solve).
+PASS_TRIES = 8
+
+
+def fastest_significant_hz(omega: np.ndarray, coeff: np.ndarray, lever: float) -> float | None:
+    """The highest frequency (Hz) among the motion's harmonics whose tow-point acceleration
+    amplitude ``omega^2 (|c_surge| + |c_sway| + |c_heave| + r (|c_roll| + |c_pitch| + |c_yaw|))``
+    (``omega`` rad/s, ``coeff`` (6, M) m and rad, ``r = lever`` m, the sheave's distance from
+    the CG) is at least :data:`SIGNIFICANT_ACCEL` of the largest; None when nothing moves."""
+    if omega.size == 0:
+        return None
+    c = np.abs(coeff)
+    accel = omega**2 * (c[:3].sum(axis=0) + lever * c[3:].sum(axis=0))
+    if not np.any(accel > 0.0):
+        return None
+    return float(np.max(omega[accel >= SIGNIFICANT_ACCEL * np.max(accel)])) / (2 * math.pi)
+
+
+def load_fraction(tensions: np.ndarray) -> tuple[float, int]:
+    """``(eps, i)``: the largest relative step ``|T_i - T_{i+1}| / min(T_i, T_{i+1})`` of the
+    link tensions ``tensions`` (N,) N and the link ``i`` where it is (0 at the tow point;
+    ``(0.0, 0)`` for one link; ``inf`` where a link is not in tension)."""
+    t = np.asarray(tensions, dtype=float)
+    if t.size < 2:
+        return 0.0, 0
+    low = np.minimum(t[1:], t[:-1])
+    step = np.abs(np.diff(t))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        frac = np.where(low > 0.0, step / np.where(low > 0.0, low, 1.0), np.inf)
+    i = int(np.argmax(frac))
+    return float(frac[i]), i
+
+
+def bend_deg(nodes: np.ndarray) -> tuple[float, int]:
+    """``(deg, j)``: the largest angle (deg) between adjacent links of the line through ``nodes``
+    (N+1, 3) m, and the joint ``j`` (node ``j + 1``, the one between links ``j`` and ``j + 1``, 0
+    at the tow point) where it is; ``(0.0, 0)`` for one link."""
+    d = np.diff(np.asarray(nodes, dtype=float), axis=0)
+    if d.shape[0] < 2:
+        return 0.0, 0
+    e = d / np.linalg.norm(d, axis=1)[:, None]
+    cosines = np.clip(np.sum(e[1:] * e[:-1], axis=1), -1.0, 1.0)
+    j = int(np.argmin(cosines))
+    return math.degrees(math.acos(float(cosines[j]))), j
+
+
+def _excess(nodes: np.ndarray, tensions: np.ndarray) -> float:
+    """How far the settled line is beyond the criterion: the larger of ``eps /
+    MAX_LOAD_FRACTION`` and ``bend / MAX_BEND_DEG`` (it passes at 1 or less)."""
+    return max(load_fraction(tensions)[0] / MAX_LOAD_FRACTION, bend_deg(nodes)[0] / MAX_BEND_DEG)
+
+
+def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tensions: np.ndarray,
+                      settled_at: Callable[[int], tuple[np.ndarray, np.ndarray] | None],
+                      most: int) -> str | None:
+    """The refusal text (the ``cable.links`` value first, as ScenarioError's ``detail``) when the
+    settled line of ``links`` links of ``link_length`` m (node positions ``nodes`` m, link
+    tensions ``tensions`` N) steps its tension by more than :data:`MAX_LOAD_FRACTION` or turns
+    by more than :data:`MAX_BEND_DEG` at a joint, else None.
+
+    ``settled_at(n)`` gives the settled nodes and tensions of the same tow at ``n`` links (None
+    when it does not settle); it is asked only for a refused mesh: from the estimate
+    ``n' = ceil(n x)`` (``x`` the :func:`_excess`, which falls about as ``1 / links``), repeated
+    with each tried count's own (at most :data:`PASS_TRIES` counts, none above ``most``, the
+    largest count the tow's other limits take), then down while the count below passes too.
+    The text names that smallest passing count, or that none up to there passes. (Each try is
+    one static solve: milliseconds for ``deep_tow``, about 0.4 s for a 350-link light hose.)"""
+    eps, i = load_fraction(tensions)
+    bend, j = bend_deg(nodes)
+    if eps <= MAX_LOAD_FRACTION and bend <= MAX_BEND_DEG:
+        return None
+    if eps > MAX_LOAD_FRACTION:
+        what = (f"its settled tension steps by {100 * eps:.0f} % from link {i + 1} to link {i + 2} "
+                f"({_newtons(float(tensions[i]))} to {_newtons(float(tensions[i + 1]))} N), more "
+                f"than the {100 * MAX_LOAD_FRACTION:.0f} % within which the body's motion came out "
+                "within 15 % of a fine mesh's (more, and it was off by up to 9 times: deep_tow at "
+                "5 links, a 19 % step, gave 2.0 times the ellipse")
+    else:
+        what = (f"the settled line turns {bend:.0f} deg from link {j + 1} to link {j + 2}, more than "
+                f"the {MAX_BEND_DEG:.0f} deg a joint may take (a 100 m rope at 10 links, 31 deg "
+                "at its body, gave 1.34 times the ellipse")
+    head = (f"{links}: links of {link_length:.4g} m are too long for the line's dynamics under the "
+            f"ship motion: {what}; docs/simulator.md, 'Mesh convergence of the dynamics')")
+
+    def excess_at(n: int) -> float | None:
+        trial = settled_at(n)
+        return None if trial is None else _excess(*trial)
+
+    n = max(links + 1, math.ceil(links * _excess(nodes, tensions)))
+    found, tried = None, links
+    for _ in range(PASS_TRIES):
+        if n > most:
+            break
+        x, tried = excess_at(n), n
+        if x is not None and x <= 1.0:
+            found = n
+            break
+        # the excess falls as 1 / links: the next estimate from this count's (5 % on if unsettled)
+        n = max(n + 1, math.ceil(n * (x if x is not None else 1.05)))
+    if found is None and n > most:
+        return (f"{head}; no link count up to {most}, the most this line's length takes, passes: "
+                "its tension is too small there against its load (a heavier body or a shorter "
+                "line raises it)")
+    if found is None:
+        return f"{head}; none of the link counts tried up to {tried} passes"
+    for _ in range(PASS_TRIES):  # an estimate can overshoot: the smallest count that passes
+        x = excess_at(found - 1) if found - 1 > links else None
+        if x is None or x > 1.0:
+            break
+        found -= 1
+    return f"{head}; cable.links: {found} passes"
+
+
+def _newtons(value: float) -> str:
+    """A tension for a message: whole newtons from 100 N, else 3 significant digits."""
+    return f"{value:.0f}" if abs(value) >= 100.0 else f"{value:.3g}"

@@ -1,0 +1,197 @@
+"""A mesh too coarse for the line's dynamics under a moving tow point is refused (``cable.links``).
+
+``deep_tow`` at 5 links settled close to 160 links but gave 2.0 times the converged
+uncompensated ellipse, silently. The criterion (tow_sim.mesh_dynamics): the settled tension may
+step by at most ``MAX_LOAD_FRACTION`` (10 %) between adjacent links, and a joint may turn by at
+most ``MAX_BEND_DEG`` (25 deg). The study cases below are
+from scripts/mesh_dynamics_study.py (docs/simulator.md, "Mesh convergence of the dynamics"):
+the 95 % area of ``none`` over 60 s (settle 10 s) against 160 links.
+"""
+
+from __future__ import annotations
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from tow_common.scenario import ScenarioError, load_scenario, shipped_scenarios
+from tow_sim.mesh_dynamics import MAX_BEND_DEG, MAX_LOAD_FRACTION, bend_deg, load_fraction
+from tow_sim.tow_config import TowConfig
+from tow_sim.tow_model import TowModel
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _params(name: str, **overrides: object) -> dict[str, object]:
+    return load_scenario(name).with_overrides(overrides).params("tow_sim")
+
+
+def test_the_tension_step_of_a_line_hanging_in_still_water_is_one_link_of_wet_weight() -> None:
+    """No flow: the line hangs straight down and each node carries half of each adjacent link's
+    wet weight ``w l`` (N/m x m), the body node also the body's ``W``; so the last link holds
+    ``W + w l / 2``, the one above ``W + 3 w l / 2``, and the largest relative step is at the
+    bottom: ``eps = w l / (W + w l / 2)``."""
+    for links in (4, 10, 40):
+        p = _params("preliminary", **{"flow.speed": 0.0, "cable.links": links})
+        p.pop("motion.type")
+        model = TowModel.from_params(p)
+        cfg = model.cfg
+        w, W = cfg.wet_weight_per_length, cfg.body_wet_weight
+        link_w = w * cfg.link_length  # one link's wet weight, N
+        tension = model.tensions
+        assert tension[-1] == pytest.approx(W + link_w / 2, rel=1e-6)
+        eps, link = load_fraction(tension)
+        assert link == links - 2
+        assert eps == pytest.approx(link_w / (W + link_w / 2), rel=1e-6)
+
+
+def test_the_tension_step_falls_as_one_over_the_link_count() -> None:
+    """deep_tow: 0.190 at 5 links, 0.100 at 10, 0.051 at 20 (the study's figures; the settled
+    line built without the run's checks, which refuse 5 links)."""
+    eps = {n: load_fraction(TowModel(TowConfig.from_params(_params(
+        "deep_tow", **{"cable.links": n}))).tensions)[0] for n in (5, 10, 20)}
+    assert eps[5] == pytest.approx(0.190, abs=5e-4)
+    assert eps[20] == pytest.approx(0.051, abs=5e-4)
+    assert eps[5] / eps[20] == pytest.approx(4.0, rel=0.1)
+
+
+#: The study's polyester rope: 100 m of 12 mm, 1380 kg/m^3, a 150 kg body at 2 m/s, under a 6 s
+#: heave of 0.5 m (faded in over 5 s); it bends sharply at its body (to 87 deg from 12).
+ROPE = {"cable.length": 100.0, "cable.diameter": 0.012, "cable.density": 1380.0,
+        "cable.cd_normal": 1.2, "body.mass": 150.0, "flow.speed": 2.0, "sim.build_up_time": 5.0,
+        "motion.type": "sinusoid", "motion.heave.amplitude": 0.5, "motion.heave.frequency": 1 / 6.0,
+        "motion.surge.amplitude": 0.0, "motion.roll.amplitude_deg": 0.0,
+        "motion.pitch.amplitude_deg": 0.0}
+
+
+def test_the_bend_of_a_right_angle_is_90_deg_at_its_joint() -> None:
+    nodes = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [2.0, 0.0, 0.0], [2.0, 0.0, -1.0]])
+    deg, joint = bend_deg(nodes)
+    assert deg == pytest.approx(90.0) and joint == 1
+    assert bend_deg(nodes[:2]) == (0.0, 0)
+
+
+def test_a_rope_bent_sharply_at_its_body_is_refused_by_its_bend() -> None:
+    """Its tension barely steps (0.097 at 10 links) but its last joint turns 31 deg: +34 % in
+    the study (12 links, 29 deg: +18 %; 17 links, 24 deg: +4 %, passed; 20 links: +2 %)."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("preliminary", **ROPE, **{"cable.links": 10}))
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert "the settled line turns 31 deg from link 9 to link 10, more than the 25 deg" in message
+    assert message.endswith("; cable.links: 17 passes")
+    model = TowModel.from_params(_params("preliminary", **ROPE, **{"cable.links": 17}))
+    assert bend_deg(model.node_positions)[0] <= MAX_BEND_DEG
+    assert load_fraction(model.tensions)[0] <= MAX_LOAD_FRACTION
+
+
+# (scenario, overrides, links, the study's area against 160 links)
+REFUSED = [
+    ("deep_tow", {}, 5, 2.04),
+    ("deep_tow", {}, 8, 1.17),
+    ("deep_tow", {"motion.type": "sinusoid", "motion.heave.amplitude": 1.0,
+                  "motion.heave.frequency": 1 / 16.0, "motion.surge.amplitude": 0.0,
+                  "motion.roll.amplitude_deg": 0.0, "motion.pitch.amplitude_deg": 0.0}, 8, 0.53),
+    ("deep_tow", {"cable.length": 3000.0}, 10, 1.18),
+    ("preliminary", {}, 3, 0.81),
+    ("preliminary_irregular", {}, 4, 0.82),
+    ("preliminary", ROPE, 12, 1.18),
+]
+PASSED = [
+    ("deep_tow", {}, 12, 0.93),
+    ("deep_tow", {}, 20, 0.97),
+    ("deep_tow", {"cable.length": 3000.0}, 24, 0.92),
+    ("preliminary", {}, 10, 1.00),
+    ("preliminary_irregular", {}, 20, 0.99),
+    ("preliminary", ROPE, 20, 1.02),
+]
+
+
+@pytest.mark.parametrize(("name", "overrides", "links", "ratio"), REFUSED)
+def test_a_mesh_the_study_found_off_is_refused_naming_the_count_that_passes(
+        name: str, overrides: dict[str, object], links: int, ratio: float) -> None:
+    """Off by 17 % to 2x in the study: refused as cable.links in one line, and the count it names
+    passes while the one below it does not."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params(name, **overrides, **{"cable.links": links}))
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert message.startswith(f"cable.links: {links}: links of ")
+    assert "too long for the line's dynamics under the ship motion" in message
+    named = int(message.rsplit("cable.links: ", 1)[1].removesuffix(" passes"))
+    assert named > links
+    TowModel.from_params(_params(name, **overrides, **{"cable.links": named}))
+    if named - 1 > links:
+        with pytest.raises(ScenarioError, match="too long for the line's dynamics"):
+            TowModel.from_params(_params(name, **overrides, **{"cable.links": named - 1}))
+
+
+def test_deep_tow_at_5_links_names_its_tension_step_and_10_links() -> None:
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("deep_tow", **{"cable.links": 5}))
+    message = str(err.value)
+    assert "links of 300 m" in message
+    assert "steps by 19 % from link 4 to link 5 (13834 to 11628 N)" in message
+    assert message.endswith("; cable.links: 10 passes")
+
+
+@pytest.mark.parametrize(("name", "overrides", "links", "ratio"), PASSED)
+def test_a_mesh_the_study_found_within_8_per_cent_runs(
+        name: str, overrides: dict[str, object], links: int, ratio: float) -> None:
+    model = TowModel.from_params(_params(name, **overrides, **{"cable.links": links}))
+    assert load_fraction(model.tensions)[0] <= MAX_LOAD_FRACTION
+    assert bend_deg(model.node_positions)[0] <= MAX_BEND_DEG
+
+
+@pytest.mark.parametrize("name", shipped_scenarios())
+def test_every_shipped_scenario_passes_at_its_own_link_count(name: str) -> None:
+    model = TowModel.from_params(_params(name))
+    assert load_fraction(model.tensions)[0] < 0.06
+    assert bend_deg(model.node_positions)[0] < 9.0
+
+
+def test_a_tow_point_that_does_not_move_is_not_checked() -> None:
+    """Stationary (or a sinusoid of zero amplitudes): no motion for the mesh to carry; the static
+    shape's own check stands."""
+    TowModel.from_params(_params("deep_tow", **{"cable.links": 5, "motion.type": "stationary"}))
+    zero = {"motion.type": "sinusoid", **{f"motion.{d}.amplitude": 0.0 for d in ("surge", "heave")},
+            **{f"motion.{d}.amplitude_deg": 0.0 for d in ("roll", "pitch")}}
+    TowModel.from_params(_params("deep_tow", **{"cable.links": 5, **zero}))
+
+
+def test_a_recorded_ship_motion_is_checked_too() -> None:
+    """motion.type bag (a recording moves the tow point): deep_tow's line on the sample bag."""
+    bag = str(REPO / "bags" / "dsto_style_ship_motion")
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("deep_tow", **{"cable.links": 5, "motion.type": "bag",
+                                                    "motion.bag": bag}))
+    assert err.value.key == "cable.links"
+    # the flume lines it was made for pass at any count (their tension steps below 1 %)
+    for links in (3, 20):
+        model = TowModel.from_params(_params("flume_13cm", **{"cable.links": links}))
+        assert load_fraction(model.tensions)[0] < 0.01
+
+
+def test_load_fraction_of_a_slack_link_is_infinite() -> None:
+    assert load_fraction(np.array([10.0, 0.0]))[0] == math.inf
+    assert load_fraction(np.array([5.0])) == (0.0, 0)
+
+
+def test_a_line_no_mesh_within_its_limits_resolves_is_refused_saying_so() -> None:
+    """200 m of 6 cm hose with a 30 kg body (1.3 kg wet) at 2.5 m/s under a small sea: its
+    tension falls to 35 N at the body, so the step into the last link stays above 10 % up to the
+    finest mesh the line's length takes (486 links; round-off below 0.41 m links)."""
+    moving = {"motion.surge.amplitude": 0.05, "motion.heave.amplitude": 0.1,
+              "motion.roll.amplitude_deg": 1.5, "motion.pitch.amplitude_deg": 0.5}
+    p = _params("preliminary", **{
+        "cable.length": 200.0, "cable.diameter": 0.06, "cable.density": 1050.0, "body.mass": 30.0,
+        "body.volume": 0.028, "body.diameter": 0.15, "body.length": 1.6, "flow.speed": 2.5,
+        "sim.build_up_time": 10.0, **moving})
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(p)
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert "steps by 177 % from link 19 to link 20 (95.9 to 34.6 N)" in message
+    assert "no link count up to 486, the most this line's length takes, passes" in message
