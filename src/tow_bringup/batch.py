@@ -31,7 +31,7 @@ import numpy as np
 from tow_analysis.ellipse import DEFAULT_SETTLE_S, metric_ellipse, resolve_settle
 from tow_common.errors import TowError
 from tow_common.health import Level
-from tow_common.methods import METHODS, expand_methods, node_for
+from tow_common.methods import METHODS, NEEDS_ANGLE, expand_methods, node_for
 from tow_common.scenario import Params, Scenario, ScenarioError, load_scenario, parse_overrides
 from tow_common.sheave_kinematics import quaternion_from_attitude
 from tow_compensation.compensator import (
@@ -492,11 +492,14 @@ def _run_methods(
         runs.append(summarise(method, trace, steady, settle_s=settle, coverage=coverage, wall_s=wall))
         if coarse:
             runs[-1]["problems"].insert(0, coarse)
+        follower = short_follower(scenario, method)
+        if follower:
+            runs[-1]["problems"].insert(0, follower)
         if shrunk:
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
             for line in runs[-1]["problems"]:
-                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD)):
+                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD, SHORT_FOLLOWER)):
                     print(f"\rtow batch: warning: {method}: {line}", file=sys.stderr)
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)
@@ -541,6 +544,39 @@ def coarse_top(p: Params) -> str | None:
             f"(first {angles[0]:.1f} deg, second {angles[1]:.1f} deg): the top angle the sensor, "
             f"the rigorous laws and nominal angle auto take is a chord of {cfg.link_length:.3g} m "
             f"there ({', '.join(finer)}); raise cable.links until it settles")
+
+
+#: Start of the problem line :func:`short_follower` adds (``tow batch`` prints it as a warning).
+SHORT_FOLLOWER = "the angle sensor reads a first link"
+#: The paper's mesh: its first link is the angle sensor's arm the laws were designed on.
+PAPER_LINKS = 20
+
+
+def short_follower(scenario: Scenario, method: str) -> str | None:
+    """A problem line when ``method`` feeds the measured angle back unfiltered
+    (``compensator.angle_estimator: measured``, a Rigorous law) from a first link shorter than
+    the paper's 20-link mesh gives, and ``sensor.angle.length`` is not set; else None.
+
+    The default sensor reads the first link's angle (tow_sim.angle_sensor, "Which angle is
+    true"), and a shorter first link whips more with every transverse wave: Rigorous Sheave on
+    ``preliminary`` is 2.4e-4 m^2 at 20 links and 6.5e-2 at 80 (its compensation lost), while with
+    a 2 m arm it is 2.5 / 2.7e-4 at 20 / 80 links. The ``mean`` and ``shift`` estimates low-pass
+    the angle (``mean``: +21 % from 20 to 80 links; ``shift`` follows Simplified Sheave)."""
+    if method not in NEEDS_ANGLE:
+        return None
+    sim = scenario.params("tow_sim")
+    law = scenario.params(node_for(method))
+    if "sensor.angle.length" in sim or law.get("compensator.angle_estimator", "measured") != "measured":
+        return None
+    cfg = TowConfig.from_params(sim)
+    if cfg.links <= PAPER_LINKS:
+        return None
+    paper_arm = cfg.length / PAPER_LINKS
+    return (f"{SHORT_FOLLOWER} of {cfg.link_length:.3g} m ({cfg.links} links), shorter than the "
+            f"paper's 20-link {paper_arm:.3g} m: it whips more the shorter it is, and a law fed back "
+            "that angle does not converge with cable.links (preliminary's Rigorous Sheave: "
+            "2.4e-4 m^2 at 20 links, 6.5e-2 at 80); set sensor.angle.length "
+            f"(e.g. {paper_arm:.3g}, a follower of a fixed arm) or compensator.angle_estimator: mean")
 
 
 #: Wall seconds between progress reports of a slow run at most (a fast one reports every 500

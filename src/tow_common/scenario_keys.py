@@ -397,6 +397,9 @@ _SPECS: list[KeySpec] = [
     _k("sim.stability_safety", "float", "", 0.3, "fraction of the stability limit", high=1.0, **_POS),
     # --- tow-line angle sensor ------------------------------------------------------------------------
     _k("sensor.angle.rate", "float", "Hz", 100.0, "angle sensor rate", **_POS),
+    _k("sensor.angle.length", "float", "m", DERIVED, "arm of the line follower: the angle of the "
+       "chord from the tow point to the point this far along the line", **_POS,
+       default_note="the first link (the paper's 20-link model; mesh-dependent)"),
     _k("sensor.angle.noise_deg", "float", "deg", 0.0, "angle noise std", **_NONNEG),
     _k("sensor.angle.bias_deg", "float", "deg", 0.0, "angle bias", low=-90.0, high=90.0),
     _k("sensor.angle.resolution_deg", "float", "deg", 360.0 / 4096.0, "angle quantisation",

@@ -18,7 +18,17 @@ Parameters (flat scenario keys, all optional):
 | ``sensor.angle.noise_deg`` | 0.0 | standard deviation of the follower's Gaussian jitter, deg |
 | ``sensor.angle.bias_deg`` | 0.0 | constant mounting offset, deg |
 | ``sensor.angle.resolution_deg`` | 360/4096 | one encoder count (12 bit), deg; 0 = none |
+| ``sensor.angle.length`` | first link | follower arm, m: the chord to the point this far along the line |
 | ``sim.seed`` | 0 | seed of the noise; the same seed gives the same samples |
+
+Which angle is "true". By default the first link's (``TowModel.top_angle``), as in the paper's
+20-link SimMechanics model. That angle depends on the mesh: a finer mesh has a shorter first link
+(and re-meshing cuts it as the cable pays out), which whips more with every transverse wave, and
+a law that feeds the angle back (Rigorous Sheave on the measured angle) does not converge with
+``cable.links`` (``preliminary``: 2.4e-4 m^2 at 20 links, 6.5e-2 at 80). With
+``sensor.angle.length`` the sensor reads the chord over a fixed arm instead, as a real follower
+does, and the result converges (2.5 / 2.6 / 2.7e-4 m^2 at 20 / 40 / 80 links with 2 m, the
+20-link first link; docs/simulator.md, "Mesh convergence").
 
 The noise stream is drawn from ``numpy.random.default_rng([seed, STREAM])`` so it is independent
 of other seeded cores that use ``sim.seed`` with their own stream number.
@@ -51,6 +61,7 @@ class AngleSensorConfig:
     bias_deg: float = 0.0
     resolution_deg: float = DEFAULT_RESOLUTION_DEG
     seed: int = 0
+    length: float | None = None  #: follower arm, m (None: the first link)
 
     @staticmethod
     def from_params(p: Mapping[str, Any]) -> AngleSensorConfig:
@@ -67,6 +78,8 @@ class AngleSensorConfig:
                 high=90.0,
             ),
             seed=get_int(p, "sim.seed", 0, low=0),
+            length=(get_float(p, "sensor.angle.length", positive=True)
+                    if "sensor.angle.length" in p else None),
         )
 
 

@@ -476,6 +476,9 @@ class SimLoop:
             vel = np.array(model.body_velocity, dtype=float)
             top_angle = float(model.top_angle)
             tension = None
+        arm = self.sensor.config.length  # a follower of a fixed arm, not the first link
+        if arm is not None:
+            top_angle = float(model.line_angle(arm))
         angle = self.sensor.measure(t, top_angle)
         cable = None
         if t >= self._next_cable_t - STAMP_TOLERANCE_S:

@@ -809,6 +809,23 @@ class TowModel:
         x0, x1 = self._x[:2].tolist()
         return math.atan2(x0[2] - x1[2], x0[0] - x1[0])
 
+    def line_angle(self, length: float) -> float:
+        """Tow-line angle below horizontal, going aft (rad, x-z plane), of the chord from the tow
+        point to the point ``length`` m along the line (linear within its link; the body's node
+        beyond the line's end): what a line follower of that arm length reads, whatever the mesh
+        and however re-meshing has cut the first link (:attr:`top_angle` is the first link's)."""
+        x = self._x
+        seg = np.sqrt(np.sum(np.diff(x, axis=0) ** 2, axis=1))
+        ends = np.cumsum(seg)
+        k = int(np.searchsorted(ends, length))  # the link that holds the point
+        if k >= seg.size:
+            point = x[-1]
+        else:
+            start = ends[k] - seg[k]
+            f = (length - start) / seg[k] if seg[k] > 0.0 else 1.0
+            point = x[k] + f * (x[k + 1] - x[k])
+        return math.atan2(float(x[0, 2] - point[2]), float(x[0, 0] - point[0]))
+
     def readouts(self) -> tuple[np.ndarray, np.ndarray, float, float]:
         """``(body_position, body_velocity, top_angle, top_tension)`` (m, m/s, rad, N): the four
         properties a lockstep step publishes, in one call (the first two nodes read once): new
