@@ -19,7 +19,7 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from typing import Any
 
 from tow_common.bag_replay import (
@@ -63,10 +63,13 @@ class _Player:
             raise BagError(f"{plan.path}: none of its topics can be published here")
         self.clock_pub = self.node.create_publisher(Clock, "/clock", 10)
         self.clock_type = Clock
-        self.index = 0
         self.loop = 0
-        msgs = plan.messages
-        mean_gap = (msgs[-1].t - msgs[0].t) / (len(msgs) - 1) if len(msgs) > 1 else 0.0
+        #: This pass's messages, read from the bag as they are played, and the next one (None at
+        #: the end of the pass): one message is held ahead, never the bag.
+        self.stream: Iterator[BagMessage] = plan.iter_messages()
+        self.pending: BagMessage | None = next(self.stream, None)
+        n = plan.count
+        mean_gap = (plan.duration - plan.first_t) / (n - 1) if n > 1 else 0.0
         self.loop_period = plan.duration + mean_gap  # time one pass of the bag takes, s
         #: Lockstep: one /ship/pose per /clock tick, recorded or interpolated (PoseResampler).
         self.resampler: PoseResampler | None = None
@@ -84,24 +87,37 @@ class _Player:
         pub.publish(data)
 
     def _advance_loop(self) -> bool:
-        if self.index < len(self.plan.messages):
+        """Whether a message is due next (:attr:`pending`); at the end of a pass with ``--loop``
+        the bag is read again from its start."""
+        if self.pending is not None:
             return True
-        if not self.args.loop or not self.plan.messages:
+        if not self.args.loop or not self.plan.count:
             return False
-        self.index = 0
+        self.stream.close()
+        self.stream = self.plan.iter_messages()
+        self.pending = next(self.stream, None)
         self.loop += 1
-        return True
+        return self.pending is not None
+
+    def _take(self) -> None:
+        """Done with :attr:`pending`: read the next message."""
+        self.pending = next(self.stream, None)
+
+    def close(self) -> None:
+        """Close the bag (the reader of the current pass)."""
+        self.stream.close()
 
     def _on_clock(self, msg: Any) -> None:
         now = msg.clock.sec + 1e-9 * msg.clock.nanosec
         resampler = self.resampler
         pose_sent = False
         while self._advance_loop():
-            m = self.plan.messages[self.index]
+            m = self.pending
+            assert m is not None
             t = m.t + self.loop * self.loop_period
             if t > now + 1e-6:
                 break
-            self.index += 1
+            self._take()
             on_tick = abs(t - now) < 1e-4
             if resampler is not None and m.topic == resampler.topic:
                 if abs(t - now) >= PoseResampler.ON_TICK_S:  # the tick's own pose is interpolated
@@ -124,7 +140,8 @@ class _Player:
         start_wall = time.monotonic()
         has_clock = "/clock" in self.plan.types
         while rclpy.ok() and self._advance_loop():
-            m = self.plan.messages[self.index]
+            m = self.pending
+            assert m is not None
             t = m.t + self.loop * self.loop_period
             delay = start_wall + t / rate - time.monotonic()
             if delay > 0:
@@ -145,7 +162,7 @@ class _Player:
                                             self.typestore))
             else:
                 self._publish(m, stamp, retime=False)
-            self.index += 1
+            self._take()
 
 
 def parse_remaps(specs: Sequence[str], plan: ReplayPlan) -> tuple[dict[str, str], list[str]]:
@@ -192,7 +209,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     try:
         plan = load_plan(args.bag, args.topics, progress=lambda done, total: print(
-            f"tow bag play: reading {args.bag}: {done} of {total} messages checked",
+            f"tow bag play: reading {args.bag}: {done} of {total} messages checked" if total >= done
+            else f"tow bag play: reading {args.bag}: {done} messages checked",
             file=sys.stderr, flush=True),
             # lockstep releases each sample at its sample time, as tow batch interpolates it
             timing="stamp" if args.follow_clock else "log")
@@ -208,14 +226,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     provided = tuple(f"{dst}: not in the recording" for dst in remap.values())
     for warning in [w for w in plan.warnings if not w.startswith(provided)] + remap_warnings:
         print(f"tow bag play: warning: {plan.path}: {warning}", file=sys.stderr)
-    print(f"tow bag play: {len(plan.messages)} messages on {len(plan.types)} topics, "
+    print(f"tow bag play: {plan.count} messages on {len(plan.types)} topics, "
           f"{plan.duration:.1f} s", file=sys.stderr)
 
     from tow_common.node_runtime import run_node
     from tow_common.stop_signal import StopSignal
 
+    players: list[_Player] = []
+
     def make() -> Any:
         player = _Player(plan, args)
+        players.append(player)
         if not args.follow_clock:
             player.play_timed()
             raise StopSignal("finished")  # leave run_node cleanly
@@ -228,3 +249,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     except BagError as exc:
         print(f"tow bag play: {exc}", file=sys.stderr)
         return 1
+    finally:
+        for player in players:
+            player.close()

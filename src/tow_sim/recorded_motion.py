@@ -122,7 +122,7 @@ class RecordedMotion:
         rows = []
         bad: list[float] = []  # times of samples with NaN, infinite or zero-quaternion fields, s
         refused: dict[str, int] = {}
-        for m in plan.messages:
+        for m in plan.iter_messages():  # read from the file one at a time
             msg = ts.deserialize_cdr(m.data, m.msgtype)
             if frames is not None and msg.header.frame_id not in frames:
                 refused[msg.header.frame_id] = refused.get(msg.header.frame_id, 0) + 1
@@ -139,14 +139,14 @@ class RecordedMotion:
         if refused:
             frame = max(refused, key=lambda f: refused[f])
             raise ScenarioError(
-                f"{path}: {sum(refused.values())} of {len(plan.messages)} {topic} samples have "
+                f"{path}: {sum(refused.values())} of {plan.count} {topic} samples have "
                 f"header.frame_id {frame!r}, not {' or '.join(repr(f) for f in frames or ())}: the "
                 "graph's tow_sim and imu_to_sheave refuse such a ship pose (tow launch would hold "
                 "on it); record the ship's motion in the seakeeping frame (docs/design.md section 3)",
                 key="motion.bag")
         if bad and rows:
             raise ScenarioError(
-                f"{path}: {len(bad)} of {len(plan.messages)} {topic} samples hold NaN or infinite "
+                f"{path}: {len(bad)} of {plan.count} {topic} samples hold NaN or infinite "
                 f"values or a zero quaternion, the first at t = {bad[0]:.3f} s: the graph's tow_sim "
                 "refuses each and holds the run for lockstep_timeout (30 s) a sample, so tow batch "
                 "does not interpolate over them either; remove them from the recording",

@@ -42,9 +42,10 @@ def _write(path: Path, times: list[float], zs: list[float]) -> Path:
 def test_plan_keeps_timing_relative_to_start(tmp_path: Path) -> None:
     times = [0.01 * k for k in range(200)]
     plan = load_plan(_write(tmp_path / "bag", times, [0.0] * 200))
-    assert len(plan.messages) == 200
-    assert plan.messages[0].t == 0.0
-    assert plan.messages[-1].t == pytest.approx(1.99, abs=1e-9)
+    messages = list(plan.iter_messages())
+    assert len(messages) == plan.count == 200
+    assert messages[0].t == 0.0
+    assert messages[-1].t == pytest.approx(1.99, abs=1e-9) and plan.duration == messages[-1].t
     assert plan.types == {"/ship/pose": "geometry_msgs/msg/PoseStamped"}
     # /ship/imu is missing: exactly one warning says so, nothing else is wrong.
     assert plan.warnings == [plan.warnings[0]]
@@ -118,7 +119,7 @@ def test_selecting_absent_topics_reads_nothing(tmp_path: Path) -> None:
     hold used to replay the whole bag (and ``motion.type: bag`` to decode an IMU as a pose)."""
     plan = load_plan(_write(tmp_path / "bag", [0.01 * k for k in range(20)], [0.0] * 20),
                      ["/mru/pose"])
-    assert plan.messages == [] and plan.types == {}
+    assert list(plan.iter_messages()) == [] and plan.count == 0 and plan.types == {}
     assert any("/mru/pose: requested but not in the recording (topics: /ship/pose)" in w
                for w in plan.warnings)
     assert not any(w.startswith("/ship/imu") for w in plan.warnings)  # not asked for
@@ -145,7 +146,7 @@ def test_topic_without_definition_is_left_out_not_fatal(tmp_path: Path) -> None:
     with sqlite3.connect(db) as con:
         con.execute("DELETE FROM message_definitions")
     plan = load_plan(bag)
-    assert set(plan.types) == {"/ship/imu"} and len(plan.messages) == 50
+    assert set(plan.types) == {"/ship/imu"} and len(list(plan.iter_messages())) == plan.count == 50
     assert any("/acme/thing: type acme_msgs/msg/Thing has no message definition" in w
                and "not replayed" in w for w in plan.warnings)
     from tow_analysis.bag_reader import read_recording
@@ -266,16 +267,16 @@ def test_recorded_motion_is_timed_by_header_stamps(tmp_path: Path) -> None:
         assert state.position[2] == pytest.approx(0.3 * math.sin(math.pi * t), abs=1e-6)
         assert state.acceleration[2] == pytest.approx(-0.3 * math.pi**2 * math.sin(math.pi * t), abs=1e-3)
     plan = load_plan(bag, timing="stamp", expected=())
-    assert [m.t for m in plan.messages[:3]] == pytest.approx([0.0, 0.01, 0.02], abs=1e-12)
+    assert [m.t for m in list(plan.iter_messages())[:3]] == pytest.approx([0.0, 0.01, 0.02], abs=1e-12)
     assert plan.warnings == []
-    assert load_plan(bag, expected=()).messages[1].t == pytest.approx(1e-5, abs=1e-9)  # log
+    assert list(load_plan(bag, expected=()).iter_messages())[1].t == pytest.approx(1e-5, abs=1e-9)  # log
 
 
 def test_stamp_timing_falls_back_to_log_time_with_a_warning(tmp_path: Path) -> None:
     plan = load_plan(_write_bursts(tmp_path / "zero", stamp_zero=True), timing="stamp", expected=())
     assert "/ship/pose: messages without header stamps; timed by receive (log) time" \
         in plan.warnings
-    assert plan.messages[1].t == pytest.approx(1e-5, abs=1e-9)
+    assert list(plan.iter_messages())[1].t == pytest.approx(1e-5, abs=1e-9)
 
 
 
@@ -290,7 +291,7 @@ def test_a_first_stamp_of_zero_is_a_time(tmp_path: Path) -> None:
             writer.write(conn, round((7.0 + 0.013 * k) * 1e9), data)
     plan = load_plan(path, timing="stamp", expected=())
     assert plan.warnings == []
-    assert plan.messages[1].t == pytest.approx(0.01, abs=1e-12)
+    assert list(plan.iter_messages())[1].t == pytest.approx(0.01, abs=1e-12)
 
 
 def _write_frame(path: Path, frame: str) -> Path:
@@ -373,7 +374,7 @@ def test_shipped_bag_has_a_pose_on_every_tick() -> None:
 
     bag = Path(__file__).resolve().parents[2] / "bags" / "dsto_style_ship_motion"
     plan = load_plan(bag, ["/ship/pose", "/ship/imu"], timing="stamp")
-    t = np.array([m.t for m in plan.messages if m.topic == "/ship/pose"])
+    t = np.array([m.t for m in plan.iter_messages(["/ship/pose"])])
     assert np.max(np.abs(t - np.round(t / 0.01) * 0.01)) < PoseResampler.ON_TICK_S
     assert np.array_equal(np.round(t / 0.01), np.arange(t.size))
 
@@ -423,3 +424,146 @@ def test_a_recorded_motion_is_read_once_per_recording(tmp_path: Path) -> None:
     os.utime(data, ns=(stat.st_atime_ns, stat.st_mtime_ns + 1_000_000_000))  # written again
     again = RecordedMotion.from_params(params)
     assert again is not first and (again.t == first.t).all()
+
+
+def test_streamed_timing_check_gives_the_warnings_of_the_whole_array() -> None:
+    """The player no longer holds a topic's times: StreamTiming, fed them one at a time (with
+    its second pass where the median or the gap threshold falls inside a bin), gives the
+    warnings check_stream gives on the whole array: steady clocks, jittered receive times, bursts,
+    gaps near 5 medians, repeated times, too few messages."""
+    import numpy as np
+
+    from tow_common.bag_replay import StreamTiming
+
+    rng = np.random.default_rng(7)
+    cases = {
+        "steady 100 Hz": np.arange(2000) * 10_000_000,
+        "jittered 100 Hz": np.cumsum(rng.normal(10_000_000, 400_000, 3000)).astype(np.int64),
+        "50 Hz with gaps": np.concatenate([np.arange(500) * 20_000_000,
+                                           12_000_000_000 + np.arange(500) * 20_000_000]),
+        "gap at 5 medians": np.cumsum(np.r_[[10_000_000] * 50, 50_000_000, 50_000_001,
+                                            [10_000_000] * 50, 49_999_999]),
+        "jitter and gaps": np.cumsum(np.where(rng.random(4000) < 0.01, 80_000_000,
+                                              rng.integers(9_000_000, 11_000_000, 4000))),
+        "bursts": np.cumsum(np.where(np.arange(1000) % 10 == 0, 100_000_000, 10_000)),
+        "repeated times": np.repeat(np.arange(100) * 10_000_000, 3),
+        "one message": np.array([5]),
+        "two messages": np.array([5, 10_000_005]),
+        "1 Hz": np.arange(30) * 1_000_000_000 + rng.integers(0, 1000, 30),
+    }
+    for name, ns in cases.items():
+        base = int(ns[0]) - 1_000_000_000
+        times = (ns - base) * 1e-9
+        want = check_stream("/x", times)
+        timing = StreamTiming()
+        for t in ns:
+            timing.add(int(t))
+        bins = timing.needs()
+        if bins:
+            timing.start_refine(bins)
+            for t in ns:
+                timing.refine(int(t))
+        assert timing.warnings("/x", 100.0, base) == want, name
+        assert len(timing.bins) < 1000, name  # bounded by the spread of the intervals
+
+
+def _counting_reader(monkeypatch: pytest.MonkeyPatch) -> list[list[int]]:
+    """Instrument rosbags' AnyReader.messages: one counter per iterator opened, of the messages
+    it has handed out so far."""
+    from rosbags.highlevel import AnyReader
+
+    opened: list[list[int]] = []
+    original = AnyReader.messages
+
+    def counting(self, *args, **kwargs):
+        box = [0]
+        opened.append(box)
+        for item in original(self, *args, **kwargs):
+            box[0] += 1
+            yield item
+
+    monkeypatch.setattr(AnyReader, "messages", counting)
+    return opened
+
+
+def test_the_player_reads_the_bag_as_it_plays_it(ros_domain: int, tmp_path: Path,
+                                                 monkeypatch: pytest.MonkeyPatch) -> None:
+    """An hour at 100 Hz took 585 MB: the player read every message into a list before the
+    first was sent. Each message is now read from the bag when it is due: at every publication
+    the reader of the pass has handed out at most one message more than were sent in it, on each
+    pass of --loop too (the recording's check before it reads the bag and keeps none of it)."""
+    import argparse
+
+    import rclpy
+
+    from tow_analysis.bag_player import _Player
+
+    n = 300
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(n)], [0.001 * k for k in range(n)])
+    opened = _counting_reader(monkeypatch)
+    plan = load_plan(bag)
+    checked = len(opened)  # the check's own passes (each read to the end, then closed)
+    sent: dict[int, int] = {}  # iterator index -> messages published from it
+    ahead: list[int] = []
+    stamps: list[float] = []
+
+    class FakePublisher:
+        def publish(self, data: bytes) -> None:
+            current = len(opened) - 1
+            sent[current] = sent.get(current, 0) + 1
+            ahead.append(opened[current][0] - sent[current])
+            msg = TS.deserialize_cdr(data, "geometry_msgs/msg/PoseStamped")
+            stamps.append(msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec)
+            if len(stamps) == 2 * n + n // 2:  # two and a half passes of --loop: stop
+                rclpy.shutdown()
+
+    rclpy.init()
+    try:
+        args = argparse.Namespace(rate=1e6, loop=True, follow_clock=False, restamp_now=False,
+                                  remap_map={})
+        player = _Player(plan, args)
+        player.pubs = {topic: FakePublisher() for topic in player.pubs}
+        player.play_timed()
+        player.close()
+        player.node.destroy_node()
+    finally:
+        if rclpy.ok():
+            rclpy.shutdown()
+    assert len(stamps) == 2 * n + n // 2
+    assert max(ahead) <= 1, max(ahead)  # (the player of a list: n - 1)
+    assert len(opened) - checked == 3  # one reader per pass
+    # the passes keep the recording's stamps, moved on by one pass each (--loop's time base)
+    assert stamps[n] == pytest.approx(stamps[0] + 3.0, abs=1e-6)
+    assert stamps[2 * n + 7] == pytest.approx(stamps[7] + 6.0, abs=1e-6)
+
+
+def test_a_stamp_timed_plan_is_merged_lazily_in_stamp_order(tmp_path: Path,
+                                                            monkeypatch: pytest.MonkeyPatch) -> None:
+    """The lockstep player (stamp timing) merges one stream per topic by header stamp: in stamp
+    order across topics, as the sort of the whole list was, holding one message per stream."""
+    import numpy as np
+
+    path = tmp_path / "two_topics"
+    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+        pose = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        other = writer.add_connection("/usbl/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
+        for k in range(200):
+            log = round((100.0 + 0.01 * k) * 1e9)
+            writer.write(pose, log, TS.serialize_cdr(_pose(20.0 + 0.01 * k, 0.0),
+                                                     "geometry_msgs/msg/PoseStamped"))
+            # the second stream arrives 0.25 s late: receive order is not stamp order
+            writer.write(other, log + 250_000_000,
+                         TS.serialize_cdr(_pose(20.005 + 0.01 * k, 0.0), "geometry_msgs/msg/PoseStamped"))
+    opened = _counting_reader(monkeypatch)
+    plan = load_plan(path, timing="stamp", expected=())
+    assert plan.timing == "stamp" and plan.count == 400 and plan.warnings == []
+    before = len(opened)
+    stream = plan.iter_messages()
+    got = []
+    for m in stream:
+        got.append(m)
+        assert sum(box[0] for box in opened[before:]) <= len(got) + 2  # one ahead per topic
+    assert len(opened) - before == 2
+    t = np.array([m.t for m in got])
+    assert np.all(np.diff(t) > 0) and t[0] == 0.0 and t[-1] == pytest.approx(plan.duration)
+    assert [m.topic for m in got[:4]] == ["/ship/pose", "/usbl/pose"] * 2
