@@ -20,9 +20,11 @@ several small reads.
 
 from __future__ import annotations
 
+import os
 import struct
 import zlib
 from pathlib import Path
+from typing import BinaryIO
 
 from tow_analysis.bag_conventions import normalise_type
 from tow_analysis.errors import RecordingError
@@ -127,16 +129,22 @@ class McapScan:
             self.damage.append(self.problems[-1])
 
     def run(self) -> None:
-        """Scan the whole file; raises :class:`RecordingError` if it is not MCAP at all."""
+        """Scan the whole file; raises :class:`RecordingError` if it is not MCAP at all. The file
+        is read record by record (a chunk at a time), so memory is that of the largest record,
+        not of the file."""
         try:
-            buf = self.path.read_bytes()
+            with self.path.open("rb") as f:
+                self._scan(f, os.fstat(f.fileno()).st_size)
         except OSError as exc:
             raise RecordingError(f"cannot read: {exc.strerror or exc}", source=str(self.path)) from exc
-        if len(buf) < len(MCAP_MAGIC) or buf[:8] != MCAP_MAGIC:
-            what = "empty file" if not buf else "does not start with the MCAP magic"
+
+    def _scan(self, f: BinaryIO, end: int) -> None:
+        """The record loop of :meth:`run` over the open file ``f`` of ``end`` bytes."""
+        magic = f.read(len(MCAP_MAGIC))
+        if magic != MCAP_MAGIC:
+            what = "empty file" if not magic else "does not start with the MCAP magic"
             raise RecordingError(f"not an MCAP file ({what})", source=str(self.path))
-        mv = memoryview(buf)
-        pos, end = 8, len(buf)
+        pos = 8
         while True:
             if pos == end:
                 self.problem(
@@ -148,8 +156,9 @@ class McapScan:
                 self.problem(f"truncated inside a record header at byte {pos}; "
                              f"read {self.n_messages} messages")
                 return
-            op = buf[pos]
-            length = _u64(mv, pos + 1)
+            head = f.read(9)
+            op = head[0]
+            length = _u64(head, 1)
             body_start = pos + 9
             if body_start + length > end:
                 self.problem(
@@ -157,7 +166,11 @@ class McapScan:
                     f"only {end - body_start} left; read {self.n_messages} messages"
                 )
                 return
-            body = mv[body_start : body_start + length]
+            body = memoryview(f.read(length))
+            if len(body) != length:  # the file shrank while it was read
+                self.problem(f"truncated: record (opcode 0x{op:02x}) at byte {pos} ends early; "
+                             f"read {self.n_messages} messages")
+                return
             try:
                 stop = self._record(op, body, pos)
             except (ValueError, IndexError, struct.error, UnicodeDecodeError) as exc:
