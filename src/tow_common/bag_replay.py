@@ -671,9 +671,19 @@ class PoseResampler:
                 rows.extend(row)
                 last = row[0]
                 self.template = self.template or msg
-        data = np.frombuffer(rows, dtype=float).reshape(-1, 7) if rows else np.zeros((0, 7))
-        self.t = data[:, 0]
-        self.splines = pose_splines(self.t, data[:, 1:4], data[:, 4:7]) if len(data) >= 4 else None
+        self._data = np.frombuffer(rows, dtype=float).reshape(-1, 7) if rows else np.zeros((0, 7))
+        self.t = self._data[:, 0]
+        self._splines: tuple[Any, Any] | None = None
+
+    @property
+    def splines(self) -> tuple[Any, Any] | None:
+        """The :func:`pose_splines` of the poses (None with fewer than 4), made when first asked
+        for: a recording with a pose on every tick never needs them, and over an hour at 100 Hz
+        they take some 170 MB to build."""
+        if self._splines is None and len(self._data) >= 4:
+            data = self._data
+            self._splines = pose_splines(self.t, data[:, 1:4], data[:, 4:7])
+        return self._splines
 
     def pose_at(self, t: float, stamp: float) -> bytes | None:
         """CDR bytes of the pose at ``t`` s (plan time) stamped ``stamp`` s; None outside the span

@@ -14,6 +14,7 @@ directory, then in the repository root (where ``bags/`` lives).
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -119,7 +120,7 @@ class RecordedMotion:
         from rosbags.typesys import Stores, get_typestore
 
         ts = get_typestore(Stores.ROS2_JAZZY)
-        rows = []
+        rows = array("d")  # t, position, attitude of each finite pose: 7 floats, no objects
         bad: list[float] = []  # times of samples with NaN, infinite or zero-quaternion fields, s
         refused: dict[str, int] = {}
         for m in plan.iter_messages():  # read from the file one at a time
@@ -133,7 +134,7 @@ class RecordedMotion:
             row = [m.t, pos.x, pos.y, pos.z, *att]
             if np.all(np.isfinite(row)) and np.isfinite([q.x, q.y, q.z, q.w]).all() \
                     and q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w > 0.0:
-                rows.append(row)
+                rows.extend(row)
             else:
                 bad.append(m.t)
         if refused:
@@ -153,7 +154,7 @@ class RecordedMotion:
                 key="motion.bag")
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")
-        data = np.asarray(rows)
+        data = np.frombuffer(rows, dtype=float).reshape(-1, 7)
         return cls(data[:, 0] - data[0, 0], data[:, 1:4], data[:, 4:7], str(path))
 
     @property
