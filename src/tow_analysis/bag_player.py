@@ -12,6 +12,9 @@ playing; they are replayed as they are, and the graph's input guards deal with t
 ``--restamp-now`` stamps each message with the wall time it is sent, so nodes on wall time (``tow
 launch --live``) take the recording for a live ship. ``--remap /mru/imu:=/ship/imu`` publishes a
 recorded topic under the name the graph reads (an IMU or MRU recorded under its driver's topic).
+
+The bag is read as it is played (:meth:`tow_common.bag_replay.ReplayPlan.iter_messages`, one
+message ahead, read again for each pass of ``--loop``): memory does not grow with its length.
 """
 
 from __future__ import annotations

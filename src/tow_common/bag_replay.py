@@ -92,6 +92,8 @@ class ReplayPlan:
         try:
             with AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_JAZZY)) as reader:
                 conns = [c for c in reader.connections if c.topic in wanted]
+                if not conns:  # (rosbags reads every connection when given none)
+                    return
                 if self.timing == "log":
                     start = self.start_ns
                     for c, ts, data in reader.messages(connections=conns):
