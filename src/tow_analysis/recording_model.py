@@ -9,6 +9,7 @@ the ``/diagnostics`` statuses (:class:`Diagnostic`) and the problems met while r
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -63,13 +64,14 @@ class TopicStats:
 
 
 class RawMessages:
-    """One topic's undecoded messages: receive times ``log_ns`` (ns) and CDR bytes ``data``."""
+    """One topic's undecoded messages: receive times ``log_ns`` (ns, packed int64: 8 bytes a
+    message, not a 32-byte int object) and CDR bytes ``data``."""
 
     __slots__ = ("data", "log_ns", "msgtype", "topic")
 
     def __init__(self, topic: str, msgtype: str) -> None:
         self.topic, self.msgtype = topic, msgtype
-        self.log_ns: list[int] = []
+        self.log_ns: array[int] = array("q")
         self.data: list[bytes] = []
 
 
