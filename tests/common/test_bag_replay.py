@@ -30,8 +30,9 @@ def _pose(t: float, z: float):
     )
 
 
-def _write(path: Path, times: list[float], zs: list[float]) -> Path:
-    with Writer(path, version=9, storage_plugin=StoragePlugin.MCAP) as writer:
+def _write(path: Path, times: list[float], zs: list[float],
+           storage: StoragePlugin = StoragePlugin.MCAP) -> Path:
+    with Writer(path, version=9, storage_plugin=storage) as writer:
         conn = writer.add_connection("/ship/pose", "geometry_msgs/msg/PoseStamped", typestore=TS)
         for t, z in zip(times, zs, strict=True):
             data = TS.serialize_cdr(_pose(100.0 + t, z), "geometry_msgs/msg/PoseStamped")
@@ -486,7 +487,8 @@ def _counting_reader(monkeypatch: pytest.MonkeyPatch) -> list[list[int]]:
     return opened
 
 
-def test_the_player_reads_the_bag_as_it_plays_it(ros_domain: int, tmp_path: Path,
+@pytest.mark.parametrize("storage", [StoragePlugin.MCAP, StoragePlugin.SQLITE3])
+def test_the_player_reads_the_bag_as_it_plays_it(ros_domain: int, tmp_path: Path, storage: StoragePlugin,
                                                  monkeypatch: pytest.MonkeyPatch) -> None:
     """An hour at 100 Hz took 585 MB: the player read every message into a list before the
     first was sent. Each message is now read from the bag when it is due: at every publication
@@ -499,7 +501,7 @@ def test_the_player_reads_the_bag_as_it_plays_it(ros_domain: int, tmp_path: Path
     from tow_analysis.bag_player import _Player
 
     n = 300
-    bag = _write(tmp_path / "bag", [0.01 * k for k in range(n)], [0.001 * k for k in range(n)])
+    bag = _write(tmp_path / "bag", [0.01 * k for k in range(n)], [0.001 * k for k in range(n)], storage)
     opened = _counting_reader(monkeypatch)
     plan = load_plan(bag)
     checked = len(opened)  # the check's own passes (each read to the end, then closed)
@@ -567,3 +569,24 @@ def test_a_stamp_timed_plan_is_merged_lazily_in_stamp_order(tmp_path: Path,
     t = np.array([m.t for m in got])
     assert np.all(np.diff(t) > 0) and t[0] == 0.0 and t[-1] == pytest.approx(plan.duration)
     assert [m.topic for m in got[:4]] == ["/ship/pose", "/usbl/pose"] * 2
+
+
+def test_header_stamps_are_read_from_the_bytes_as_deserialising_gives_them() -> None:
+    """The stamp-timed stream reads a header-first type's stamp from CDR bytes 4-12 (either byte
+    order); other types are deserialised."""
+    from tow_common.bag_replay import _header_stamp_ns, _StampReader
+
+    class Reader:  # what _StampReader uses of rosbags' AnyReader
+        typestore = TS
+
+        def deserialize(self, data: bytes, msgtype: str) -> object:
+            return TS.deserialize_cdr(data, msgtype)
+
+    stamp_of = _StampReader(Reader())
+    pose = _pose(1234.000000567, 0.5)
+    for little in (True, False):
+        data = bytes(TS.serialize_cdr(pose, "geometry_msgs/msg/PoseStamped", little_endian=little))
+        assert stamp_of(data, "geometry_msgs/msg/PoseStamped") == 1_234_000_000_567
+    clock = TS.types["rosgraph_msgs/msg/Clock"](clock=pose.header.stamp)  # no header: 0
+    assert stamp_of(bytes(TS.serialize_cdr(clock, "rosgraph_msgs/msg/Clock")), "rosgraph_msgs/msg/Clock") == 0
+    assert _header_stamp_ns(pose) == 1_234_000_000_567
