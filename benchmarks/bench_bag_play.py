@@ -4,7 +4,7 @@ Writes a synthetic ship-motion recording like the project's own (``scripts/make_
 ``/ship/pose`` (``geometry_msgs/PoseStamped``, frame ``seakeeping``, stamps in simulated time from
 0) and ``/ship/imu`` (``sensor_msgs/Imu``, frame ``base_link``) at 100 Hz, a 1.5 m, 9 s heave with
 a little pitch and roll, log times on a wall-clock epoch; once as MCAP (this project's writer,
-zstd chunks, as ``tow bag record`` writes) and once as SQLite3 (``ros2 bag record``'s default
+zstd chunks of one second, as ``tow bag record`` writes) and once as SQLite3 (``ros2 bag record``'s default
 storage, written with rosbags). Generation is not timed.
 
 Each measurement is one fresh process, ``tow bag play BAG --rate R`` (R high, so an hour plays
@@ -74,14 +74,17 @@ def _messages(minutes: float):
 
 
 def write_mcap(path: Path, minutes: float) -> Path:
-    """The recording as this project's recorder writes it (MCAP, zstd chunks)."""
+    """The recording as this project's recorder writes it (MCAP, zstd chunks, one chunk a second
+    of recording: the recorder closes its chunk every ``flush_period_s``, 1 s)."""
     from tow_analysis.bag_writer import BagWriter
 
     with BagWriter(path) as bag:
         bag.add_topic("/ship/pose", "geometry_msgs/msg/PoseStamped")
         bag.add_topic("/ship/imu", "sensor_msgs/msg/Imu")
-        for log, topic, _type, data in _messages(minutes):
+        for k, (log, topic, _type, data) in enumerate(_messages(minutes)):
             bag.write(topic, log, data)
+            if k % round(2 * RATE_HZ) == 2 * RATE_HZ - 1:
+                bag.flush()
     return path
 
 
