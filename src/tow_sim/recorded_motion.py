@@ -14,6 +14,7 @@ directory, then in the repository root (where ``bags/`` lives).
 
 from __future__ import annotations
 
+from array import array
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
@@ -119,10 +120,10 @@ class RecordedMotion:
         from rosbags.typesys import Stores, get_typestore
 
         ts = get_typestore(Stores.ROS2_JAZZY)
-        rows = []
+        rows = array("d")  # t, position, attitude of each finite pose: 7 floats, no objects
         bad: list[float] = []  # times of samples with NaN, infinite or zero-quaternion fields, s
         refused: dict[str, int] = {}
-        for m in plan.messages:
+        for m in plan.iter_messages():  # read from the file one at a time
             msg = ts.deserialize_cdr(m.data, m.msgtype)
             if frames is not None and msg.header.frame_id not in frames:
                 refused[msg.header.frame_id] = refused.get(msg.header.frame_id, 0) + 1
@@ -133,27 +134,27 @@ class RecordedMotion:
             row = [m.t, pos.x, pos.y, pos.z, *att]
             if np.all(np.isfinite(row)) and np.isfinite([q.x, q.y, q.z, q.w]).all() \
                     and q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w > 0.0:
-                rows.append(row)
+                rows.extend(row)
             else:
                 bad.append(m.t)
         if refused:
             frame = max(refused, key=lambda f: refused[f])
             raise ScenarioError(
-                f"{path}: {sum(refused.values())} of {len(plan.messages)} {topic} samples have "
+                f"{path}: {sum(refused.values())} of {plan.count} {topic} samples have "
                 f"header.frame_id {frame!r}, not {' or '.join(repr(f) for f in frames or ())}: the "
                 "graph's tow_sim and imu_to_sheave refuse such a ship pose (tow launch would hold "
                 "on it); record the ship's motion in the seakeeping frame (docs/design.md section 3)",
                 key="motion.bag")
         if bad and rows:
             raise ScenarioError(
-                f"{path}: {len(bad)} of {len(plan.messages)} {topic} samples hold NaN or infinite "
+                f"{path}: {len(bad)} of {plan.count} {topic} samples hold NaN or infinite "
                 f"values or a zero quaternion, the first at t = {bad[0]:.3f} s: the graph's tow_sim "
                 "refuses each and holds the run for lockstep_timeout (30 s) a sample, so tow batch "
                 "does not interpolate over them either; remove them from the recording",
                 key="motion.bag")
         if not rows:
             raise ScenarioError(f"{path}: no finite {topic} samples")
-        data = np.asarray(rows)
+        data = np.frombuffer(rows, dtype=float).reshape(-1, 7)
         return cls(data[:, 0] - data[0, 0], data[:, 1:4], data[:, 4:7], str(path))
 
     @property
