@@ -16,7 +16,12 @@ from __future__ import annotations
 from collections.abc import Sequence
 from dataclasses import dataclass
 
-from tow_bringup.batch import check_winch_on_tow, nominal_angle_off, with_settled_angle
+from tow_bringup.batch import (
+    check_winch_on_tow,
+    nominal_angle_off,
+    short_follower,
+    with_settled_angle,
+)
 from tow_common.methods import node_for
 from tow_common.scenario import Params, Scenario
 from tow_compensation.compensator import AUTO_ANGLE, NOMINAL_KEY, Compensator
@@ -57,7 +62,8 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     ship motion is shorter than the run's ``duration`` s (:meth:`RecordedMotion.check_covers`;
     None: not checked). The warnings are
     those of a law whose nominal tow angle is not the settled tow's
-    (:func:`tow_bringup.batch.nominal_angle_off`)."""
+    (:func:`tow_bringup.batch.nominal_angle_off`) and of a rigorous law on the measured angle of
+    a first link shorter than the paper's (:func:`tow_bringup.batch.short_follower`)."""
     winch = Winch.from_params(scenario.params("winch_driver"))
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
     law_params = {m: scenario.params(node_for(m)) for m in methods}
@@ -87,4 +93,5 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     check_winch_on_tow(winch, model, steady.top_tension_n)
     warnings = [f"{law.method}: {line}" for law in laws
                 for line in nominal_angle_off(law.config, settled)]
+    warnings += [f"{m}: {line}" for m in methods if (line := short_follower(scenario, m))]
     return Preflight(warnings, resolved)

@@ -73,3 +73,13 @@ def test_a_fine_mesh_on_the_measured_angle_is_warned_naming_the_key() -> None:
     assert short_follower(base.with_overrides({"cable.links": 80,
                                                "compensator.angle_estimator": "mean"}),
                           "rigorous_sheave") is None
+
+
+def test_tow_launch_preflight_warns_as_tow_batch_does() -> None:
+    from tow_bringup.preflight import check_graph
+
+    fine = load_scenario("preliminary").with_overrides({"cable.links": 80})
+    warnings = check_graph(fine, ["rigorous_sheave", "simplified_sheave"], live=False).warnings
+    assert [w.split(":", 1)[0] for w in warnings] == ["rigorous_sheave"]
+    assert SHORT_FOLLOWER in warnings[0]
+    assert check_graph(load_scenario("preliminary"), ["rigorous_sheave"], live=False).warnings == []
