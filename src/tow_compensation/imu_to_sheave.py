@@ -60,6 +60,13 @@ normalised): ERROR, and the output is the last valid displacement held with zero
 the estimator is ok and within ``heave.max_gap`` s of its last valid sample (after that the
 estimate is not trustworthy: nothing). No valid sample for ``input.timeout`` s: STALE from
 :meth:`ImuToSheave.poll`; after such a gap the pose velocity history restarts.
+
+One-sample spikes (``tow_compensation.spike_guard``) are replaced by their neighbours' line
+before they are used: for pose input on the sheave displacement (off the straight line through
+its last two samples by more than :data:`POSE_SPIKE_FLOOR` m and 8 sigma of the stream's own
+residual; while a suspect sample waits for the next, the output is the last one advanced by its
+velocity), for IMU input on the corrected acceleration inside the heave estimator. A jump that
+stays is followed one sample late.
 """
 
 from __future__ import annotations
@@ -98,6 +105,7 @@ from tow_compensation.heave_estimator import (
     HeaveFilterConfig,
     HeaveStatus,
 )
+from tow_compensation.spike_guard import SpikeGuard
 
 POSE_TOPIC = "/ship/pose"
 IMU_TOPIC = "/ship/imu"
@@ -108,6 +116,12 @@ HEADING_MODES = ("input", "fixed", "track")
 Vector = NDArray[np.float64]
 #: Largest accepted angular-rate component, rad/s (2000 deg/s: a common MEMS gyro full scale).
 MAX_ANGULAR_RATE = math.radians(2000.0)
+#: Smallest jump (m) of the pose input's sheave displacement off the straight line through its
+#: last two samples called a spike (``tow_compensation.spike_guard``; also 8 sigma of the stream's
+#: own residual above it): a ship's displacement leaves that line by ``a dt^2``, under 1 cm at
+#: 10 Hz and more. A one-sample 1 m jump of an MRU's heave had gone to the winch as 1 m and
+#: 150 m/s.
+POSE_SPIKE_FLOOR = 0.1
 #: Largest quaternion component the norm check is computed for (its square would overflow).
 _MAX_QUATERNION_COMPONENT = 1e150
 
@@ -213,6 +227,8 @@ class ImuToSheave:
         self._r_floats = tuple(self._r.tolist())
         self.guard = StreamGuard(config.topic, config.timeout)
         self._history: deque[tuple[float, Vector]] = deque(maxlen=3)
+        #: one-sample spikes of the pose input's displacement (m: POSE_SPIKE_FLOOR)
+        self._pose_spikes = SpikeGuard(floor=POSE_SPIKE_FLOOR)
         self._heave = HeaveEstimator(config.heave, frame=config.imu_frame)
         self._heave_status: HeaveStatus | None = None  # what _heave_health was built from
         self._heave_health: Health | None = None
@@ -255,9 +271,20 @@ class ImuToSheave:
             return self._reject(stamp, bad)
         p = Rh @ np.asarray(pos)
         d = p + R @ self._s - self._s  # displacement_from_rotation's expression (shapes known)
-        if self._last_t is not None and stamp - self._last_t > self.config.timeout:
+        dt = 0.0 if self._last_t is None else stamp - self._last_t
+        if self._last_t is not None and dt > self.config.timeout:
             self._history.clear()
-        self._history.append((stamp, d))
+            self._pose_spikes.reset()
+        d0, d1, d2 = d.tolist()
+        passed = self._pose_spikes.offer(stamp, dt, (d0, d1, d2))
+        if not passed:  # held one sample (a spike, or the first of a real jump): the last
+            last = self._last  # displacement advanced by its velocity meanwhile
+            if last is None:  # (not reached: the guard holds only after two accepted samples)
+                return self._emit(stamp, d, np.zeros(3), p)
+            return self._emit(stamp, last.displacement + last.velocity * dt, last.velocity, p)
+        for ts, _, ds in passed:  # a held spike comes back on its neighbours' line
+            self._history.append((ts, np.array(ds)))
+        d = self._history[-1][1]
         return self._emit(stamp, d, _backward_derivative(self._history), p)
 
     def on_imu(
@@ -389,6 +416,7 @@ class ImuToSheave:
         says why); the next ones are taken."""
         self._time_lines = self.guard.restarts
         self._history.clear()
+        self._pose_spikes.reset()
         self._last_t = None
         self._last = None
         if self.config.input == "imu":

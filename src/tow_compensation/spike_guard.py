@@ -16,9 +16,10 @@ line through the last two accepted ones::
     r_k = a_k - (a_(k-1) + (a_(k-1) - a_(k-2)) (t_k - t_(k-1)) / (t_(k-1) - t_(k-2)))
     suspect when |r_k| > max(SPIKE_FLOOR, SPIKE_SIGMAS * 1.2533 <|r|>)   on any axis
 
-``<|r|>`` is an exponential mean (time constant :data:`SCALE_TIME`) of the residuals, each clipped
-at the threshold, so spikes do not raise it and a vibrating mount does (1.2533 turns a Gaussian's
-mean absolute value into its standard deviation). A suspect sample is held, not integrated; the
+``<|r|>`` is an exponential mean (time constant :data:`SCALE_TIME`; a plain mean over its first
+samples, so it is known after a few) of the residuals, each clipped at the threshold, so spikes
+do not raise it and a vibrating mount or a slow stream's coarse sampling does (1.2533 turns a
+Gaussian's mean absolute value into its standard deviation). A suspect sample is held, not integrated; the
 next sample decides:
 
 * it is back on the line: the held sample was a spike. It is replaced by the straight line
@@ -53,6 +54,8 @@ class SpikeGuard:
 
     def __init__(self, floor: float = SPIKE_FLOOR, sigmas: float = SPIKE_SIGMAS,
                  time_constant: float = SCALE_TIME) -> None:
+        """``floor``: smallest residual called a spike, in the signal's unit (m/s^2 for the
+        acceleration, m for a displacement); ``sigmas``; ``time_constant`` s."""
         self.floor = floor
         self.sigmas = sigmas
         self.time_constant = time_constant
@@ -63,7 +66,8 @@ class SpikeGuard:
         """Forget the stream (a restart or a gap): the next two samples are taken as they come."""
         self._last: list[tuple[float, tuple[float, float, float]]] = []  # the last two accepted
         self._pending: Sample | None = None
-        self._scale = [0.0, 0.0, 0.0]  # <|r|> per axis, m/s^2
+        self._scale = [0.0, 0.0, 0.0]  # <|r|> per axis, in the signal's unit
+        self._learnt = 0  # residuals in the scale so far
 
     @property
     def pending(self) -> bool:
@@ -80,7 +84,8 @@ class SpikeGuard:
         return [max(self.floor, self.sigmas * MAD_TO_SIGMA * s) for s in self._scale]
 
     def _learn(self, dt: float, r: tuple[float, float, float], limits: list[float]) -> None:
-        g = min(1.0, dt / self.time_constant) if dt > 0.0 else 0.0
+        self._learnt += 1
+        g = max(min(1.0, dt / self.time_constant), 1.0 / self._learnt) if dt > 0.0 else 0.0
         for k in range(3):
             self._scale[k] += g * (min(abs(r[k]), limits[k]) - self._scale[k])
 

@@ -140,3 +140,53 @@ def test_under_vibration_the_guard_changes_the_estimate_by_less_than_a_millimetr
     both = np.isfinite(out) & np.isfinite(free)
     assert both.sum() > 20000
     assert np.abs(out - free)[both].max() < 1e-3
+
+
+def _pose_run(rate: float, amplitude: float, period: float, t_end: float,
+              jump: tuple[int, float, bool] | None = None) -> tuple[np.ndarray, np.ndarray, np.ndarray,
+                                                                     object]:
+    """Pose input heaving ``amplitude sin(2 pi t / period)`` at ``rate`` Hz through ImuToSheave;
+    ``jump`` = (sample, metres, persists): one sample off by that much, or a step from it on.
+    Returns stamps, output heave, true heave and the core."""
+    from test_imu_to_sheave import _core
+
+    core = _core()
+    t = np.arange(0.0, t_end, 1.0 / rate)
+    z = amplitude * np.sin(2 * math.pi * t / period)
+    if jump is not None:
+        k, size, persists = jump
+        z[k:] += size
+        if not persists:
+            z[k + 1:] -= size
+    out = np.full(t.size, np.nan)
+    for k, tk in enumerate(t):
+        sample, _ = core.on_pose(float(tk), [0.0, 0.0, float(z[k])], [0.0, 0.0, 0.0, 1.0])
+        if sample is not None:
+            out[k] = sample.displacement[2]
+    return t, out, z, core
+
+
+def test_a_pose_spike_does_not_reach_the_sheave() -> None:
+    # an MRU's heave 1 m off for one sample at 100 Hz: it had gone out as 1 m and 150 m/s
+    _, out, z, core = _pose_run(100.0, 0.04, 2.0, 4.0, jump=(200, 1.0, False))
+    clean = z.copy()
+    clean[200] -= 1.0
+    assert np.nanmax(np.abs(out - clean)) < 1e-3
+    assert core._pose_spikes.replaced == 1
+
+
+def test_a_real_pose_step_is_followed_at_once() -> None:
+    # a step that stays (an MRU re-zeroing its heave): taken one sample late, then followed
+    _, out, z, core = _pose_run(100.0, 0.04, 2.0, 4.0, jump=(200, 0.5, True))
+    assert core._pose_spikes.replaced == 0
+    assert np.abs(out[201:] - z[201:]).max() < 1e-12
+
+
+@pytest.mark.parametrize("rate", [2.0, 5.0, 10.0])
+def test_a_slow_pose_stream_is_never_called_spiky(rate: float) -> None:
+    # a 2 m / 8 s heave at 2-10 Hz leaves the straight line by up to 1.2 m per sample at 2 Hz:
+    # no sample is replaced, and once the guard's scale has learnt that (its first seconds; one
+    # sample held at 2 Hz) every output is the input
+    t, out, z, core = _pose_run(rate, 2.0, 8.0, 600.0)
+    assert core._pose_spikes.replaced == 0
+    assert np.abs(out - z)[t > 10.0].max() < 1e-12

@@ -291,6 +291,30 @@ def test_two_mrus_interleaved_on_one_topic_are_refused_then_tracks_again(mru: Sh
 # --- dropouts -------------------------------------------------------------------------------
 
 
+def test_a_one_sample_pose_spike_leaves_the_setpoint_right(mru: ShipScript) -> None:
+    # one /ship/pose sample 1 m off in z (an MRU glitch): it had gone to the winch as a 1 m,
+    # 150 m/s sheave displacement with every status OK; now it is replaced by its neighbours'
+    # line and the setpoint stays within BOUND_POSE
+    with live_graph() as procs:
+        start(mru, procs)
+        mru.play(2.0)
+        t_spike = mru.now() + 1.0
+        spiked: list[float] = []
+
+        def spike(t: float, s: Sample) -> Sample:
+            if t >= t_spike and not spiked:  # exactly one sample
+                spiked.append(t)
+                x, y, z = s.position
+                s.position = (x, y, z + 1.0)
+            return s
+
+        mru.play(4.0, spike)
+        assert len(spiked) == 1
+        worst, n = mru.record.worst_error_while_ok(true_setpoint, start=t_spike - 1.0)
+        assert n > 250 and worst < BOUND_POSE, (worst, n)
+        assert_alive(procs)
+
+
 def test_three_second_dropout_holds_then_tracks_again(mru: ShipScript) -> None:
     with live_graph() as procs:
         start(mru, procs)
