@@ -467,9 +467,11 @@ def _run_methods(
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     # the tow's own refusals (a mesh too coarse for the motion, a line that would go slack, ...)
     # before any warning: a refused tow is one line (the static solve is kept: simulate reuses it)
-    TowModel.from_params(scenario.params("tow_sim"))
+    mesh = TowModel.from_params(scenario.params("tow_sim")).mesh_warning
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
+    if mesh and progress:
+        print(f"tow batch: warning: {mesh}", file=sys.stderr)
     coarse = coarse_top(scenario.params("tow_sim"))
     if coarse and progress:
         print(f"tow batch: warning: {coarse}", file=sys.stderr)
@@ -492,6 +494,8 @@ def _run_methods(
         runs.append(summarise(method, trace, steady, settle_s=settle, coverage=coverage, wall_s=wall))
         if coarse:
             runs[-1]["problems"].insert(0, coarse)
+        if mesh:
+            runs[-1]["problems"].insert(0, mesh)
         follower = short_follower(scenario, method)
         if follower:
             runs[-1]["problems"].insert(0, follower)

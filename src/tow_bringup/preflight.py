@@ -94,4 +94,6 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     warnings = [f"{law.method}: {line}" for law in laws
                 for line in nominal_angle_off(law.config, settled)]
     warnings += [f"{m}: {line}" for m in methods if (line := short_follower(scenario, m))]
+    if model.mesh_warning:  # sim.mesh_check: false let a coarse mesh run
+        warnings.append(f"tow_sim: {model.mesh_warning}")
     return Preflight(warnings, resolved)

@@ -405,6 +405,8 @@ _SPECS: list[KeySpec] = [
     _k("sensor.angle.resolution_deg", "float", "deg", 360.0 / 4096.0, "angle quantisation",
        low=0.0, high=90.0),
     # --- tow_sim node: clocking and guards --------------------------------------------------------------
+    _k("sim.mesh_check", "bool", "", True, "refuse a mesh too coarse for the line's dynamics "
+       "under the ship motion (false: run it, with a warning)"),
     _k("sim.step_period", "float", "s", 0.01, "lockstep step (the /clock tick)", high=1.0, **_POS),
     _k("sim.build_up_time", "float", "s", 0.0, "the ship motion faded in over this at the start "
        "(smoothstep; 0 = off, the motion as given)", **_NONNEG),

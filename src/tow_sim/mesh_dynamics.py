@@ -172,7 +172,8 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
                 f"the {MAX_BEND_DEG:.0f} deg a joint may take (a 100 m rope at 10 links, 31 deg "
                 "at its body, gave 1.34 times the ellipse")
     head = (f"{links}: links of {link_length:.4g} m are too long for the line's dynamics under the "
-            f"ship motion: {what}; docs/simulator.md, 'Mesh convergence of the dynamics')")
+            f"ship motion: {what}; docs/simulator.md, 'Mesh convergence of the dynamics'; "
+            "sim.mesh_check: false runs it anyway, warned)")
 
     def excess_at(n: int) -> float | None:
         trial = settled_at(n)

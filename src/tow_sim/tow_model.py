@@ -561,6 +561,8 @@ class TowModel:
 
     def __init__(self, cfg: TowConfig):
         self.cfg = cfg
+        #: The mesh refusal's line when ``sim.mesh_check: false`` let the tow run (from_params)
+        self.mesh_warning: str | None = None
         self._par = _pack_parameters(cfg)
         self._prof_d, self._prof_f = profile_arrays(cfg)
         self._turb = Turbulence.from_config(cfg)
@@ -661,7 +663,10 @@ class TowModel:
         """Build from flat scenario keys (raises ScenarioError naming key and value). With a
         generated ship motion among the keys (``motion.type`` sinusoid or spectrum) the tow is
         first checked to stay taut under it (:meth:`slack_under_motion`)."""
+        from tow_common.scenario import get_bool
+
         model = cls(TowConfig.from_params(p))
+        strict = get_bool(p, "sim.mesh_check", True)
         build_up = model.cfg.build_up_time  # tow_sim.build_up
         if p.get("motion.type") in ("sinusoid", "spectrum"):
             from tow_sim.ship_motion import ShipMotion
@@ -671,7 +676,7 @@ class TowModel:
             _check_step_period(p, motion, offset)
             if fastest_significant_hz(motion.omega, motion.coeff,
                                       float(np.linalg.norm(offset))) is not None:
-                model.check_mesh_for_motion()
+                model.check_mesh_for_motion(strict=strict)
             why = model.slack_under_motion(_check_track(motion, offset, build_up), TAUT_CHECK_DT)
             if why is not None:
                 from tow_common.scenario import ScenarioError
@@ -680,16 +685,17 @@ class TowModel:
                     why = replace(why, hint=_build_up_hint(model, motion, offset, build_up))
                 raise ScenarioError(why.message, key="motion.type")
         elif p.get("motion.type") == "bag":  # a recorded ship motion moves the tow point
-            model.check_mesh_for_motion()
+            model.check_mesh_for_motion(strict=strict)
         return model
 
-    def check_mesh_for_motion(self) -> None:
+    def check_mesh_for_motion(self, *, strict: bool = True) -> None:
         """Refuse (ScenarioError on ``cable.links``) a settled mesh too coarse for the line's
         dynamics under a moving tow point (:func:`tow_sim.mesh_dynamics.coarse_for_motion`: a
         tension step between adjacent links above ``MAX_LOAD_FRACTION``, or a joint turning
         more than ``MAX_BEND_DEG``), naming the smallest link count that passes. Reads the
         static shape and tensions of :meth:`settle` (microseconds); only a refused mesh solves
-        the static shape again, at the link counts it tries."""
+        the static shape again, at the link counts it tries. Not ``strict`` (``sim.mesh_check:
+        false``): the same line is kept in :attr:`mesh_warning` and the tow runs."""
         from tow_common.scenario import ScenarioError
         from tow_sim.tow_config import MAX_LINKS, MIN_LINK_FRACTION
 
@@ -708,8 +714,13 @@ class TowModel:
 
         why = coarse_for_motion(cfg.links, cfg.link_length, self._x, self._steady_tension,
                                 settled_at, most)
-        if why is not None:
-            raise ScenarioError(why, key="cable.links")
+        if why is None:
+            return
+        if not strict:
+            self.mesh_warning = (f"cable.links: {why} (sim.mesh_check: false: run anyway; the "
+                                 "body's motion may be off by several times)")
+            return
+        raise ScenarioError(why, key="cable.links")
 
     def slack_under_motion(self, displacement: np.ndarray, dt: float) -> Slack | None:
         """Why the line cannot follow a tow point motion taut (:class:`Slack`), else None.

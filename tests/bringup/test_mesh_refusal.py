@@ -80,3 +80,19 @@ def test_a_sweep_cell_records_it_as_its_one_line_error() -> None:
 @pytest.mark.parametrize("name", shipped_scenarios())
 def test_every_shipped_scenario_passes_the_launch_preflight(name: str) -> None:
     check_graph(load_scenario(name), ["none"], live=False, duration=60.0)
+
+
+def test_mesh_check_false_runs_the_coarse_tow_with_the_refusal_as_a_warning() -> None:
+    from tow_bringup.batch import run_batch
+    from tow_bringup.preflight import check_graph
+    from tow_common.scenario import ScenarioError, load_scenario
+
+    coarse = {"cable.links": 5}
+    with pytest.raises(ScenarioError, match=r"sim\.mesh_check: false"):
+        run_batch("deep_tow", ["none"], 10.0, overrides=coarse)
+    result = run_batch("deep_tow", ["none"], 10.0, overrides={**coarse, "sim.mesh_check": False})
+    problems = result["runs"][0]["problems"]
+    assert any(p.startswith("cable.links: 5: links of 300 m") and "run anyway" in p for p in problems)
+    scenario = load_scenario("deep_tow").with_overrides({**coarse, "sim.mesh_check": False})
+    warnings = check_graph(scenario, ["none"], live=False).warnings
+    assert any(w.startswith("tow_sim: cable.links: 5") for w in warnings)
