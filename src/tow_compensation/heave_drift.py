@@ -13,27 +13,35 @@ cut-off) it is 1.16 m 26 s later. Nothing in the estimate's own checks sees it u
 
 :class:`HeaveDriftMonitor` measures that slow part and compares it with what wave motion allows::
 
-    d(t)  = z_hat through 1 / (1 + s / w_d)^3,  w_d = 2 pi / (DRIFT_PERIODS T_m)       (m)
+    d(t)  = z_hat through 1 / (1 + s / w_d)^3,  w_d = 2 pi / (DRIFT_PERIODS T_z)       (m)
+    T_z   = 2 pi sqrt(<z_hat^2> / <v_hat^2>)   (the displacement's mean period, s)
     Hs    = 4 sqrt(<z_hat^2>)  (exponential mean, time constant tau; the significant heave, m)
     drift when |d| > heave.max_drift + heave.max_drift_fraction * Hs
 
-``T_m`` is the mean wave period (s) the estimator measures, else its design period. Each stage
+``<.>`` are exponential means over ``tau``; until ``T_z`` is known (a plain mean over the first
+samples: at once) the estimator's mean wave period, else its design period, stands in. ``T_z``,
+not the estimator's ``T_m = 2 pi rms(v) / rms(a)``: the acceleration weighs the short waves, and
+in a swell under a wind sea (Hs 1.5 m at 16 s and 6 s) ``T_m`` was 3.8 s, a low-pass at 4 ``T_m``
+passed the swell by a third, and the check called 35 drifts an hour; the displacement weighs the
+swell. Each stage
 is stepped exactly for its ``dt`` (``y += (1 - exp(-w_d dt)) (u - y)``, a first-order hold is not
-needed at these rates). A wave of period ``T_m`` leaks into ``d`` by ``(1 + DRIFT_PERIODS^2)^-1.5``
-(1.5 %), one at ``2 T_m`` by 11 %.
+needed at these rates). A wave of period ``T_z`` leaks into ``d`` by ``(1 + DRIFT_PERIODS^2)^-1.5``
+(1.4 %), one at ``2 T_z`` by 9 %.
 
 The defaults are measured, not guessed (``tests/compensation/test_heave_drift.py``,
-``docs/ship-motion.md`` "Drift"): over 3 h of JONSWAP seas (Hs 1-4 m, Tp 5-15 s, 60 ug/sqrt(Hz)
-accelerometer noise at 20 Hz) on the default bank, ``max |d|`` was 4.7-5.7 % of Hs in wind seas
-and 98 mm in a 0.5 m / 15 s swell, where the accelerometer noise through the 100 s cut-off
-dominates (55 mm for a still IMU). So the default tolerance is ``0.1 m + 0.1 Hs``: above both
-with a margin of about 1.5. It is a ship-scale default: a flume-scale filter needs
-``heave.max_drift`` of a few millimetres (5 mm in the fault matrix).
+``docs/ship-motion.md`` "Drift"): over 3 h per sea on the default bank with 60 ug/sqrt(Hz)
+accelerometer noise at 20 Hz, the largest ``|d|`` against the tolerance ``0.1 m + 0.1 Hs`` was
+0.15-0.33 in wind seas (Hs 1-4 m, Tp 5-12 s), 0.66 in a 0.5 m / 15 s swell (the noise through the
+100 s cut-off dominates there; 0.11 for a still IMU) and 0.39-0.57 in three swells under wind seas
+(Hs 1-2 m at 14-20 s with 1-2 m at 5-8 s): a margin of 1.5 or more. It is a ship-scale default: a
+flume-scale filter needs ``heave.max_drift`` of a few millimetres (5 mm in the fault matrix).
 
 Detection cannot be immediate: the slow part of a wave record is known only over a few wave
-periods, and the error grows from the first sample. It is the difference between an ``ok``
-status for the whole transient (a cut-off period) and an ERROR, a held winch and a re-fitted bias
-after a few wave periods (:meth:`HeaveEstimator._drift`).
+periods, and the error grows from the first sample (``b t^2 / 2``). For steps near the tolerance
+the check comes at or after the transient's peak (1 mg on the flume: 5.3 s, the peak at 4.8 s); what
+it changes is that the status no longer says OK for the rest of it (a cut-off period and more),
+the winch holds and the bias is fitted again (:meth:`HeaveEstimator._drift`); for larger steps it
+also cuts the peak (5 mg in a 2 m sea: 3.1 m at OK against 7.7 m).
 """
 
 from __future__ import annotations
@@ -71,6 +79,7 @@ class HeaveDriftMonitor:
         """Start over (the estimate restarted): the low-pass from zero, ``Hs`` unknown."""
         self._stages = [0.0] * DRIFT_ORDER
         self._mean_square = 0.0
+        self._rate_square = 0.0
         self._elapsed = 0.0
         self.offset = 0.0  #: the slow part of the estimate, m
 
@@ -84,15 +93,27 @@ class HeaveDriftMonitor:
         """Largest slow part accepted now, m."""
         return self.max_drift + self.max_drift_fraction * self.hs
 
-    def update(self, dt: float, heave: float, period: float) -> Drift | None:
-        """One sample ``dt`` s after the last: ``heave`` (m) estimated, mean wave ``period`` (s).
-        The :class:`Drift` when the slow part is beyond the tolerance, else None."""
-        if not (dt > 0.0 and period > 0.0 and math.isfinite(heave)):
+    @property
+    def period(self) -> float:
+        """The displacement's mean period ``T_z`` so far, s (NaN before any motion)."""
+        if not self._rate_square > 0.0:
+            return math.nan
+        return 2.0 * math.pi * math.sqrt(self._mean_square / self._rate_square)
+
+    def update(self, dt: float, heave: float, rate: float, period: float) -> Drift | None:
+        """One sample ``dt`` s after the last: ``heave`` (m) and its ``rate`` (m/s) estimated,
+        the estimator's mean wave ``period`` (s, used until ``T_z`` is known). The
+        :class:`Drift` when the slow part is beyond the tolerance, else None."""
+        if not (dt > 0.0 and period > 0.0 and math.isfinite(heave) and math.isfinite(rate)):
             return None
         self._elapsed += dt
         # exponential mean with the start weighted as a plain mean (no bias toward 0)
         g = min(1.0, max(dt / self.time_constant, dt / self._elapsed))
         self._mean_square += g * (heave * heave - self._mean_square)
+        self._rate_square += g * (rate * rate - self._rate_square)
+        own = self.period
+        if own > 0.0:  # (NaN fails)
+            period = own
         alpha = -math.expm1(-2.0 * math.pi * dt / (DRIFT_PERIODS * period))
         u = heave
         stages = self._stages

@@ -1110,7 +1110,7 @@ class HeaveEstimator:
                 self.drift.reset()
                 self._epoch += 1
             else:
-                drift = self.drift.update(dt, zl[2], self.wave_period())
+                drift = self.drift.update(dt, zl[2], vl[2], self.wave_period())
                 if drift is not None:
                     self._drift(drift)
                     return False

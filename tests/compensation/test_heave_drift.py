@@ -35,14 +35,15 @@ FLUME = HeaveFilterConfig(adaptive=False, cutoff_period=10.0, gravity_window=10.
 
 
 def test_drift_low_pass_passes_a_wave_by_its_analytic_gain() -> None:
-    # z = A sin(w t) with the period given: the slow part is the wave through
+    # z = A sin(w t), its rate A w cos(w t): T_z = T, and the slow part is the wave through
     # (1 + (w / w_d)^2)^(-order / 2), w / w_d = DRIFT_PERIODS
     A, T, dt = 1.0, 8.0, 0.05
     mon = HeaveDriftMonitor(max_drift=1e9, max_drift_fraction=0.0, time_constant=120.0)
     t = np.arange(0.0, 400.0, dt)
     d = []
     for ti in t[1:]:
-        mon.update(dt, A * math.sin(2 * math.pi * ti / T), T)
+        w = 2 * math.pi / T
+        mon.update(dt, A * math.sin(w * ti), A * w * math.cos(w * ti), 1.0)  # 1 s: T_z rules
         d.append(mon.offset)
     steady = np.abs(np.array(d)[t[1:] > 200.0]).max()
     expected = A * (1.0 + DRIFT_PERIODS**2) ** (-DRIFT_ORDER / 2)
@@ -52,17 +53,19 @@ def test_drift_low_pass_passes_a_wave_by_its_analytic_gain() -> None:
 def test_significant_heave_of_a_sinusoid_is_four_rms() -> None:
     A, T, dt = 0.5, 6.0, 0.02
     mon = HeaveDriftMonitor(max_drift=1e9, max_drift_fraction=0.0, time_constant=60.0)
+    w = 2 * math.pi / T
     for ti in np.arange(dt, 600.0, dt):
-        mon.update(dt, A * math.sin(2 * math.pi * ti / T), T)
+        mon.update(dt, A * math.sin(w * ti), A * w * math.cos(w * ti), T)
     assert mon.hs == pytest.approx(4 * A / math.sqrt(2), rel=0.02)
+    assert mon.period == pytest.approx(T, rel=0.02)
 
 
 def test_a_steady_offset_is_a_drift_once_beyond_the_tolerance() -> None:
     mon = HeaveDriftMonitor(max_drift=0.1, max_drift_fraction=0.0, time_constant=60.0)
-    assert all(mon.update(0.1, 0.09, 5.0) is None for _ in range(1000))
+    assert all(mon.update(0.1, 0.09, 0.0, 5.0) is None for _ in range(1000))
     assert mon.offset == pytest.approx(0.09)
     mon.reset()
-    found = [mon.update(0.1, 0.2, 5.0) for _ in range(1000)]
+    found = [mon.update(0.1, 0.2, 0.0, 5.0) for _ in range(1000)]
     first = next(d for d in found if d is not None)
     assert first.offset > 0.1 and first.tolerance == pytest.approx(0.1)
 
@@ -112,8 +115,9 @@ FLUME_WAVE = (np.array([math.pi]), np.array([0.04]), np.array([0.3]))
 
 def test_flume_bias_step_is_an_error_then_refitted() -> None:
     # 1 mg on z 100 s in (ok since 37 s): unchecked it is 50 mm of heave error on a 40 mm motion
-    # at ok for the whole transient; checked, the estimate is withheld (ERROR naming the key) 3-4 s
-    # after the step and ok again 2 x 5 design periods later within the estimator's own error
+    # at ok for the whole transient; checked, the estimate is withheld (ERROR naming the key)
+    # within 3 wave periods of the step (5.3 s: the low-pass at 4 T_z lags the 4.8 s peak) and
+    # ok again 2 x 5 design periods later within the estimator's own error
     t, out, z, states, messages, est = _run(FLUME, *FLUME_WAVE, 100.0, 160.0, 100.0, 1.0 * MG)
     _, free, _, free_states, _, _ = _run(
         HeaveFilterConfig(**{**FLUME.__dict__, "max_drift": 1e9}), *FLUME_WAVE, 100.0, 160.0, 100.0,
@@ -123,7 +127,7 @@ def test_flume_bias_step_is_an_error_then_refitted() -> None:
     assert np.nanmax(np.abs(free - z)[after]) > 0.045, "the unchecked transient is the reference"
     assert est.drifts == 1
     held = t[after & np.isnan(out)]
-    assert held.size and held[0] - 100.0 < 4.0, "not withheld within 4 s of the step"
+    assert held.size and held[0] - 100.0 < 6.0, "not withheld within 3 wave periods of the step"
     assert "heave estimate drifting" in messages[0] and "heave.max_drift" in messages[0]
     assert REACQUIRING in states
     before = np.nanmax(np.abs(out - z)[(t > 50.0) & (t < 100.0)])
@@ -141,12 +145,13 @@ def test_flume_without_a_step_has_no_drift() -> None:
 @pytest.mark.parametrize("hs, tp, seed", [(2.0, 8.0, 11), (3.0, 11.0, 12)])
 def test_ship_sea_bias_step_is_caught_and_the_estimate_recovers(hs: float, tp: float, seed: int
                                                                 ) -> None:
-    # the default bank in a JONSWAP sea: 1 mg on z after the warm-up; held within 4 mean periods,
-    # ok again with the estimator's own accuracy (at most 1.5 x its error before the step)
+    # the default bank in a JONSWAP sea: 1 mg on z after the warm-up; held within 4 mean periods
+    # of the displacement (T_z, the drift low-pass's), ok again with the estimator's own accuracy
+    # (at most 1.5 x its error before the step)
     w, amp, ph = _jonswap(hs, tp, seed)
     t, out, z, _, messages, est = _run(HeaveFilterConfig(), w, amp, ph, 20.0, 1300.0, 800.0,
                                        1.0 * MG)
-    period = est.filter.mean_period
+    period = est.drift.period
     after = t >= 800.0
     held = t[after & np.isnan(out)]
     assert est.drifts == 1 and held.size, messages
@@ -157,11 +162,15 @@ def test_ship_sea_bias_step_is_caught_and_the_estimate_recovers(hs: float, tp: f
     assert np.nanmax(np.abs(out - z)[back]) < 1.5 * before
 
 
-@pytest.mark.parametrize("hs, tp, seed", [(1.5, 7.0, 21), (0.5, 14.0, 22)])
-def test_ship_seas_with_noise_raise_no_drift_in_an_hour(hs: float, tp: float, seed: int) -> None:
-    # a wind sea and a low swell, with a MEMS accelerometer's 60 ug/sqrt(Hz) white noise at 20 Hz
-    w, amp, ph = _jonswap(hs, tp, seed)
-    rng = np.random.default_rng(seed)
+@pytest.mark.parametrize("seas", [[(1.5, 7.0, 21)], [(0.5, 14.0, 22)],
+                                  [(1.5, 6.0, 23), (1.5, 16.0, 24)]])
+def test_ship_seas_with_noise_raise_no_drift_in_an_hour(seas: list[tuple[float, float, int]]) -> None:
+    # a wind sea, a low swell, and a swell under a wind sea (where the acceleration's mean period,
+    # 3.8 s, had let the low-pass pass the 16 s swell: 35 drifts an hour), with a MEMS
+    # accelerometer's 60 ug/sqrt(Hz) white noise at 20 Hz
+    parts = [_jonswap(hs, tp, seed) for hs, tp, seed in seas]
+    w, amp, ph = (np.concatenate([p[k] for p in parts]) for k in range(3))
+    rng = np.random.default_rng(seas[0][2])
     est = HeaveEstimator(HeaveFilterConfig())
     sigma = 60e-6 * G * math.sqrt(20.0 / 2.0)
     t = np.arange(0.0, 4200.0, 0.05)
