@@ -124,7 +124,8 @@ def simulate(
         with_settled_angle(scenario.params(node_for(method)), steady.top_angle_deg), method)
     to_sheave = ImuToSheave.from_params(scenario.params("imu_to_sheave"))  # what the compensator sees
     winch = Winch.from_params(scenario.params("winch_driver"))
-    check_winch_on_tow(winch, loop.model, steady.top_tension_n)  # refused before the run
+    # refused before the run:
+    check_winch_on_tow(winch, loop.model, steady.top_tension_n, config.step_period)
 
     trace = RunTrace()
     steps = round(duration / config.step_period)
@@ -193,43 +194,73 @@ def simulate(
 
 
 #: Largest ratio of the line's inertia along the payout to the simulated drive's reflected inertia
-#: that the lockstep coupling of drum and line represents (docs/simulator.md, "Known limits").
-#: Measured on preliminary_winch (600 kg drive, line pull and power tripled so that no limit
-#: acts), Simplified Sheave against the ideal winch on the same line: 0.67-0.74 within 0.9x, 0.83
-#: 1.8x, 0.99 4.7x; `none` itself 3.3x at 0.87 (a zero setpoint), blow-ups from about 1.
-DRUM_LINE_RATIO_MAX = 0.8
+#: that the lockstep coupling of drum and line represents at ``sim.step_period`` =
+#: :data:`DRUM_LINE_STEP_S` (docs/simulator.md, "Known limits"; scripts/drum_line_study.py).
+#: Measured on preliminary_winch lines of 250-1500 m (line pull and power unlimited, 60 s) at twice
+#: the links the mesh-dynamics check passes: up to 1.16 the areas follow those of ratio 0.3 on the
+#: same line (Simplified Sheave drive/ideal 0.66-0.97, `none` 0.98-1.22, rising smoothly as the
+#: lighter drive gives) and the top tension's 50 Hz chatter stays within 23 % of the mean tension
+#: (6-11 % at 0.3-0.5); from 1.29 (1500 m) and 1.33 (800 m) it is 49-61 % and the mean tension
+#: rises, from 2.4 the areas go wrong (1.8-3x). (The 0.8 set before was measured on 20-link
+#: meshes the mesh check now refuses.)
+DRUM_LINE_RATIO_MAX = 1.2
+#: The lockstep step (s) at which :data:`DRUM_LINE_RATIO_MAX` was measured (the default).
+DRUM_LINE_STEP_S = 0.01
+#: The largest ratio at any other ``sim.step_period``: the exchange's edge moves down both ways.
+#: 800 m, the 50 Hz chatter over the mean tension at ratio 0.77 / 1.16: 11 / 21 % at 0.01 s; at
+#: 0.005 s 62 / 63 % with the mean +4 / +24 % (right up to 0.46-0.49: 13-19 %, the mean
+#: unchanged; 0.62 29 %); at 0.02 s 1.16 has the mean +8 % and Simplified Sheave 1.6x its area at
+#: 0.77, which is right. Only these two other steps were measured.
+DRUM_LINE_RATIO_MAX_OTHER_STEP = 0.5
 
 
-def check_winch_on_tow(winch: Winch, model: TowModel, tension: float) -> None:
+def check_winch_on_tow(winch: Winch, model: TowModel, tension: float,
+                       step_period: float = DRUM_LINE_STEP_S) -> None:
     """ScenarioError (one line) if the simulated winch cannot run the settled tow of ``model``
-    (top tension ``tension`` N): it cannot hold the line (:meth:`Winch.check_holds`: dragged out
-    at once), or it is a drive too light for the line (:func:`check_drum_line_coupling`). The
-    checks ``tow batch`` and ``tow launch``'s preflight both make before a run."""
+    (top tension ``tension`` N, lockstep step ``step_period`` s): it cannot hold the line
+    (:meth:`Winch.check_holds`: dragged out at once), or it is a drive too light for the line
+    (:func:`check_drum_line_coupling`). The checks ``tow batch`` and ``tow launch``'s preflight
+    both make before a run."""
     winch.check_holds(tension)
-    check_drum_line_coupling(winch, model.line_inertia)
+    check_drum_line_coupling(winch, model.line_inertia, step_period)
 
 
-def check_drum_line_coupling(winch: Winch, line_inertia: float) -> None:
+def drum_line_ratio_max(step_period: float) -> float:
+    """The largest line-over-drum inertia ratio accepted at the lockstep step ``step_period`` s:
+    :data:`DRUM_LINE_RATIO_MAX` at the measured :data:`DRUM_LINE_STEP_S`, else
+    :data:`DRUM_LINE_RATIO_MAX_OTHER_STEP`."""
+    if math.isclose(step_period, DRUM_LINE_STEP_S, rel_tol=1e-9):
+        return DRUM_LINE_RATIO_MAX
+    return DRUM_LINE_RATIO_MAX_OTHER_STEP
+
+
+def check_drum_line_coupling(winch: Winch, line_inertia: float,
+                             step_period: float = DRUM_LINE_STEP_S) -> None:
     """ScenarioError (one line, key ``winch.drive.mass``) if the line's inertia along the payout
     (``line_inertia`` kg, :attr:`TowModel.line_inertia` of the settled tow) is
-    :data:`DRUM_LINE_RATIO_MAX` or more of the ``drive`` model's reflected inertia: the simulated
-    drum moves on the tension of the last lockstep step, and against a line that heavy the two
-    oscillate against each other, which a real drum and line, moving as one, do not. The DC motor
-    is not refused: its back-EMF damps the exchange (the flume's motor ran at 4x the ratio to
-    within 0.8x of the ideal winch's area)."""
+    :func:`drum_line_ratio_max` (of the lockstep step ``step_period`` s) or more of the ``drive``
+    model's reflected inertia: the simulated drum moves on the tension of the last lockstep step,
+    and against a line that heavy the two oscillate against each other (a 50 Hz chatter of the
+    top tension of half the tension and more, its mean drifting up, then wrong areas), which a
+    real drum and line, moving as one, do not. The DC motor is not refused: its back-EMF damps
+    the exchange (the flume's motor ran at 4x the ratio to within 0.8x of the ideal winch's
+    area)."""
     if not winch.is_drive:
         return
     drum = winch.reflected_mass
     ratio = line_inertia / drum
-    if ratio < DRUM_LINE_RATIO_MAX:
+    most = drum_line_ratio_max(step_period)
+    if ratio < most:
         return
+    other = ("" if most == DRUM_LINE_RATIO_MAX else
+             f", sim.step_period: {DRUM_LINE_STEP_S:g} (where {DRUM_LINE_RATIO_MAX:g}x is accepted)")
     raise ScenarioError(
         f"the line's inertia along the payout ({line_inertia:.4g} kg, cable and body) is {ratio:.2f}x "
         f"the drive's reflected {drum:.4g} kg: the simulator couples drum and line one step apart, "
-        f"and from {DRUM_LINE_RATIO_MAX:g}x they oscillate against each other, which a real winch "
-        "does not (docs/simulator.md, \"Known limits\"); give the drive winch.drive.mass >= "
-        f"{_round_up(line_inertia / DRUM_LINE_RATIO_MAX):g} kg (with winch.drive.line_pull_max and "
-        ".power_max to match), or use winch.model: ideal", key="winch.drive.mass")
+        f"and from {most:g}x at sim.step_period {step_period:g} s they oscillate against each "
+        "other, which a real winch does not (docs/simulator.md, \"Known limits\"); give the drive "
+        f"winch.drive.mass >= {_round_up(line_inertia / most):g} kg (with winch.drive.line_pull_max "
+        f"and .power_max to match){other}, or use winch.model: ideal", key="winch.drive.mass")
 
 
 def _round_up(x: float, digits: int = 3) -> float:

@@ -81,10 +81,10 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
         ShipMotion.from_params(motion)
         ImuModel.from_params(motion)
     sim = scenario.params("tow_sim")
-    SimNodeConfig.from_params(sim)
+    step = SimNodeConfig.from_params(sim).step_period
     AngleSensor.from_params(sim)
     assert model is not None and steady is not None and settled is not None
-    check_winch_on_tow(winch, model, steady.top_tension_n)
+    check_winch_on_tow(winch, model, steady.top_tension_n, step)
     warnings = [f"{law.method}: {line}" for law in laws
                 for line in nominal_angle_off(law.config, settled)]
     return Preflight(warnings, resolved)

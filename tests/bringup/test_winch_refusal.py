@@ -165,3 +165,78 @@ def test_the_800_m_line_on_the_links_the_mesh_check_asks_is_refused_then_runs() 
     assert line.endswith("cable.links: 101 passes"), line
     done = _batch(*COARSE_800, "-p", "cable.links:=101")
     assert done.returncode == 0 and "simulation blew up" not in done.stderr, done.stderr[-500:]
+
+
+#: Line pull and power far above any demand, as in scripts/drum_line_study.py (which measured the
+#: cases below): the drum-line threshold is about the coupling, not the drive's limits.
+NO_LIMIT = ["-p", "winch.drive.line_pull_max:=1.0e7", "-p", "winch.drive.power_max:=1.0e9"]
+
+
+def _ratio(**keys: float) -> float:
+    """The inertia ratio (line over drum) of preliminary_winch with ``keys`` overridden."""
+    scenario = load_scenario("preliminary_winch", keys)
+    model = TowModel.from_params(scenario.params("tow_sim"))
+    return model.line_inertia / Winch.from_params(scenario.params("winch_driver")).reflected_mass
+
+
+def test_the_drum_line_threshold_refuses_a_measured_wrong_case_above_it() -> None:
+    """1500 m on a 1200 kg drive, 382 links (twice what the mesh check asks): inertia ratio 1.29,
+    just above DRUM_LINE_RATIO_MAX = 1.2. Measured (docs/simulator.md, "Known limits"), its top
+    tension chatters at 50 Hz by 61 % of the mean tension (11 % at ratio 0.52 on the same line)
+    and the mean rises 4 %: refused before the run."""
+    assert _ratio(**{"cable.length": 1500.0, "winch.drive.mass": 1200.0,
+                     "cable.links": 382}) == pytest.approx(1.29, abs=0.005)
+    line = _one_line(_batch("-p", "cable.length:=1500", "-p", "winch.drive.mass:=1200",
+                            "-p", "cable.links:=382", *NO_LIMIT))
+    assert "winch.drive.mass: the line's inertia along the payout" in line, line
+    assert "1.29x the drive's reflected 1200 kg" in line and "from 1.2x" in line, line
+
+
+@pytest.mark.parametrize(("length", "mass", "links", "ratio"), [
+    (300.0, 600.0, 76, 0.81),   # the shipped drive: refused by the 0.8 set on 20-link meshes
+    (800.0, 800.0, 202, 1.16),  # the largest measured ratio below 1.2
+])
+def test_the_drum_line_threshold_runs_a_measured_right_case_below_it(
+        length: float, mass: float, links: int, ratio: float) -> None:
+    """Measured right (docs/simulator.md, "Known limits"): 300 m on the shipped 600 kg drive
+    (ratio 0.81; Simplified Sheave 0.83x the ideal winch's area, as 0.92-0.97x at 0.3-1.0 on
+    250 m) and 800 m on 800 kg (1.16; chatter 22 % of the tension, areas on the trend of that
+    line from 0.31), at twice the links the mesh check asks. They run, unrefused, to the end."""
+    assert _ratio(**{"cable.length": length, "winch.drive.mass": mass,
+                     "cable.links": links}) == pytest.approx(ratio, abs=0.005)
+    done = _batch("-p", f"cable.length:={length:g}", "-p", f"winch.drive.mass:={mass:g}",
+                  "-p", f"cable.links:={links}", *NO_LIMIT)
+    assert done.returncode == 0, done.stderr[-500:]
+    assert "simulation blew up" not in done.stderr and "winch.drive.mass" not in done.stderr
+
+
+def test_at_another_lockstep_step_the_drum_line_threshold_is_lower() -> None:
+    """The drum-line exchange's edge depends on sim.step_period: 800 m on a 1200 kg drive (ratio
+    0.77, 202 links) is right at the measured 0.01 s (runs; test above for 1.16) but wrong at
+    0.005 s (chatter 62 % of the tension, the mean +4 %): refused there, naming the step; 800 m on
+    2000 kg (0.46, measured right at 0.005 s) runs."""
+    step = ["-p", "sim.step_period:=0.005", "-p", "cable.links:=202", *NO_LIMIT]
+    line = _one_line(_batch("-p", "cable.length:=800", "-p", "winch.drive.mass:=1200", *step))
+    assert "0.77x the drive's reflected 1200 kg" in line, line
+    assert "from 0.5x at sim.step_period 0.005 s" in line, line
+    assert "sim.step_period: 0.01 (where 1.2x is accepted)" in line, line
+    for mass in ("1200", "2000"):  # the first at the measured step, the second at 0.005 s
+        args = [*step[2:]] if mass == "1200" else step
+        done = _batch("-p", "cable.length:=800", "-p", f"winch.drive.mass:={mass}", *args)
+        assert done.returncode == 0, done.stderr[-500:]
+        assert "winch.drive.mass" not in done.stderr
+
+
+def test_the_launch_preflight_refuses_the_drive_at_the_step_the_graph_runs() -> None:
+    """``tow launch``'s preflight reads sim.step_period as ``tow batch`` does: the 0.77 case above
+    passes at 0.01 s and is refused at 0.005 s, before any node starts."""
+    from tow_bringup.preflight import check_graph
+
+    keys = {"cable.length": 800.0, "winch.drive.mass": 1200.0, "cable.links": 202,
+            "winch.drive.line_pull_max": 1.0e7, "winch.drive.power_max": 1.0e9}
+    check_graph(load_scenario("preliminary_winch", keys), ["none"], live=False, duration=4.0)
+    with pytest.raises(ScenarioError) as err:
+        check_graph(load_scenario("preliminary_winch", {**keys, "sim.step_period": 0.005}),
+                    ["none"], live=False, duration=4.0)
+    assert err.value.key == "winch.drive.mass"
+    assert "from 0.5x at sim.step_period 0.005 s" in str(err.value)
