@@ -198,7 +198,7 @@ def simulate(
 #: :data:`DRUM_LINE_STEP_S` (docs/simulator.md, "Known limits"; scripts/drum_line_study.py).
 #: Measured on preliminary_winch lines of 250-1500 m (line pull and power unlimited, 60 s) at twice
 #: the links the mesh-dynamics check passes: up to 1.16 the areas follow those of ratio 0.3 on the
-#: same line (Simplified Sheave drive/ideal 0.66-0.97, `none` 0.98-1.22, rising smoothly as the
+#: same line (Simplified Sheave drive/ideal 0.66-0.97, `none` 0.98-1.17, rising smoothly as the
 #: lighter drive gives) and the top tension's 50 Hz chatter stays within 23 % of the mean tension
 #: (6-11 % at 0.3-0.5); from 1.29 (1500 m) and 1.33 (800 m) it is 49-61 % and the mean tension
 #: rises, from 2.4 the areas go wrong (1.8-3x). (The 0.8 set before was measured on 20-link
