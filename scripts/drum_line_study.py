@@ -23,8 +23,14 @@ the drive's speed or acceleration limit acted. A blow-up keeps its time. One JSO
 to ``--out`` (appended), a Markdown table to stdout.
 
     PYTHONPATH=src .venv/bin/python scripts/drum_line_study.py [--cases C ...] [--duration 60]
-        [--links-factor 1] [--out drum_line.jsonl]
+        [--links-factor 1] [--step-period S] [--out drum_line.jsonl]
     PYTHONPATH=src .venv/bin/python scripts/drum_line_study.py --table drum_line.jsonl
+
+The table of docs/simulator.md ("Known limits") is the 40 m cases at ``--links-factor 1`` (20
+links, converged there) and the longer lines at ``--links-factor 2``: at the mesh check's own
+count these lines are not converged (the ideal winch's ``none`` area at 800 m: 1.246 m^2 at 101
+links, 0.731 at 202, 0.706 at 404). The step's effect: ``--links-factor 2 --step-period 0.005``
+and ``0.02``. Some 2-10 s of wall time per run on two shared cores (one process, sequential).
 """
 
 from __future__ import annotations
