@@ -113,13 +113,10 @@ def test_a_drive_too_light_for_its_line_is_refused_before_the_run():
 #: The blow-up below needs the 40 m links of 800 m on 20 links, which the run now refuses as too
 #: coarse for the motion (tow_sim.mesh_dynamics: the tension steps by 52 % into the last link); at
 #: the 101 links that check asks, the same line on the same drive runs. The blow-up line's wording
-#: is what these two tests hold, so they run that mesh with the check switched off.
+#: is what these two tests hold, so they run that mesh with the check switched off
+#: (``sim.mesh_check: false``, whose warning line they leave aside).
 COARSE_800 = ["-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"]
-
-
-@pytest.fixture
-def coarse_mesh_allowed(monkeypatch: pytest.MonkeyPatch) -> None:
-    monkeypatch.setattr(TowModel, "check_mesh_for_motion", lambda self: None)
+UNCHECKED_800 = [*COARSE_800, "-p", "sim.mesh_check:=false"]
 
 
 def _batch_here(capsys: pytest.CaptureFixture[str], *args: str) -> list[str]:
@@ -129,15 +126,16 @@ def _batch_here(capsys: pytest.CaptureFixture[str], *args: str) -> list[str]:
     assert main(["preliminary_winch", "--duration", "4", "--settle", "1", *args]) == 2
     err = capsys.readouterr().err
     assert "Traceback" not in err
-    return [line.lstrip("\r") for line in err.splitlines() if line.lstrip("\r").startswith("tow")]
+    lines = [line.lstrip("\r") for line in err.splitlines()]
+    return [line for line in lines if line.startswith("tow") and not line.startswith("tow batch: warning:")]
 
 
 def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line(
-        coarse_mesh_allowed: None, capsys: pytest.CaptureFixture[str]) -> None:
+        capsys: pytest.CaptureFixture[str]) -> None:
     """800 m on a 1200 kg drive (inertia ratio 0.77, accepted) on 20 links: the start's jolt
     drives the one-step coupling into oscillation. The run fails in one line that names the cause
     and the ways out."""
-    lines = _batch_here(capsys, "--method", "none", *COARSE_800)
+    lines = _batch_here(capsys, "--method", "none", *UNCHECKED_800)
     assert len(lines) == 1, lines
     line = lines[0]
     assert "simulation blew up" in line
@@ -147,11 +145,11 @@ def test_a_line_that_drives_the_drum_past_its_speed_says_so_in_the_blow_up_line(
 
 
 def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run(
-        coarse_mesh_allowed: None, capsys: pytest.CaptureFixture[str]) -> None:
+        capsys: pytest.CaptureFixture[str]) -> None:
     """With several methods, the one-line blow-up says which method blew up, which finished
     before it and which were not run (the table is not printed): the 800 m line on the 1200 kg
     drive above, ``none`` first."""
-    lines = _batch_here(capsys, "--method", "none,rigorous_sheave", *COARSE_800)
+    lines = _batch_here(capsys, "--method", "none,rigorous_sheave", *UNCHECKED_800)
     assert len(lines) == 1, lines
     assert lines[0].startswith("tow batch: none: simulation blew up at t=")
     assert lines[0].endswith("(methods finished before it: -; not run: rigorous_sheave)")
