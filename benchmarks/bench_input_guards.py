@@ -18,8 +18,9 @@ import argparse
 import math
 import statistics
 import sys
-import time
 from collections.abc import Callable, Sequence
+
+from bench_predictor import _time
 
 from tow_compensation.heave_estimator import HeaveEstimator, HeaveFilterConfig
 from tow_compensation.imu_to_sheave import ImuToSheave
@@ -54,14 +55,6 @@ def _pose(spikes: bool) -> Callable[[int], object]:
         core._pose_spikes = SpikeGuard(floor=math.inf)
     q = [0.0, 0.0, 0.0, 1.0]
     return lambda k: core.on_pose(k * DT, [0.0, 0.0, 0.04 * math.sin(math.pi * k * DT)], q)
-
-
-def _time(step: Callable[[int], object], start: int, samples: int) -> float:
-    """Microseconds per call of ``step(k)`` for k in [start, start + samples)."""
-    t0 = time.perf_counter()
-    for k in range(start, start + samples):
-        step(k)
-    return (time.perf_counter() - t0) / samples * 1e6
 
 
 def main(argv: Sequence[str] | None = None) -> int:

@@ -16,7 +16,7 @@ import itertools
 import math
 import re
 import signal
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from contextlib import ExitStack, contextmanager
 
 import pytest
@@ -27,6 +27,7 @@ from fault_harness import (
     SENSOR_QOS,
     STALE,
     WARN,
+    Fault,
     Sample,
     ShipScript,
     true_setpoint,
@@ -291,6 +292,20 @@ def test_two_mrus_interleaved_on_one_topic_are_refused_then_tracks_again(mru: Sh
 # --- dropouts -------------------------------------------------------------------------------
 
 
+def one_sample(t0: float, change: Callable[[Sample], None]) -> tuple[Fault, list[float]]:
+    """A fault that applies ``change`` to exactly one sample, the first at or after ``t0`` s of
+    script time, and the list of the times it was applied (one, once played past ``t0``)."""
+    done: list[float] = []
+
+    def fault(t: float, s: Sample) -> Sample:
+        if t >= t0 and not done:
+            done.append(t)
+            change(s)
+        return s
+
+    return fault, done
+
+
 def test_a_one_sample_pose_spike_leaves_the_setpoint_right(mru: ShipScript) -> None:
     # one /ship/pose sample 1 m off in z (an MRU glitch): it had gone to the winch as a 1 m,
     # 150 m/s sheave displacement with every status OK; now it is replaced by its neighbours'
@@ -299,15 +314,8 @@ def test_a_one_sample_pose_spike_leaves_the_setpoint_right(mru: ShipScript) -> N
         start(mru, procs)
         mru.play(2.0)
         t_spike = mru.now() + 1.0
-        spiked: list[float] = []
-
-        def spike(t: float, s: Sample) -> Sample:
-            if t >= t_spike and not spiked:  # exactly one sample
-                spiked.append(t)
-                x, y, z = s.position
-                s.position = (x, y, z + 1.0)
-            return s
-
+        spike, spiked = one_sample(t_spike, lambda s: setattr(s, "position", (*s.position[:2],
+                                                                             s.position[2] + 1.0)))
         mru.play(4.0, spike)
         assert len(spiked) == 1
         worst, n = mru.record.worst_error_while_ok(true_setpoint, start=t_spike - 1.0)
@@ -597,15 +605,8 @@ def test_a_one_sample_acceleration_spike_while_ok_leaves_the_setpoint_right(ros_
     with warmed_moving_imu() as (script, procs):
         rec = script.record
         t_spike = script.now() + 2.0
-        spiked: list[float] = []
-
-        def spike(t: float, s: Sample) -> Sample:
-            if t >= t_spike and not spiked:  # exactly one sample
-                spiked.append(t)
-                ax, ay, az = s.linear_acceleration
-                s.linear_acceleration = (ax, ay, az + 0.5 * 9.80665)
-            return s
-
+        spike, spiked = one_sample(t_spike, lambda s: setattr(
+            s, "linear_acceleration", (*s.linear_acceleration[:2], s.linear_acceleration[2] + 0.5 * 9.80665)))
         script.play(8.0, spike)
         assert len(spiked) == 1
         worst, n = rec.worst_error_while_ok(true_setpoint, start=t_spike - 1.0)
