@@ -7,6 +7,11 @@ files), a folder of ``.mcap`` files without metadata, or a bare ``.mcap`` file, 
 (:mod:`tow_analysis.bag_conventions`) and the docs/design.md topics of :data:`SERIES_TOPICS`
 decoded into series (:mod:`tow_analysis.cdr_columns`).
 
+The messages of the topics decoded are decoded as they are read (:class:`Sinks`: a
+:class:`tow_analysis.cdr_columns.SeriesColumns` per series topic, buffering about a megabyte of
+CDR bytes at a time), so what a report holds grows with the float64 columns it keeps (32 bytes a
+pose), not with the messages' bytes.
+
 MCAP files are read by :mod:`tow_analysis.mcap_scan`, which loses only the damaged part of a
 file cut short, a corrupt chunk or trailing garbage; SQLite3 bags go through rosbags'
 ``AnyReader``. Every problem is listed in ``Recording.problems`` naming the file (and topic), and
@@ -23,6 +28,7 @@ the QoS profiles its publishers offered (``metadata.yaml``, else the MCAP channe
 from __future__ import annotations
 
 from collections.abc import Iterable
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, NamedTuple
 
@@ -39,10 +45,10 @@ from tow_analysis.bag_conventions import (
     normalise_type,
     typestore,
 )
-from tow_analysis.cdr_columns import decode_diagnostics, decode_series
+from tow_analysis.cdr_columns import DiagnosticsColumns, SeriesColumns
 from tow_analysis.errors import RecordingError
 from tow_analysis.mcap_scan import McapScan
-from tow_analysis.recording_model import RawMessages, Recording, TopicStats
+from tow_analysis.recording_model import CountedMessages, MessageSink, Recording, TopicStats
 from tow_common.bag_replay import is_ros1_bag, ros1_refusal
 
 #: Which series the analysis decodes: name -> (topic, expected type, fields).
@@ -66,6 +72,69 @@ POSITION_TYPES: frozenset[str] = frozenset({
     "geometry_msgs/msg/PoseWithCovarianceStamped",
     "nav_msgs/msg/Odometry",
 })
+
+
+def accepts(expected: str, msgtype: str) -> bool:
+    """True when a topic of type ``msgtype`` is decoded as a series expecting ``expected``."""
+    return msgtype == expected or (expected == "geometry_msgs/msg/PoseStamped"
+                                   and msgtype in POSITION_TYPES)
+
+
+@dataclass
+class RunInfoLabels:
+    """The ``/tow/run_info`` messages as they are read: the labels of the first readable one and
+    why each one before it was not (only the bytes of none are kept)."""
+
+    labels: dict[str, str] | None = None
+    errors: list[str] = field(default_factory=list)
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """One message (``log_ns`` ns unused): read its labels unless some are already read."""
+        if self.labels is not None:
+            return
+        try:
+            self.labels = labels_from_run_info(data)
+        except ValueError as exc:
+            self.errors.append(str(exc))
+
+
+class Sinks:
+    """The sink of each wanted topic, made when the topic is first met (its first type decides,
+    as it does the type the report checks): the series topics of :data:`SERIES_TOPICS` of a type
+    they accept go to a :class:`SeriesColumns` (decoded as read), ``/diagnostics`` of its type to
+    a :class:`DiagnosticsColumns`, ``/tow/run_info`` to a :class:`RunInfoLabels`; other wanted
+    topics are only counted (:class:`CountedMessages`). No sink keeps CDR bytes beyond a batch."""
+
+    def __init__(self, wanted: set[str], body_topic: str) -> None:
+        self.wanted, self.body_topic = wanted, body_topic
+        self.by_topic: dict[str, MessageSink | None] = {}
+
+    def series_topic(self, name: str) -> str:
+        """The topic series ``name`` is read from (``towfish``: the body topic)."""
+        return self.body_topic if name == "towfish" else SERIES_TOPICS[name][0]
+
+    def __call__(self, topic: str, msgtype: str) -> MessageSink | None:
+        """The sink of ``topic`` (made on the first call, with that call's ``msgtype``); None
+        for a topic not wanted."""
+        if topic in self.by_topic:
+            return self.by_topic[topic]
+        sink: MessageSink | None = None
+        if topic in self.wanted:
+            fields: list[str] = []
+            for name, (_topic, expected, names) in SERIES_TOPICS.items():
+                if self.series_topic(name) == topic and accepts(expected, msgtype):
+                    fields += [f for f in names if f not in fields]
+            if topic == RUN_INFO_TOPIC:
+                sink = RunInfoLabels()
+            elif any(self.series_topic(name) == topic and accepts(v[1], msgtype)
+                     for name, v in SERIES_TOPICS.items()):
+                sink = SeriesColumns(topic, msgtype, tuple(fields))
+            elif topic == "/diagnostics" and msgtype == DESIGN_TOPICS["/diagnostics"]:
+                sink = DiagnosticsColumns(topic, msgtype)
+            else:
+                sink = CountedMessages(topic, msgtype)
+        self.by_topic[topic] = sink
+        return sink
 
 
 class BagFiles(NamedTuple):
@@ -131,29 +200,29 @@ def locate(path: Path) -> BagFiles:
     return BagFiles(files, "mcap", None, problems, damage)
 
 
-def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
-                 stats: dict[str, TopicStats], raws: dict[str, RawMessages],
-                 problems: list[str], damage: list[str]) -> None:
-    """Count (and keep the wanted topics of) a SQLite3 bag through rosbags' ``AnyReader``."""
+def _read_sqlite(files: list[Path], folder: Path, sinks: Sinks,
+                 stats: dict[str, TopicStats], problems: list[str], damage: list[str]) -> None:
+    """Count (and hand the wanted topics to ``sinks``) a SQLite3 bag through rosbags'
+    ``AnyReader``."""
     from rosbags.highlevel import AnyReader, AnyReaderError
 
     try:
         # A Humble bag stores no message definitions: ROS 2 Jazzy's decode its standard types.
         with AnyReader([folder], default_typestore=typestore()) as reader:
+            into: dict[str, MessageSink | None] = {}
             for c in reader.connections:
                 fmt = str(getattr(c.ext, "serialization_format", "cdr"))
                 stats.setdefault(c.topic, TopicStats(c.topic, normalise_type(c.msgtype),
                                                      serialization_format=fmt))
-                if wanted is None or c.topic in wanted:
-                    raws.setdefault(c.topic, RawMessages(c.topic, normalise_type(c.msgtype)))
+                into[c.topic] = sinks(c.topic, normalise_type(c.msgtype))
             for c, ts, data in reader.messages():
                 st = stats[c.topic]
                 st.count += 1
                 st.first_ns = ts if st.first_ns is None else min(st.first_ns, ts)
                 st.last_ns = ts if st.last_ns is None else max(st.last_ns, ts)
-                if c.topic in raws:
-                    raws[c.topic].log_ns.append(ts)
-                    raws[c.topic].data.append(bytes(data))
+                sink = into[c.topic]
+                if sink is not None:
+                    sink.add(ts, bytes(data))
     except (AnyReaderError, Exception) as exc:
         if not stats:
             source = str(files[0] if files else folder)
@@ -162,10 +231,9 @@ def _read_sqlite(files: list[Path], folder: Path, wanted: set[str] | None,
         damage.append(problems[-1])
 
 
-def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
-                       stats: dict[str, TopicStats], raws: dict[str, RawMessages],
+def _read_sqlite_files(files: list[Path], sinks: Sinks, stats: dict[str, TopicStats],
                        problems: list[str], damage: list[str]) -> None:
-    """Count (and keep the wanted topics of) rosbag2 SQLite3 files read with ``sqlite3`` itself:
+    """Count (and hand the wanted topics to ``sinks``) rosbag2 SQLite3 files read with ``sqlite3`` itself:
     a bag without ``metadata.yaml`` (rosbag2 writes it on close, so a recorder that was killed
     leaves only the ``.db3``), which rosbags' reader refuses. Opened read-only; a file that is
     not a rosbag2 database, or cannot be read to the end, is a problem naming it."""
@@ -180,8 +248,8 @@ def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
                     stats.setdefault(name, TopicStats(name, normalise_type(msgtype),
                                                       serialization_format=fmt or "cdr",
                                                       offered_qos=_qos_list(qos)))
-                    if wanted is None or name in wanted:
-                        raws.setdefault(name, RawMessages(name, normalise_type(msgtype)))
+                into = {name: sinks(name, normalise_type(msgtype))
+                        for name, msgtype, _fmt, _qos in topics.values()}
                 for topic_id, ts, data in con.execute(
                         "SELECT topic_id, timestamp, data FROM messages ORDER BY timestamp"):
                     if topic_id not in topics:
@@ -191,9 +259,9 @@ def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
                     st.count += 1
                     st.first_ns = ts if st.first_ns is None else min(st.first_ns, ts)
                     st.last_ns = ts if st.last_ns is None else max(st.last_ns, ts)
-                    if name in raws:
-                        raws[name].log_ns.append(int(ts))
-                        raws[name].data.append(bytes(data))
+                    sink = into[name]
+                    if sink is not None:
+                        sink.add(int(ts), bytes(data))
         except sqlite3.Error as exc:
             if not stats:
                 raise RecordingError(f"cannot read as a rosbag2 SQLite3 file: {exc}", source=str(f)) from exc
@@ -201,14 +269,13 @@ def _read_sqlite_files(files: list[Path], wanted: set[str] | None,
             damage.append(problems[-1])
 
 
-def _read_mcap(files: list[Path], wanted: set[str] | None, rec: Recording,
-               stats: dict[str, TopicStats], raws: dict[str, RawMessages],
-               labels: dict[str, str]) -> dict[str, str]:
-    """Scan the MCAP files into ``stats`` and ``raws``; returns the labels (those given, else
+def _read_mcap(files: list[Path], sinks: Sinks, rec: Recording,
+               stats: dict[str, TopicStats], labels: dict[str, str]) -> dict[str, str]:
+    """Scan the MCAP files into ``stats`` and ``sinks``; returns the labels (those given, else
     the first found inside a file)."""
     errors: list[RecordingError] = []
     for f in files:
-        scan = McapScan(f, wanted)
+        scan = McapScan(f, sinks.wanted, sinks)
         try:
             scan.run()
         except RecordingError as exc:
@@ -229,10 +296,6 @@ def _read_mcap(files: list[Path], wanted: set[str] | None, rec: Recording,
                 st.serialization_format or "cdr"), offered_qos=st.offered_qos))
             agg.count += st.count
             agg.add_times(st.first_ns, st.last_ns)
-        for topic, raw in scan.raw.items():
-            into = raws.setdefault(topic, RawMessages(topic, raw.msgtype))
-            into.log_ns.extend(raw.log_ns)
-            into.data.extend(raw.data)
         if not labels:
             labels = labels_from_mcap_metadata(scan.metadata)
     if errors and not stats:
@@ -265,16 +328,14 @@ def _distro_of(record: dict[str, str]) -> str | None:
     return str(distro) if distro else None
 
 
-def _labels_from_run_info(rec: Recording, raw: RawMessages | None) -> dict[str, str]:
-    """The labels of the first readable ``/tow/run_info`` message ({} without one)."""
-    if raw is None:
+def _labels_from_run_info(rec: Recording, sink: MessageSink | None) -> dict[str, str]:
+    """The labels of the first readable ``/tow/run_info`` message ({} without one); each
+    unreadable one before it is a problem."""
+    if not isinstance(sink, RunInfoLabels):
         return {}
-    for data in raw.data:
-        try:
-            return labels_from_run_info(data)
-        except ValueError as exc:
-            rec.problems.append(f"{rec.path}: topic {RUN_INFO_TOPIC}: {exc}; ignored")
-    return {}
+    for error in sink.errors:
+        rec.problems.append(f"{rec.path}: topic {RUN_INFO_TOPIC}: {error}; ignored")
+    return sink.labels or {}
 
 
 def read_recording(
@@ -304,17 +365,17 @@ def read_recording(
     if bag.metadata is not None and bag.metadata.get("ros_distro"):
         rec.ros_distro = str(bag.metadata["ros_distro"])
     stats: dict[str, TopicStats] = {}
-    raws: dict[str, RawMessages] = {}
+    sinks = Sinks(wanted, body_topic)
     labels = bag.labels()
     rec.labels_source = "custom_data" if labels else None
     if bag.storage == "sqlite3" and bag.metadata is None:  # not closed: no metadata.yaml
         rec.complete = False  # (rosbag2 writes it on close: `tow bag info` says Closed: NO)
-        _read_sqlite_files(bag.files, wanted, stats, raws, rec.problems, rec.damage)
+        _read_sqlite_files(bag.files, sinks, stats, rec.problems, rec.damage)
     elif bag.storage == "sqlite3":
         folder = path if path.is_dir() else path.parent
-        _read_sqlite(bag.files, folder, wanted, stats, raws, rec.problems, rec.damage)
+        _read_sqlite(bag.files, folder, sinks, stats, rec.problems, rec.damage)
     else:
-        labels = _read_mcap(bag.files, wanted, rec, stats, raws, labels)
+        labels = _read_mcap(bag.files, sinks, rec, stats, labels)
         if labels and rec.labels_source is None:
             rec.labels_source = "mcap metadata"
     if bag.metadata is not None:  # counts promised by metadata.yaml but not found (crash, cut)
@@ -338,48 +399,47 @@ def read_recording(
     rec.topics = dict(sorted(stats.items()))
     info_stats = rec.topics.get(RUN_INFO_TOPIC)
     if info_stats is not None and info_stats.msgtype == RUN_INFO_TYPE:
-        from_topic = _labels_from_run_info(rec, raws.get(RUN_INFO_TOPIC))
+        from_topic = _labels_from_run_info(rec, sinks.by_topic.get(RUN_INFO_TOPIC))
         missing = {k: v for k, v in from_topic.items() if k not in labels}
         if missing:
             labels = {**labels, **missing}
             rec.labels_source = rec.labels_source or RUN_INFO_TOPIC
     rec.labels = labels
     if decode:
-        _decode_all(rec, raws, wanted)
+        _decode_all(rec, sinks)
     return rec
 
 
-def _decode_all(rec: Recording, raws: dict[str, RawMessages], wanted: set[str] | None) -> None:
-    """Decode the wanted :data:`SERIES_TOPICS` and ``/diagnostics`` of the right type into
-    ``rec``; a topic of another type is named in ``rec.problems`` and left undecoded."""
+def _decode_all(rec: Recording, sinks: Sinks) -> None:
+    """Put the wanted :data:`SERIES_TOPICS` and ``/diagnostics`` of the right type, decoded as
+    they were read, into ``rec``; a topic of another type is named in ``rec.problems`` and left
+    undecoded."""
     store = typestore()
     where = rec.path
-    for name, (topic, expected, fields) in SERIES_TOPICS.items():
-        if name == "towfish":
-            topic = rec.body_topic
-        if wanted is not None and topic not in wanted:
+    for name, (_topic, expected, fields) in SERIES_TOPICS.items():
+        topic = sinks.series_topic(name)
+        if topic not in sinks.wanted:
             continue
         st = rec.topics.get(topic)
         if st is None:
             continue
-        alternative = expected == "geometry_msgs/msg/PoseStamped" and st.msgtype in POSITION_TYPES
-        if st.msgtype != expected and not alternative:
+        if not accepts(expected, st.msgtype):
             known = "" if st.msgtype in store.types else " (unknown type)"
             rec.problems.append(
                 f"{where}: topic {topic} has type {st.msgtype}{known}, expected {expected}; "
                 "not decoded"
             )
             continue
-        raw = raws.get(topic)
-        if raw is None or not raw.data:
+        sink = sinks.by_topic.get(topic)
+        if not isinstance(sink, SeriesColumns) or not len(sink):
             continue
         before = len(rec.problems)
-        rec.series[name] = decode_series(raw, fields, rec.problems, where)
+        rec.series[name] = sink.series(rec.problems, where, fields)
         rec.damage.extend(rec.problems[before:])  # messages that could not be decoded
-    raw = raws.get("/diagnostics")
+    sink = sinks.by_topic.get("/diagnostics")
     st = rec.topics.get("/diagnostics")
-    if raw is not None and raw.data and st is not None:
-        if st.msgtype == DESIGN_TOPICS["/diagnostics"]:
-            rec.diagnostics = decode_diagnostics(raw, rec.problems, where)
+    if isinstance(sink, DiagnosticsColumns | CountedMessages) and sink.count and st is not None:
+        if st.msgtype == DESIGN_TOPICS["/diagnostics"] and isinstance(sink, DiagnosticsColumns):
+            rec.diagnostics = sink.diagnostics(rec.problems, where)
         else:
             rec.problems.append(f"{where}: topic /diagnostics has type {st.msgtype}; not decoded")

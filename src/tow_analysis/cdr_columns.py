@@ -22,6 +22,7 @@ receive time when all stamps are zero), positions m, angles rad, as recorded.
 
 from __future__ import annotations
 
+from array import array
 from collections.abc import Iterator
 from pathlib import Path
 
@@ -117,39 +118,56 @@ def position_of(msg: object) -> object | None:
     return None
 
 
-def decode_series(
-    raw: RawMessages, fields: tuple[str, ...], problems: list[str], where: Path
-) -> Series:
-    """One topic's messages as a :class:`Series` sorted by time (s), with the ``fields`` columns
-    (x y z of a pose or vector, m; position velocity effort of a joint). Vectorised, with rosbags
-    as the fallback for odd messages; messages nothing can read are dropped and counted in
-    ``problems`` (naming ``where``)."""
-    n = len(raw.data)
+#: Payload bytes a :class:`SeriesColumns` buffers before decoding them as one batch (and
+#: releasing them): large enough for the vectorised decoding to pay (some 13 000 poses), small
+#: enough that the buffers of all topics stay a few MB whatever the recording's length.
+BATCH_BYTES = 1 << 20
+
+
+#: A JointState layout (:func:`_joint_layout`, None: none) and the bytes of the message it was
+#: found in, per message length: what the first message of that length on the topic says.
+JointLayouts = dict[int, tuple[tuple[list[int], list[int], int] | None, bytes]]
+
+
+def _decode_batch(
+    data: list[bytes], msgtype: str, topic: str, fields: tuple[str, ...],
+    layouts: JointLayouts | None = None,
+) -> tuple[FloatArray, dict[str, FloatArray], int]:
+    """Per message of ``data`` (in order): stamp (s), the ``fields`` columns (NaN where a message
+    has none), and how many messages could not be decoded at all (stamp NaN). Vectorised per
+    group of equal length, rosbags for the odd ones (the module docstring). A JointState group
+    takes its layout from the first message of its length in ``layouts`` (filled in here from
+    the group's first message when absent), so that a topic read in batches is read as it is in
+    one: by the first message of each length of the whole topic."""
+    layouts = {} if layouts is None else layouts
+    n = len(data)
     t = np.full(n, np.nan)
     cols = {f: np.full(n, np.nan) for f in fields}
-    log_t = np.asarray(raw.log_ns, dtype=np.int64) * 1e-9
     odd: list[int] = []
-    for idx, arr in _by_length(raw.data):
+    for idx, arr in _by_length(data):
         if arr.shape[1] < 12 or arr[0, 1] != 1 or not (arr[:, 1] == 1).all():
             odd.extend(idx.tolist())  # big-endian or tiny: rare, leave to rosbags
             continue
         L = arr.shape[1]
-        if raw.msgtype == "geometry_msgs/msg/PoseStamped" and L >= 4 + 12 + 56:
+        if msgtype == "geometry_msgs/msg/PoseStamped" and L >= 4 + 12 + 56:
             t[idx] = _stamps(arr)
             for j, f in enumerate(fields):
                 cols[f][idx] = _f64(arr, L - 56 + 8 * j)
-        elif raw.msgtype == "geometry_msgs/msg/Vector3Stamped" and L >= 4 + 12 + 24:
+        elif msgtype == "geometry_msgs/msg/Vector3Stamped" and L >= 4 + 12 + 24:
             t[idx] = _stamps(arr)
             for j, f in enumerate(fields):
                 cols[f][idx] = _f64(arr, L - 24 + 8 * j)
-        elif raw.msgtype == "rosgraph_msgs/msg/Clock" and L == 12:
+        elif msgtype == "rosgraph_msgs/msg/Clock" and L == 12:
             t[idx] = _stamps(arr)
-        elif raw.msgtype == "sensor_msgs/msg/JointState":
-            try:
-                layout = _joint_layout(raw.data[idx[0]], JOINT_NAMES.get(raw.topic))
-            except (ValueError, IndexError):
-                layout = None
-            first = arr[0]
+        elif msgtype == "sensor_msgs/msg/JointState":
+            if L not in layouts:
+                try:
+                    found = _joint_layout(data[idx[0]], JOINT_NAMES.get(topic))
+                except (ValueError, IndexError):
+                    found = None
+                layouts[L] = (found, data[idx[0]])
+            layout = layouts[L][0]
+            first = np.frombuffer(layouts[L][1], dtype=np.uint8)
             same = layout is not None and all(
                 (arr[:, c : c + 4] == first[c : c + 4]).all() for c in layout[1]
             )
@@ -162,21 +180,21 @@ def decode_series(
                     cols[f][idx] = _f64(arr, off)
         else:
             odd.extend(idx.tolist())
+    bad = 0
     if odd:
         store = typestore()
-        bad = 0
         for i in odd:
             try:
-                msg = store.deserialize_cdr(raw.data[i], raw.msgtype)
+                msg = store.deserialize_cdr(data[i], msgtype)
             except Exception:
                 bad += 1
                 continue
             stamp = getattr(getattr(msg, "header", None), "stamp", None) or getattr(msg, "clock", None)
             if stamp is not None:
                 t[i] = stamp.sec + 1e-9 * stamp.nanosec
-            if raw.msgtype.endswith("/JointState"):
+            if msgtype.endswith("/JointState"):
                 names = list(msg.name)
-                want = JOINT_NAMES.get(raw.topic)
+                want = JOINT_NAMES.get(topic)
                 k = joint_index(names, want) if want is not None else 0
                 for f in fields:
                     arr_f = getattr(msg, f)
@@ -187,34 +205,156 @@ def decode_series(
                 if vec is not None:
                     for f in fields:
                         cols[f][i] = float(getattr(vec, f))
-        if bad:
-            problems.append(f"{where}: topic {raw.topic}: {bad} of {n} messages could not be "
-                            f"decoded as {raw.msgtype}; dropped")
-    if n and np.nanmax(np.abs(t), initial=0.0) == 0.0:
-        t = log_t.copy()  # header stamps all zero: use receive time
-    keep = np.isfinite(t)
-    for v in cols.values():
-        keep &= np.isfinite(v) | np.isnan(v)
-    order = np.argsort(t[keep], kind="stable")
-    return Series(raw.topic, t[keep][order], {k: v[keep][order] for k, v in cols.items()})
+    return t, cols, bad
+
+
+def _append(into: array[float], values: FloatArray) -> None:
+    """Append a float64 column to a packed ``array('d')`` (8 bytes a value)."""
+    into.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+
+
+class SeriesColumns:
+    """One topic's messages decoded as they are read: float64 columns, not CDR bytes.
+
+    :meth:`add` buffers the payloads until :data:`BATCH_BYTES` are held, then decodes them as one
+    batch (:func:`_decode_batch`) into packed ``array('d')`` columns, in the order the messages
+    came, and drops the bytes: what is kept is 8 bytes a message for the stamp and for each of
+    ``fields`` (32 B a pose), plus the receive time (8 B) only as long as every stamp so far is
+    zero (then the receive times stand in for them, as :func:`decode_series` always did).
+    :meth:`series` gives what :func:`decode_series` gives on all the messages at once.
+    """
+
+    __slots__ = ("_bad", "_cols", "_layouts", "_log", "_pending", "_pending_bytes", "_pending_log",
+                 "_stamped", "_t", "batch_bytes", "count", "fields", "msgtype", "topic")
+
+    def __init__(self, topic: str, msgtype: str, fields: tuple[str, ...],
+                 batch_bytes: int | None = None) -> None:
+        self.topic, self.msgtype, self.fields = topic, msgtype, fields
+        self.batch_bytes = BATCH_BYTES if batch_bytes is None else batch_bytes
+        self.count = 0  # messages added
+        self._pending: list[bytes] = []
+        self._pending_log: array[int] = array("q")
+        self._pending_bytes = 0
+        self._t: array[float] = array("d")
+        self._cols: dict[str, array[float]] = {f: array("d") for f in fields}
+        self._log: array[int] | None = array("q")  # receive times ns, while all stamps are zero
+        self._stamped = False  # some decoded stamp is not zero
+        self._bad = 0
+        self._layouts: JointLayouts = {}  # the first JointState of each length (a few)
+
+    def __len__(self) -> int:
+        return self.count
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """One message: receive time ``log_ns`` (ns) and its CDR bytes (decoded, then released,
+        once :attr:`batch_bytes` are buffered)."""
+        self._pending.append(data)
+        self._pending_log.append(log_ns)
+        self._pending_bytes += len(data)
+        self.count += 1
+        if self._pending_bytes >= self.batch_bytes:
+            self.flush()
+
+    @property
+    def held_bytes(self) -> int:
+        """CDR bytes buffered and not yet decoded (at most about :attr:`batch_bytes`)."""
+        return self._pending_bytes
+
+    def flush(self) -> None:
+        """Decode the buffered messages into the columns and release their bytes."""
+        if not self._pending:
+            return
+        t, cols, bad = _decode_batch(self._pending, self.msgtype, self.topic, self.fields,
+                                     self._layouts)
+        self._bad += bad
+        if not self._stamped and np.nanmax(np.abs(t), initial=0.0) != 0.0:
+            self._stamped, self._log = True, None
+        if self._log is not None:
+            self._log.extend(self._pending_log)
+        _append(self._t, t)
+        for f in self.fields:
+            _append(self._cols[f], cols[f])
+        self._pending, self._pending_log, self._pending_bytes = [], array("q"), 0
+
+    def series(self, problems: list[str], where: Path,
+               fields: tuple[str, ...] | None = None) -> Series:
+        """The messages as a :class:`Series` sorted by time (s) with the ``fields`` columns
+        (default all of :attr:`fields`); the undecodable ones are dropped and counted in
+        ``problems`` (naming ``where``), as :func:`decode_series` does."""
+        self.flush()
+        fields = self.fields if fields is None else fields
+        n = self.count
+        if self._bad:
+            problems.append(f"{where}: topic {self.topic}: {self._bad} of {n} messages could not "
+                            f"be decoded as {self.msgtype}; dropped")
+        t = np.frombuffer(self._t, dtype=np.float64) if n else np.empty(0)
+        if n and self._log is not None:  # header stamps all zero: use receive time
+            t = np.asarray(self._log, dtype=np.int64) * 1e-9
+        cols = {f: np.frombuffer(self._cols[f], dtype=np.float64) if n else np.empty(0)
+                for f in fields}
+        keep = np.isfinite(t)
+        for v in cols.values():
+            keep &= np.isfinite(v) | np.isnan(v)
+        order = np.argsort(t[keep], kind="stable")
+        return Series(self.topic, t[keep][order], {k: v[keep][order] for k, v in cols.items()})
+
+
+def decode_series(
+    raw: RawMessages, fields: tuple[str, ...], problems: list[str], where: Path
+) -> Series:
+    """One topic's messages as a :class:`Series` sorted by time (s), with the ``fields`` columns
+    (x y z of a pose or vector, m; position velocity effort of a joint). Vectorised, with rosbags
+    as the fallback for odd messages; messages nothing can read are dropped and counted in
+    ``problems`` (naming ``where``). All the messages are decoded as one batch (the reader feeds
+    a :class:`SeriesColumns` instead, which holds no CDR bytes)."""
+    columns = SeriesColumns(raw.topic, raw.msgtype, fields, batch_bytes=1 << 62)
+    for log, data in zip(raw.log_ns, raw.data, strict=True):
+        columns.add(log, data)
+    return columns.series(problems, where)
+
+
+class DiagnosticsColumns:
+    """A ``/diagnostics`` topic decoded as it is read: each ``DiagnosticArray`` is deserialised
+    when it comes and only its statuses (:class:`Diagnostic`) are kept, not its bytes."""
+
+    __slots__ = ("bad", "count", "msgtype", "statuses", "topic")
+
+    def __init__(self, topic: str, msgtype: str) -> None:
+        self.topic, self.msgtype = topic, msgtype
+        self.statuses: list[Diagnostic] = []
+        self.count = 0
+        self.bad = 0  # arrays that could not be deserialised
+
+    def __len__(self) -> int:
+        return self.count
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """One array: receive time ``log_ns`` (ns, the time of a status whose array has no
+        stamp) and its CDR bytes."""
+        self.count += 1
+        try:
+            msg = typestore().deserialize_cdr(data, self.msgtype)
+        except Exception:
+            self.bad += 1
+            return
+        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec or log_ns * 1e-9
+        for s in msg.status:
+            level = s.level if isinstance(s.level, int) else int.from_bytes(bytes(s.level), "little")
+            self.statuses.append(
+                Diagnostic(t, level, s.name, s.message, {kv.key: kv.value for kv in s.values}))
+
+    def diagnostics(self, problems: list[str], where: Path) -> list[Diagnostic]:
+        """Every status, in the order read; the arrays that could not be deserialised are
+        counted in ``problems`` (naming ``where``)."""
+        if self.bad:
+            problems.append(f"{where}: topic {self.topic}: {self.bad} messages could not be decoded")
+        return self.statuses
 
 
 def decode_diagnostics(raw: RawMessages, problems: list[str], where: Path) -> list[Diagnostic]:
     """Every status of a ``/diagnostics`` topic (time s: the array's stamp, else the receive
     time); arrays that cannot be deserialised are counted in ``problems``."""
-    store = typestore()
-    out: list[Diagnostic] = []
-    bad = 0
-    for data, log in zip(raw.data, raw.log_ns, strict=True):
-        try:
-            msg = store.deserialize_cdr(data, raw.msgtype)
-        except Exception:
-            bad += 1
-            continue
-        t = msg.header.stamp.sec + 1e-9 * msg.header.stamp.nanosec or log * 1e-9
-        for s in msg.status:
-            level = s.level if isinstance(s.level, int) else int.from_bytes(bytes(s.level), "little")
-            out.append(Diagnostic(t, level, s.name, s.message, {kv.key: kv.value for kv in s.values}))
-    if bad:
-        problems.append(f"{where}: topic {raw.topic}: {bad} messages could not be decoded")
-    return out
+    columns = DiagnosticsColumns(raw.topic, raw.msgtype)
+    for log, data in zip(raw.log_ns, raw.data, strict=True):
+        columns.add(log, data)
+    return columns.diagnostics(problems, where)

@@ -3,8 +3,10 @@
 An MCAP file is the magic ``\\x89MCAP0\\r\\n``, then records ``opcode u8 | length u64 | body``;
 messages sit in chunk records (zstd, lz4 or uncompressed, with a CRC of the uncompressed bytes).
 :class:`McapScan` reads the file front to back, keeping per topic the message count and receive
-times (:class:`tow_analysis.recording_model.TopicStats`) and, for the wanted topics, the CDR
-payloads (:class:`tow_analysis.recording_model.RawMessages`). It is tolerant where a library
+times (:class:`tow_analysis.recording_model.TopicStats`) and hands the messages of the wanted
+topics, one at a time, to a sink: by default one that keeps the CDR payloads
+(:class:`tow_analysis.recording_model.RawMessages`, ``tow bag repair``), for the report one that
+decodes them into columns and drops the bytes (``sink_for``). It is tolerant where a library
 reader stops: a file cut short by a crash (no summary or footer) is read up to the cut, a chunk
 that does not decompress or fails its CRC is skipped and the intact chunks after it are still
 read, and trailing garbage loses only itself. Each such problem is listed in
@@ -23,12 +25,16 @@ from __future__ import annotations
 import os
 import struct
 import zlib
+from collections.abc import Callable
 from pathlib import Path
-from typing import BinaryIO
+from typing import Any, BinaryIO
 
 from tow_analysis.bag_conventions import normalise_type
 from tow_analysis.errors import RecordingError
-from tow_analysis.recording_model import RawMessages, TopicStats
+from tow_analysis.recording_model import MessageSink, RawMessages, TopicStats
+
+#: Makes the sink of a topic (topic, message type -> sink, or None to keep nothing).
+SinkFactory = Callable[[str, str], MessageSink | None]
 
 #: The 8 bytes an MCAP file starts (and ends) with.
 MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -90,22 +96,27 @@ def _decompress(data: bytes | memoryview, compression: str) -> bytes:
 class McapScan:
     """Tolerant sequential reader of one MCAP file (see the module docstring).
 
-    ``wanted``: the topics whose payloads to keep in :attr:`raw` (None = all, empty = count only).
-    After :meth:`run`: :attr:`stats` per topic, :attr:`raw` (receive times ns, CDR bytes),
+    ``wanted``: the topics whose messages to hand on (None = all, empty = count only), each to the
+    sink ``sink_for(topic, type)`` makes for it (the first CDR channel's type; None keeps
+    nothing), by default a :class:`RawMessages` that keeps them.
+    After :meth:`run`: :attr:`stats` per topic, :attr:`raw` (the sinks: receive times ns, CDR bytes
+    unless ``sink_for`` says otherwise),
     :attr:`schemas`, :attr:`channels` (and :attr:`channel_metadata` per topic, e.g. rosbag2's
     ``offered_qos_profiles`` and ``topic_type_hash``), :attr:`metadata` records,
     :attr:`problems` (each naming the file; those that lost data also in :attr:`damage`),
     :attr:`complete` (the file was closed: data end or footer seen).
     """
 
-    def __init__(self, path: Path, wanted: set[str] | None) -> None:
+    def __init__(self, path: Path, wanted: set[str] | None,
+                 sink_for: SinkFactory | None = None) -> None:
         self.path = path
         self.wanted = wanted  # topics whose payload to keep (None = all)
+        self.sink_for = sink_for
         self.schemas: dict[int, tuple[str, str, str]] = {}  # id -> name, encoding, text
         self.channels: dict[int, tuple[str, int, str]] = {}  # id -> topic, schema, encoding
         self.channel_metadata: dict[str, dict[str, str]] = {}  # topic -> first channel's metadata
-        self.raw: dict[str, RawMessages] = {}
-        self.by_channel: dict[int, RawMessages | None] = {}
+        self.raw: dict[str, Any] = {}  # topic -> its sink (RawMessages without sink_for)
+        self.by_channel: dict[int, MessageSink | None] = {}
         self.stats: dict[str, TopicStats] = {}
         self.metadata: dict[str, dict[str, str]] = {}
         self.problems: list[str] = []
@@ -233,7 +244,10 @@ class McapScan:
                          damage=False)
         keep = (self.wanted is None or topic in self.wanted) and enc in ("cdr", "")
         if keep and topic not in self.raw:
-            self.raw[topic] = RawMessages(topic, msgtype)
+            sink = RawMessages(topic, msgtype) if self.sink_for is None else \
+                self.sink_for(topic, msgtype)
+            if sink is not None:
+                self.raw[topic] = sink
         self.by_channel[cid] = self.raw.get(topic) if keep else None
 
     def _message(self, b: memoryview) -> None:
@@ -251,10 +265,9 @@ class McapScan:
         if st.last_ns is None or log > st.last_ns:
             st.last_ns = log
         self.n_messages += 1
-        raw = self.by_channel.get(cid)
-        if raw is not None:
-            raw.log_ns.append(log)
-            raw.data.append(bytes(b[22:]))
+        sink = self.by_channel.get(cid)
+        if sink is not None:
+            sink.add(log, bytes(b[22:]))
 
     def _chunk(self, b: memoryview, pos: int) -> None:
         """Chunk record: decompress, check the CRC, then read its records (messages inline)."""
@@ -301,10 +314,9 @@ class McapScan:
                     if st.last_ns is None or log > st.last_ns:
                         st.last_ns = log
                     self.n_messages += 1
-                    raw = by_channel.get(cid)
-                    if raw is not None:
-                        raw.log_ns.append(log)
-                        raw.data.append(data[q + 22 : q + length])
+                    sink = by_channel.get(cid)
+                    if sink is not None:
+                        sink.add(log, data[q + 22 : q + length])
             else:
                 try:
                     self._record(op, mv[q : q + length], pos)
@@ -314,9 +326,10 @@ class McapScan:
             p = q + length
 
 
-def scan_mcap(path: Path, wanted: set[str] | None) -> McapScan:
+def scan_mcap(path: Path, wanted: set[str] | None,
+              sink_for: SinkFactory | None = None) -> McapScan:
     """Scan one MCAP file (see :class:`McapScan`); raises :class:`RecordingError` if it cannot be
     opened or is not MCAP."""
-    scan = McapScan(path, wanted)
+    scan = McapScan(path, wanted, sink_for)
     scan.run()
     return scan

@@ -4,7 +4,9 @@
 statistics (:class:`TopicStats`: type, count, first and last receive time, mean rate), the run
 labels, the docs/design.md topics decoded into :class:`Series` (time in s, columns in SI units),
 the ``/diagnostics`` statuses (:class:`Diagnostic`) and the problems met while reading.
-:class:`RawMessages` holds one topic's undecoded CDR messages between reading and decoding.
+:class:`RawMessages` holds one topic's undecoded CDR messages (``tow bag repair`` copies them);
+the report's reader instead hands each message to a :class:`MessageSink` that decodes it as it
+comes (:class:`tow_analysis.cdr_columns.SeriesColumns`) and keeps no bytes.
 """
 
 from __future__ import annotations
@@ -12,7 +14,7 @@ from __future__ import annotations
 from array import array
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 from numpy.typing import NDArray
@@ -63,9 +65,17 @@ class TopicStats:
                 self.last_ns = v if self.last_ns is None else max(self.last_ns, v)
 
 
+class MessageSink(Protocol):
+    """Where a reader puts the messages of one topic, one at a time, in the order read."""
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """One message: receive time ``log_ns`` (ns) and its CDR bytes."""
+
+
 class RawMessages:
     """One topic's undecoded messages: receive times ``log_ns`` (ns, packed int64: 8 bytes a
-    message, not a 32-byte int object) and CDR bytes ``data``."""
+    message, not a 32-byte int object) and CDR bytes ``data`` (a :class:`MessageSink` that keeps
+    everything)."""
 
     __slots__ = ("data", "log_ns", "msgtype", "topic")
 
@@ -73,6 +83,27 @@ class RawMessages:
         self.topic, self.msgtype = topic, msgtype
         self.log_ns: array[int] = array("q")
         self.data: list[bytes] = []
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """Keep one message: receive time ``log_ns`` (ns) and its CDR bytes."""
+        self.log_ns.append(log_ns)
+        self.data.append(data)
+
+
+class CountedMessages:
+    """A :class:`MessageSink` that only counts (a wanted topic of a type nothing decodes)."""
+
+    __slots__ = ("count", "msgtype", "topic")
+
+    def __init__(self, topic: str, msgtype: str) -> None:
+        self.topic, self.msgtype, self.count = topic, msgtype, 0
+
+    def __len__(self) -> int:
+        return self.count
+
+    def add(self, log_ns: int, data: bytes) -> None:
+        """Count one message (its bytes are not kept)."""
+        self.count += 1
 
 
 @dataclass
