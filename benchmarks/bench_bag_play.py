@@ -12,11 +12,14 @@ in seconds) in a ROS_DOMAIN_ID leased for it (:class:`tow_common.middleware.Doma
 host-only DDS), and its peak resident memory is the child's ``ru_maxrss`` from ``os.wait4``.
 ``--compare SRC`` also runs the same commands with ``PYTHONPATH=SRC`` (e.g. the ``src`` of a
 checkout before the streaming player) and prints both side by side. ``--info`` adds
-``tow bag info`` on the same bags, ``--report`` ``tow report`` on a synthetic run of the
-docs/design.md topics of the longest length (``synthetic_run``).
+``tow bag info`` on the same bags, ``--report`` ``tow report -o DIR --json --settle 10`` on a
+synthetic run of the docs/design.md topics (``synthetic_run``: 7 topics at 100 Hz, ``/diagnostics``
+at 1 Hz) of each length, ``--no-play`` leaves ``tow bag play`` out (and the ship bags unwritten).
+With ``--compare`` the report's ``results.json`` and ``report.md`` of before and after are also
+compared byte for byte (``same output`` in the table).
 
 Run: ``.venv/bin/python benchmarks/bench_bag_play.py [--minutes 10 60] [--rate 2000]
-[--compare /path/to/old/src] [--info] [--report] [--keep DIR]``.
+[--compare /path/to/old/src] [--info] [--report] [--no-play] [--keep DIR]``.
 """
 
 from __future__ import annotations
@@ -132,6 +135,7 @@ def main() -> int:
     parser.add_argument("--info", action="store_true", help="also measure tow bag info")
     parser.add_argument("--report", action="store_true",
                         help="also measure tow report on a synthetic run of the longest length")
+    parser.add_argument("--no-play", action="store_true", help="do not measure tow bag play")
     parser.add_argument("--keep", type=Path, help="keep (and reuse) the bags in this folder")
     args = parser.parse_args()
     from tow_common.middleware import DomainLease
@@ -144,7 +148,7 @@ def main() -> int:
     with tempfile.TemporaryDirectory() as tmp, DomainLease() as lease:
         base = args.keep or Path(tmp)
         base.mkdir(parents=True, exist_ok=True)
-        for minutes in args.minutes:
+        for minutes in args.minutes if not args.no_play or args.info else []:
             for storage, write in (("mcap", write_mcap), ("sqlite3", write_sqlite)):
                 bag = base / f"ship_{minutes:g}min_{storage}"
                 if not bag.exists():
@@ -152,7 +156,8 @@ def main() -> int:
                     write(bag, minutes)
                     size = sum(f.stat().st_size for f in bag.iterdir()) / 1e6
                     print(f"wrote {bag} ({size:.1f} MB) in {time.perf_counter() - t0:.0f} s", flush=True)
-                cmds = [("bag play", [*tow, "bag", "play", str(bag), "--rate", f"{args.rate:g}"])]
+                cmds = [] if args.no_play else [
+                    ("bag play", [*tow, "bag", "play", str(bag), "--rate", f"{args.rate:g}"])]
                 if args.info:
                     cmds.append(("bag info", [*tow, "bag", "info", str(bag)]))
                 for what, cmd in cmds:
@@ -161,29 +166,44 @@ def main() -> int:
                     print("  " + what, storage, f"{minutes:g} min:",
                           ", ".join(f"{k} {v[0]:.0f} MB in {v[1]:.1f} s (exit {v[2]})"
                                     for k, v in got.items()), flush=True)
-        if args.report:
+        same_output: dict[float, bool] = {}
+        for minutes in args.minutes if args.report else []:
             from tow_analysis.synthetic_recording import synthetic_run
 
-            minutes = max(args.minutes)
             run = base / f"run_{minutes:g}min"
             if not run.exists():
+                t0 = time.perf_counter()
                 synthetic_run(run, duration_s=60.0 * minutes, rate_hz=RATE_HZ, method="none")
-            cmd = [*tow, "report", str(run), "-o", str(base / "report"), "--json", "--settle", "10"]
-            got = {label: measure(cmd, src, lease.domain) for label, src in srcs.items()}
+                print(f"wrote {run} in {time.perf_counter() - t0:.0f} s", flush=True)
+            got = {}
+            for label, src in srcs.items():
+                out = base / f"report_{minutes:g}min_{label}"
+                cmd = [*tow, "report", str(run), "-o", str(out), "--json", "--settle", "10"]
+                got[label] = measure(cmd, src, lease.domain)
+            if len(srcs) > 1:
+                same_output[minutes] = all(
+                    len({(base / f"report_{minutes:g}min_{label}" / name).read_bytes()
+                         for label in srcs}) == 1 for name in ("results.json", "report.md"))
             rows.append(("report", "mcap", minutes, str(run), got))
+            print("  report mcap", f"{minutes:g} min:",
+                  ", ".join(f"{k} {v[0]:.0f} MB in {v[1]:.1f} s (exit {v[2]})"
+                            for k, v in got.items()), flush=True)
     labels = list(srcs)
     print()
     print(f"{'command':<10} {'storage':<8} {'min':>5} " + " ".join(
         f"{label + ' MB':>10} {label + ' s':>9}" for label in labels) + "  exit")
     for what, storage, minutes, _bag, got in rows:
+        same = ""
+        if what == "report" and minutes in same_output:
+            same = "  same output" if same_output[minutes] else "  OUTPUT DIFFERS"
         print(f"{what:<10} {storage:<8} {minutes:5g} " + " ".join(
             f"{got[label][0]:10.0f} {got[label][1]:9.1f}" for label in labels)
-            + "  " + "/".join(str(got[label][2]) for label in labels))
+            + "  " + "/".join(str(got[label][2]) for label in labels) + same)
     failed = [(r[0], r[1], r[2], label, r[4][label][3]) for r in rows for label in labels
               if r[4][label][2] != 0]
     for what, storage, minutes, label, last in failed:
         print(f"{label}: {what} {storage} {minutes:g} min failed: {last}")
-    return 1 if failed else 0
+    return 1 if failed or not all(same_output.values()) else 0
 
 
 if __name__ == "__main__":
