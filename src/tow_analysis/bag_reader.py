@@ -105,8 +105,11 @@ class Sinks:
     a :class:`DiagnosticsColumns`, ``/tow/run_info`` to a :class:`RunInfoLabels`; other wanted
     topics are only counted (:class:`CountedMessages`). No sink keeps CDR bytes beyond a batch."""
 
-    def __init__(self, wanted: set[str], body_topic: str) -> None:
+    def __init__(self, wanted: set[str], body_topic: str,
+                 expected: dict[str, int] | None = None) -> None:
         self.wanted, self.body_topic = wanted, body_topic
+        #: Messages per topic the recording says it holds (metadata.yaml), to size the columns.
+        self.expected = expected or {}
         self.by_topic: dict[str, MessageSink | None] = {}
 
     def series_topic(self, name: str) -> str:
@@ -128,7 +131,8 @@ class Sinks:
                 sink = RunInfoLabels()
             elif any(self.series_topic(name) == topic and accepts(v[1], msgtype)
                      for name, v in SERIES_TOPICS.items()):
-                sink = SeriesColumns(topic, msgtype, tuple(fields))
+                sink = SeriesColumns(topic, msgtype, tuple(fields),
+                                     expected=self.expected.get(topic, 0))
             elif topic == "/diagnostics" and msgtype == DESIGN_TOPICS["/diagnostics"]:
                 sink = DiagnosticsColumns(topic, msgtype)
             else:
@@ -338,6 +342,21 @@ def _labels_from_run_info(rec: Recording, sink: MessageSink | None) -> dict[str,
     return sink.labels or {}
 
 
+def _promised_counts(metadata: dict[str, Any] | None, bag_size: int) -> dict[str, int]:
+    """Messages per topic ``metadata.yaml`` lists (at most ``bag_size``, bytes: a count no file
+    of that size can hold is not believed); {} without metadata."""
+    out: dict[str, int] = {}
+    for entry in (metadata or {}).get("topics_with_message_count", []) or []:
+        try:
+            name = (entry.get("topic_metadata", {}) or {}).get("name")
+            count = int(entry.get("message_count", 0) or 0)
+        except (AttributeError, TypeError, ValueError):
+            continue
+        if name and 0 < count <= bag_size:
+            out[str(name)] = out.get(str(name), 0) + count
+    return out
+
+
 def read_recording(
     path: str | Path, *, decode: bool = True, topics: Iterable[str] | None = None,
     body_topic: str = "/towfish/pose",
@@ -365,7 +384,7 @@ def read_recording(
     if bag.metadata is not None and bag.metadata.get("ros_distro"):
         rec.ros_distro = str(bag.metadata["ros_distro"])
     stats: dict[str, TopicStats] = {}
-    sinks = Sinks(wanted, body_topic)
+    sinks = Sinks(wanted, body_topic, _promised_counts(bag.metadata, rec.bag_size))
     labels = bag.labels()
     rec.labels_source = "custom_data" if labels else None
     if bag.storage == "sqlite3" and bag.metadata is None:  # not closed: no metadata.yaml

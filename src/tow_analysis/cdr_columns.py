@@ -208,35 +208,43 @@ def _decode_batch(
     return t, cols, bad
 
 
-def _append(into: array[float], values: FloatArray) -> None:
-    """Append a float64 column to a packed ``array('d')`` (8 bytes a value)."""
-    into.frombytes(np.ascontiguousarray(values, dtype=np.float64).tobytes())
+def _grown(column: FloatArray, filled: int, size: int) -> FloatArray:
+    """A column of capacity ``size`` holding the first ``filled`` values of ``column``."""
+    out = np.empty(size)
+    out[:filled] = column[:filled]
+    return out
 
 
 class SeriesColumns:
     """One topic's messages decoded as they are read: float64 columns, not CDR bytes.
 
     :meth:`add` buffers the payloads until :data:`BATCH_BYTES` are held, then decodes them as one
-    batch (:func:`_decode_batch`) into packed ``array('d')`` columns, in the order the messages
-    came, and drops the bytes: what is kept is 8 bytes a message for the stamp and for each of
-    ``fields`` (32 B a pose), plus the receive time (8 B) only as long as every stamp so far is
-    zero (then the receive times stand in for them, as :func:`decode_series` always did).
+    batch (:func:`_decode_batch`) into float64 columns, in the order the messages came, and drops
+    the bytes: what is kept is 8 bytes a message for the stamp and for each of ``fields`` (32 B a
+    pose), plus the receive time (8 B) only as long as every stamp so far is zero (then the
+    receive times stand in for them, as :func:`decode_series` always did). The columns are
+    allocated for ``expected`` messages (the count metadata.yaml promises; the pages of messages
+    that never come are never touched) and doubled when more come, so they are not copied as
+    they grow and are, in time order (the usual case), the series' own arrays.
     :meth:`series` gives what :func:`decode_series` gives on all the messages at once.
     """
 
-    __slots__ = ("_bad", "_cols", "_layouts", "_log", "_pending", "_pending_bytes", "_pending_log",
-                 "_stamped", "_t", "batch_bytes", "count", "fields", "msgtype", "topic")
+    __slots__ = ("_bad", "_cols", "_layouts", "_log", "_n", "_pending", "_pending_bytes",
+                 "_pending_log", "_stamped", "_t", "batch_bytes", "count", "fields", "msgtype",
+                 "topic")
 
     def __init__(self, topic: str, msgtype: str, fields: tuple[str, ...],
-                 batch_bytes: int | None = None) -> None:
+                 batch_bytes: int | None = None, expected: int = 0) -> None:
         self.topic, self.msgtype, self.fields = topic, msgtype, fields
         self.batch_bytes = BATCH_BYTES if batch_bytes is None else batch_bytes
         self.count = 0  # messages added
         self._pending: list[bytes] = []
         self._pending_log: array[int] = array("q")
         self._pending_bytes = 0
-        self._t: array[float] = array("d")
-        self._cols: dict[str, array[float]] = {f: array("d") for f in fields}
+        self._n = 0  # messages decoded into the columns
+        size = max(0, expected)
+        self._t: FloatArray = np.empty(size)  # capacity size; [:_n] filled
+        self._cols: dict[str, FloatArray] = {f: np.empty(size) for f in fields}
         self._log: array[int] | None = array("q")  # receive times ns, while all stamps are zero
         self._stamped = False  # some decoded stamp is not zero
         self._bad = 0
@@ -271,9 +279,15 @@ class SeriesColumns:
             self._stamped, self._log = True, None
         if self._log is not None:
             self._log.extend(self._pending_log)
-        _append(self._t, t)
+        n, m = self._n, len(t)
+        if n + m > len(self._t):  # more than expected: double the capacity
+            size = max(2 * len(self._t), n + m, 1024)
+            self._t = _grown(self._t, n, size)
+            self._cols = {f: _grown(v, n, size) for f, v in self._cols.items()}
+        self._t[n : n + m] = t
         for f in self.fields:
-            _append(self._cols[f], cols[f])
+            self._cols[f][n : n + m] = cols[f]
+        self._n = n + m
         self._pending, self._pending_log, self._pending_bytes = [], array("q"), 0
 
     def series(self, problems: list[str], where: Path,
@@ -287,16 +301,20 @@ class SeriesColumns:
         if self._bad:
             problems.append(f"{where}: topic {self.topic}: {self._bad} of {n} messages could not "
                             f"be decoded as {self.msgtype}; dropped")
-        t = np.frombuffer(self._t, dtype=np.float64) if n else np.empty(0)
+        t = self._t[:n]
         if n and self._log is not None:  # header stamps all zero: use receive time
             t = np.asarray(self._log, dtype=np.int64) * 1e-9
-        cols = {f: np.frombuffer(self._cols[f], dtype=np.float64) if n else np.empty(0)
-                for f in fields}
+        cols = {f: self._cols[f][:n] for f in fields}
         keep = np.isfinite(t)
         for v in cols.values():
             keep &= np.isfinite(v) | np.isnan(v)
-        order = np.argsort(t[keep], kind="stable")
-        return Series(self.topic, t[keep][order], {k: v[keep][order] for k, v in cols.items()})
+        if not keep.all():
+            t, cols = t[keep], {k: v[keep] for k, v in cols.items()}
+        if t.size > 1 and not (t[1:] >= t[:-1]).all():  # (a stable sort of sorted t is no-op)
+            order = np.argsort(t, kind="stable")
+            t, cols = t[order], {k: v[order] for k, v in cols.items()}
+        # in time order and all kept (the usual case): the series are views of the columns
+        return Series(self.topic, t, cols)
 
 
 def decode_series(

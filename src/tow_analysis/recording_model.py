@@ -121,8 +121,12 @@ class Series:
         return self.columns[name]
 
     def after(self, t0: float) -> Series:
-        """The part with ``t >= t0`` (s)."""
+        """The part with ``t >= t0`` (s): views of the columns when that part is the end of the
+        series (``t`` in time order, as read), copies otherwise."""
         keep = self.t >= t0
+        i = int(np.argmax(keep)) if keep.any() else len(keep)
+        if keep[i:].all():
+            return Series(self.topic, self.t[i:], {k: v[i:] for k, v in self.columns.items()})
         return Series(self.topic, self.t[keep], {k: v[keep] for k, v in self.columns.items()})
 
 
