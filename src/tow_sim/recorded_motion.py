@@ -4,9 +4,11 @@
 every step, as ship_motion provides for the generated motions. This reads the recorded poses
 (time since the bag start, CG displacement and attitude), and interpolates them with cubic
 splines (``scipy.interpolate.CubicSpline``), whose first and second derivatives give velocity
-and acceleration. Attitude is unwrapped before interpolation. Past the end of the recording the
-state holds the last sample with zero rates; a run asks :meth:`RecordedMotion.check_covers` first,
-so that a run longer than the recording is refused instead of measuring a ship at rest.
+and acceleration; they are built when a state is first asked for (the ``tow launch`` preflight
+only checks the frames and the coverage). Attitude is unwrapped before interpolation. Past the
+end of the recording the state holds the last sample with zero rates; a run asks
+:meth:`RecordedMotion.check_covers` first, so that a run longer than the recording is refused
+instead of measuring a ship at rest.
 
 A relative ``motion.bag`` path is looked up beside the scenario file, then in the working
 directory, then in the repository root (where ``bags/`` lives).
@@ -18,6 +20,7 @@ from array import array
 from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -77,9 +80,17 @@ class RecordedMotion:
             raise ScenarioError(f"a recorded motion needs at least 4 poses, got {self.t.size}")
         if np.any(np.diff(self.t) <= 0):
             raise ScenarioError("recorded pose times must increase strictly")
-        pos, att = pose_splines(self.t, self.position, self.attitude)
-        object.__setattr__(self, "_pos", pos)
-        object.__setattr__(self, "_att", att)
+
+    def splines(self) -> tuple[Any, Any]:
+        """The cubic splines (position m, attitude rad, of time s) through the poses
+        (:func:`tow_common.bag_replay.pose_splines`), built on the first call: the launch
+        preflight, which only checks the frames and the coverage (:meth:`check_covers`), never
+        builds them (an hour at 100 Hz: some 200 MB while they are built)."""
+        built = self.__dict__.get("_splines")
+        if built is None:
+            built = pose_splines(self.t, self.position, self.attitude)
+            object.__setattr__(self, "_splines", built)
+        return built
 
     @classmethod
     def from_params(cls, p: Params, base: str | Path | None = None,
@@ -175,13 +186,14 @@ class RecordedMotion:
     def pose(self, t: float) -> tuple[np.ndarray, np.ndarray]:
         """``(position, attitude)`` (m, rad) at ``t`` s: those of :meth:`state`, alone."""
         tt = float(min(max(t, 0.0), self.t[-1]))
-        return self._pos(tt), self._att(tt)  # type: ignore[attr-defined]
+        pos, att = self.splines()
+        return pos(tt), att(tt)
 
     def state(self, t: float) -> ShipState:
         """Interpolated ship state at ``t`` s since the start of the recording."""
         tt = float(min(max(t, 0.0), self.t[-1]))
         inside = 0.0 <= t <= self.t[-1]
-        pos, att = self._pos, self._att  # type: ignore[attr-defined]
+        pos, att = self.splines()
         a = att(tt)
         rate = att(tt, 1) if inside else np.zeros(3)
         acc_att = att(tt, 2) if inside else np.zeros(3)

@@ -255,6 +255,42 @@ def _write_bursts(path: Path, stamp_zero: bool = False) -> Path:
     return path
 
 
+def test_recorded_motion_builds_its_splines_only_when_a_state_is_asked(
+        tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    """The launch preflight checks the coverage and the frames of a motion.type: bag recording;
+    it built the cubic splines of the whole recording too (an hour at 100 Hz: 275 MB). They are
+    built on the first state, and are those tow batch always evaluated (bit for bit)."""
+    import numpy as np
+
+    import tow_sim.recorded_motion as recorded
+    from tow_common.bag_replay import pose_splines
+    from tow_common.scenario import ScenarioError
+    from tow_sim.recorded_motion import RecordedMotion
+
+    built: list[int] = []
+
+    def counted(*args: object) -> object:
+        built.append(1)
+        return pose_splines(*args)  # type: ignore[arg-type]
+
+    monkeypatch.setattr(recorded, "pose_splines", counted)
+    times = [0.01 * k for k in range(300)]
+    bag = _write(tmp_path / "bag", times, [0.2 * math.sin(3.0 * t) for t in times])
+    motion = RecordedMotion.from_params({"motion.bag": str(bag)})
+    motion.check_covers(2.5)  # what the preflight asks
+    with pytest.raises(ScenarioError, match="longer than the ship motion"):
+        motion.check_covers(10.0)
+    assert not built
+    pos, att = pose_splines(motion.t, motion.position, motion.attitude)
+    for t in (0.0, 0.333, 1.5, 2.99):
+        state = motion.state(t)
+        assert state.position.tobytes() == pos(t).tobytes()
+        assert state.velocity.tobytes() == pos(t, 1).tobytes()
+        assert state.attitude.tobytes() == att(t).tobytes()
+        assert np.array_equal(motion.pose(t)[0], pos(t))
+    assert len(built) == 1
+
+
 def test_recorded_motion_is_timed_by_header_stamps(tmp_path: Path) -> None:
     """Timed by receive time the bursts made a ship of 10^5 m/s^2 (tow batch blew up); by stamp
     the spline is the motion. Timed play keeps log times, as ros2 bag play does."""
