@@ -16,7 +16,10 @@ by one:
   first message, and every message of the group is checked to have the same sequence counts.
 
 Anything else (big-endian, other layouts, other types) goes through rosbags' deserialiser, as do
-the ``/diagnostics`` arrays (:func:`decode_diagnostics`). Times are s (the header stamp, or the
+the ``/diagnostics`` arrays (:func:`decode_diagnostics`). The report's reader feeds the messages
+as it reads them to a :class:`SeriesColumns` (decoded a batch of about a megabyte at a time into
+float64 columns, the bytes then dropped; the same series as :func:`decode_series` on all of them)
+and a :class:`DiagnosticsColumns`. Times are s (the header stamp, or the
 receive time when all stamps are zero), positions m, angles rad, as recorded.
 """
 
