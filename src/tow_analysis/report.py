@@ -18,7 +18,9 @@ unique in the report (:func:`assign_labels`: the method, with the scenario and t
 added where two runs would otherwise read the same). Reductions are ``1 - area / area_none``
 against the ``none`` run **of the same scenario**. A report that mixes scenarios says so
 (:func:`report_warnings`), and a run whose recording was damaged, repaired or not in lockstep
-carries ``flags`` shown beside its headline area. A run without a headline area (no usable
+carries ``flags`` shown beside its headline area, as does one whose body series has holes in
+the analysed window (:func:`stamp_gaps`: samples lost by a recorder that fell behind, or a
+stream that stopped). A run without a headline area (no usable
 ``/towfish/pose``) has an ``error`` naming the recording and the topic; it is not reportable.
 
 :func:`results_object` builds the docs/design.md results JSON; :func:`write_report` writes
@@ -178,6 +180,38 @@ def _settling(rec: Recording, settle_s: float | None, sim_s: float, problems: li
     return settle
 
 
+#: A step between two samples of the body series counts as a gap when it is longer than this
+#: many of the series' own median steps, and than :data:`GAP_MIN_S`.
+GAP_STEPS = 10.0
+GAP_MIN_S = 0.5  #: s
+
+
+def stamp_gaps(t: np.ndarray, start: float) -> tuple[float, float, float, int] | None:
+    """``(lost, largest, where, count)``: the time (s) missing from the stamps ``t`` (s, sorted)
+    from ``start`` s on, the largest gap (s), the stamp it starts at (s) and how many there are;
+    None when there is none. A gap is a step longer than ``max(GAP_STEPS x median step,
+    GAP_MIN_S)`` (the step from ``start`` to the first stamp after it counts too); what it loses is
+    the step less one median step. A recording that lost 12 s of a 100 Hz ``/towfish/pose`` (its
+    recorder fell behind its 1000-message queue) had been reported as a clean area."""
+    t = np.asarray(t, dtype=float)
+    if t.size < 3:
+        return None
+    step = float(np.median(np.diff(t)))
+    if not step > 0.0:
+        return None
+    after = t[t >= start]
+    if after.size == 0:
+        return None
+    before = t[t < start]
+    edges = np.concatenate([[start if before.size else after[0]], after])
+    d = np.diff(edges)
+    big = d > max(GAP_STEPS * step, GAP_MIN_S)
+    if not big.any():
+        return None
+    k = int(np.argmax(np.where(big, d, 0.0)))
+    return float((d[big] - step).sum()), float(d[k]), float(edges[k]), int(big.sum())
+
+
 def analyse(
     rec: Recording,
     *,
@@ -219,6 +253,13 @@ def analyse(
     settle_s = _settling(rec, settle_s, sim_s, problems)
     cut = t0 + settle_s
     series = {k: s.after(cut) for k, s in rec.series.items()}
+    if body is not None and len(body) > 1 and (gaps := stamp_gaps(body.t, cut)) is not None:
+        lost, largest, where, count = gaps
+        flags.append("gaps")
+        problems.append(
+            f"{rec.path}: {rec.body_topic}: {lost:.3g} s of the analysed window missing in {count} "
+            f"gap(s) (largest {largest:.3g} s, from t = {where:.3f} s): the recorder fell behind or "
+            "the stream stopped; the area is of what is left")
     ellipse = cov = None
     pp = body_rms = None
     samples = 0

@@ -115,13 +115,13 @@ def test_a_corrupt_bag_is_marked_in_the_headline(tmp_path: Path,
     assert status == 0  # reported, but marked
     assert result is not None
     [run] = result["runs"]
-    assert run["flags"] == ["damaged"]
-    assert any("damaged recording" in w for w in result["warnings"])
-    assert "WARNING: rigorous_sheave: damaged recording" in err
+    assert run["flags"] == ["damaged", "gaps"]  # the skipped chunk is a 2 s hole in the series
+    assert any("damaged, gaps recording" in w for w in result["warnings"])
+    assert "WARNING: rigorous_sheave: damaged, gaps recording" in err
     md = (out / "report.md").read_text()
     row = next(line for line in md.splitlines() if line.startswith("| rigorous_sheave |"))
     assert "⚠ DAMAGED" in row  # beside the area itself, not only in the problems further down
-    assert md.index("damaged recording") < md.index("| run |")
+    assert md.index("damaged, gaps recording") < md.index("| run |")
 
 
 def test_repaired_and_non_lockstep_runs_are_flagged(tmp_path: Path) -> None:
@@ -162,3 +162,44 @@ def test_one_unreportable_recording_is_named_and_the_rest_reported(
     assert result["errors"] == [f"{empty}: /towfish/pose: no messages; no ellipse"]
     assert f"tow report: error: {empty}: /towfish/pose: no messages" in err
     assert f"left out: {empty}: /towfish/pose: no messages" in (out / "report.md").read_text()
+
+
+def _bag_with_hole(path: Path, hole: tuple[float, float] | None) -> Path:
+    """30 s of a 100 Hz /towfish/pose with the samples in ``hole`` (start, end s) left out."""
+    with BagWriter(path, labels={"method": "none", "scenario": "a"}) as bag:
+        bag.add_topic("/towfish/pose", "geometry_msgs/msg/PoseStamped")
+        for i in range(3000):
+            t = 0.01 * i
+            if hole is not None and hole[0] < t < hole[1]:
+                continue
+            bag.write("/towfish/pose", round(t * 1e9),
+                      pose_stamped_cdr(t, "seakeeping", (0.3 * (i % 37), 0.0, -0.2 * (i % 23))))
+    return path
+
+
+def test_a_recording_with_a_hole_in_its_body_series_is_flagged(tmp_path: Path) -> None:
+    # seen in a demo run: the recorder fell behind its queue and lost 12 s of /towfish/pose, and
+    # the report gave the area of what was left as the run's with no word
+    run = analyse(read_recording(_bag_with_hole(tmp_path / "hole", (14.0, 20.0))))
+    assert run.flags == ["gaps"] and run.reportable
+    line = next(p for p in run.problems if "missing in 1 gap" in p)
+    assert "5.99 s of the analysed window" in line and "from t = 14.000 s" in line
+    assert analyse(read_recording(_bag_with_hole(tmp_path / "clean", None))).flags == []
+    # a hole inside the settling interval is not in the analysed window
+    early = analyse(read_recording(_bag_with_hole(tmp_path / "early", (2.0, 6.0))))
+    assert early.flags == []
+
+
+def test_stamp_gaps_measures_what_is_missing() -> None:
+    import numpy as np
+
+    from tow_analysis.report import stamp_gaps
+
+    t = np.arange(0.0, 60.0, 0.01)
+    assert stamp_gaps(t, 10.0) is None
+    holed = t[(t < 3.0) | (t > 15.0)]
+    lost, largest, where, count = stamp_gaps(holed, 10.0)
+    assert count == 1 and where == 10.0 and lost == pytest.approx(5.0, abs=0.02)
+    lost, largest, where, count = stamp_gaps(holed, 0.0)
+    assert where == pytest.approx(2.99) and largest == pytest.approx(12.02, abs=0.01)
+    assert stamp_gaps(np.arange(0.0, 600.0, 1.0), 10.0) is None  # a 1 Hz USBL: its own steps
