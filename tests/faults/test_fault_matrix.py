@@ -159,7 +159,9 @@ def test_a_sensor_clock_running_fast_is_refused_the_winch_holds_then_tracks_agai
     (the default is 20 s; the same check): ERROR naming the topic, the rate and the key within the
     window, the samples refused while the stamps are still well inside input.max_stamp_offset, the
     compensator holds on a stale displacement; once the stamps agree, OK and tracking again."""
-    with live_graph("input.clock_rate_window:=3.0") as procs:
+    # a 1 % tolerance (the default is 0.2 %): this script, paced by a loaded machine, fell behind
+    # its own stamps by 0.5 % over the 3 s window in CI, a slow "driver" itself
+    with live_graph("input.clock_rate_window:=3.0", "input.max_clock_rate_error:=0.01") as procs:
         start(mru, procs)
         t0 = mru.now()
         fixed: dict[str, float] = {}
@@ -175,9 +177,9 @@ def test_a_sensor_clock_running_fast_is_refused_the_winch_holds_then_tracks_agai
         t_fix = mru.play(5.5, fast)
         mru.play(7.0, agreeing)
         rec = mru.record
-        named = [(a, m) for a, n, lv, m in rec.statuses if lv == ERROR and "/ship/pose: header.stamp "
-                 "runs 5.0" in m and "% fast against the node's clock" in m
-                 and "input.max_clock_rate_error" in m]
+        measured = re.compile(r"/ship/pose: header\.stamp runs (\d+\.\d+) % fast against the node's clock")
+        named = [(a, m) for a, n, lv, m in rec.statuses if lv == ERROR and "input.max_clock_rate_error" in m
+                 and (found := measured.search(m)) and 4.0 <= float(found.group(1)) <= 6.0]
         assert named, f"the fast clock was not flagged: {rec.messages()[-5:]}"
         t_err = named[0][0]
         assert t_err < t0 + 3.0 + 1.0, f"flagged late, {t_err - t0:.2f} s after the clock went fast"
