@@ -53,6 +53,8 @@ from dataclasses import dataclass
 DRIFT_PERIODS = 4.0
 #: Order of the drift low-pass (critically damped stages).
 DRIFT_ORDER = 3
+#: A horizontal axis' own ``T_z`` is taken up to this many times the heave's (module docstring).
+HORIZONTAL_PERIOD_CAP = 2.0
 
 
 @dataclass(frozen=True)
@@ -69,10 +71,15 @@ class HeaveDriftMonitor:
     """Slow part of a heave estimate against ``max_drift + max_drift_fraction * Hs`` (module
     docstring). ``time_constant`` (s) is the averaging time of ``Hs``."""
 
-    def __init__(self, max_drift: float, max_drift_fraction: float, time_constant: float) -> None:
+    def __init__(self, max_drift: float, max_drift_fraction: float, time_constant: float,
+                 *, own_period: bool = True) -> None:
         self.max_drift = max_drift
         self.max_drift_fraction = max_drift_fraction
         self.time_constant = time_constant
+        #: True: the low-pass follows this series' own ``T_z`` once known; False: always the
+        #: ``period`` given to :meth:`update` (a horizontal axis follows the heave's, see
+        #: :data:`HORIZONTAL_AXES`)
+        self.own_period = own_period
         self.reset()
 
     def reset(self) -> None:
@@ -101,19 +108,21 @@ class HeaveDriftMonitor:
         return 2.0 * math.pi * math.sqrt(self._mean_square / self._rate_square)
 
     def update(self, dt: float, heave: float, rate: float, period: float) -> Drift | None:
-        """One sample ``dt`` s after the last: ``heave`` (m) and its ``rate`` (m/s) estimated,
-        the estimator's mean wave ``period`` (s, used until ``T_z`` is known). The
+        """One sample ``dt`` s after the last: ``heave`` (m) and its ``rate`` (m/s) estimated (or
+        a horizontal axis' displacement and rate), the mean wave ``period`` (s, used until
+        ``T_z`` is known, and always when not :attr:`own_period`). The
         :class:`Drift` when the slow part is beyond the tolerance, else None."""
         if not (dt > 0.0 and period > 0.0 and math.isfinite(heave) and math.isfinite(rate)):
             return None
         self._elapsed += dt
         # exponential mean with the start weighted as a plain mean (no bias toward 0)
         g = min(1.0, max(dt / self.time_constant, dt / self._elapsed))
-        self._mean_square += g * (heave * heave - self._mean_square)
+        wave = heave - self.offset  # the wave part: the slow part so far does not raise Hs
+        self._mean_square += g * (wave * wave - self._mean_square)
         self._rate_square += g * (rate * rate - self._rate_square)
         own = self.period
         if own > 0.0:  # (NaN fails)
-            period = own
+            period = own if self.own_period else min(own, HORIZONTAL_PERIOD_CAP * period)
         alpha = -math.expm1(-2.0 * math.pi * dt / (DRIFT_PERIODS * period))
         u = heave
         stages = self._stages

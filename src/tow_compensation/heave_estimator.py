@@ -210,6 +210,11 @@ MIN_REACQUIRE_TIME = 2.0
 #: and over 5 mean periods of a 2 m JONSWAP sea its fit was 13 % off (1.13 mg for a 1 mg step:
 #: 190 mm of heave error after), over 10 periods 0.1 % (60 mm, the estimator's own 52 mm).
 DRIFT_REFIT_FACTOR = 2.0
+#: What each seakeeping axis' estimate is called in the fault messages.
+AXIS_MOTION = ("surge", "sway", "heave")
+#: The cause a horizontal drift adds: the ship's own speed or heading changing (a manoeuvre is a
+#: slow horizontal acceleration the drift-free filter answers with a transient of metres).
+HORIZONTAL_DRIFT_CAUSE = ", or the ship changing speed or heading"
 
 #: The IMU's own step (s) is the median of its last :data:`RATE_STEPS` steps (dropouts among
 #: them), once it has at least :data:`RATE_MIN_STEPS`; see "Slow IMUs" in the module docstring.
@@ -949,8 +954,11 @@ class HeaveEstimator:
         self.frame = frame
         self.window = GravityWindow(cfg.gravity_window)
         self.spikes = SpikeGuard()  #: one-sample spikes of the corrected acceleration (spike_guard)
-        self.drift = HeaveDriftMonitor(cfg.max_drift, cfg.max_drift_fraction,
-                                       cfg.period_time_constant)
+        #: the slow part of each axis' estimate, (surge, sway, heave) (``heave_drift``): the
+        #: horizontal ones on the heave's ``T_z``, each against its own significant motion
+        self.drift_axes = tuple(
+            HeaveDriftMonitor(cfg.max_drift, cfg.max_drift_fraction, cfg.period_time_constant,
+                              own_period=axis == 2) for axis in range(3))
         self.restarts = 0  #: filter restarts after dropouts
         self.reacquisitions = 0  #: dropouts re-acquired from new data (no warm-up)
         self.faults = 0  #: frame, gravity, implausible, diverged or drift faults
@@ -1107,13 +1115,10 @@ class HeaveEstimator:
                 if self.elapsed < self.settle_time:
                     return False
                 self.state, self.fault, self.fault_kind = OK, None, None
-                self.drift.reset()
+                self._reset_drift()
                 self._epoch += 1
-            else:
-                drift = self.drift.update(dt, zl[2], vl[2], self.wave_period())
-                if drift is not None:
-                    self._drift(drift)
-                    return False
+            elif self._check_drift(dt, zl, vl):
+                return False
         cfg = self.config
         if abs(zl[2]) > cfg.max_displacement:
             what = f"heave {zl[2]:.4g} m beyond heave.max_displacement {cfg.max_displacement:g} m"
@@ -1280,7 +1285,7 @@ class HeaveEstimator:
             return False
         self.displacement, self.velocity, self.acceleration = zl, vl, list(a)
         self.state, self.fault, self.fault_kind = OK, None, None
-        self.drift.reset()
+        self._reset_drift()
         self._epoch += 1
         return True
 
@@ -1330,19 +1335,46 @@ class HeaveEstimator:
             self._start_filter(self.reason)
         self._epoch += 1
 
-    def _drift(self, drift: Drift) -> None:
-        """The estimate's slow part is beyond the tolerance (``heave_drift``): an ERROR, no output,
-        and a re-acquisition that fits the bias left to new data (the filter state still holds
-        the wave; only the bias changed)."""
+    @property
+    def drift(self) -> HeaveDriftMonitor:
+        """The heave's drift monitor (``drift_axes[2]``)."""
+        return self.drift_axes[2]
+
+    def _reset_drift(self) -> None:
+        for monitor in self.drift_axes:
+            monitor.reset()
+
+    def _check_drift(self, dt: float, zl: list[float], vl: list[float]) -> bool:
+        """Step every axis' drift monitor on the estimate of one sample; on a drift (the heave's
+        first, then surge, then sway) the fault (:meth:`_drift`). True on a drift."""
+        heave = self.drift_axes[2]
+        period = self.wave_period()
+        found: tuple[int, Drift] | None = None
+        for axis in (2, 0, 1):
+            drift = self.drift_axes[axis].update(dt, zl[axis], vl[axis], period)
+            if axis == 2 and heave.period > 0.0:  # the horizontal axes on the heave's T_z
+                period = heave.period
+            if drift is not None and found is None:
+                found = (axis, drift)
+        if found is None:
+            return False
+        self._drift(*found)
+        return True
+
+    def _drift(self, axis: int, drift: Drift) -> None:
+        """The slow part of axis ``axis``' estimate is beyond the tolerance (``heave_drift``): an
+        ERROR, no output, and a re-acquisition that fits the bias left to new data (the filter
+        state still holds the wave; only the bias changed)."""
         cfg = self.config
+        what = AXIS_MOTION[axis]
         self.faults += 1
         self.drifts += 1
         self.fault_kind = "drift"
-        self.fault = (f"heave estimate drifting: its slow part is {drift.offset:+.3g} m, beyond "
+        self.fault = (f"{what} estimate drifting: its slow part is {drift.offset:+.3g} m, beyond "
                       f"{drift.tolerance:.3g} m (heave.max_drift {cfg.max_drift:g} m + "
                       f"heave.max_drift_fraction {cfg.max_drift_fraction:g} x the significant "
-                      f"heave {drift.hs:.3g} m): an accelerometer bias that changed, or an "
-                      "attitude error")
+                      f"{what} {drift.hs:.3g} m): an accelerometer bias that changed, an "
+                      f"attitude error{HORIZONTAL_DRIFT_CAUSE if axis != 2 else ''}")
         self._start_reacquisition("after the drift", fit_offset=True)
 
     def _fail(self, kind: str, message: str) -> None:
@@ -1408,6 +1440,8 @@ class HeaveEstimator:
             "drifts": str(self.drifts),
             "spikes_replaced": str(self.spikes.replaced),
             "drift_m": f"{self.drift.offset:.3e}",
+            "horizontal_drift_m": (f"[{self.drift_axes[0].offset:.3e}, "
+                                   f"{self.drift_axes[1].offset:.3e}]"),
             "fault": self.fault_kind or "",
         }
         self._status_key, self._status = key, HeaveStatus(level, self.state, message, values)

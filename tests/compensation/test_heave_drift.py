@@ -162,22 +162,80 @@ def test_ship_sea_bias_step_is_caught_and_the_estimate_recovers(hs: float, tp: f
     assert np.nanmax(np.abs(out - z)[back]) < 1.5 * before
 
 
-@pytest.mark.parametrize("seas", [[(1.5, 7.0, 21)], [(0.5, 14.0, 22)],
-                                  [(1.5, 6.0, 23), (1.5, 16.0, 24)]])
-def test_ship_seas_with_noise_raise_no_drift_in_an_hour(seas: list[tuple[float, float, int]]) -> None:
+@pytest.mark.parametrize("seas, heading", [([(1.5, 7.0, 21)], 45.0), ([(0.5, 14.0, 22)], 90.0),
+                                           ([(1.5, 6.0, 23), (1.5, 16.0, 24)], 0.0)])
+def test_ship_seas_with_noise_raise_no_drift_in_an_hour(seas: list[tuple[float, float, int]],
+                                                        heading: float) -> None:
     # a wind sea, a low swell, and a swell under a wind sea (where the acceleration's mean period,
     # 3.8 s, had let the low-pass pass the 16 s swell: 35 drifts an hour), with a MEMS
-    # accelerometer's 60 ug/sqrt(Hz) white noise at 20 Hz
+    # accelerometer's 60 ug/sqrt(Hz) white noise at 20 Hz on every axis; surge and sway are the
+    # heave's spectrum times |cos|, |sin| of the wave heading with phases of their own (a beam sea:
+    # a quiet surge, noise only; head seas: a quiet sway; on the heave's T_z the surge of the
+    # third sea had called 31 drifts an hour)
     parts = [_jonswap(hs, tp, seed) for hs, tp, seed in seas]
     w, amp, ph = (np.concatenate([p[k] for p in parts]) for k in range(3))
     rng = np.random.default_rng(seas[0][2])
+    scale = (abs(math.cos(math.radians(heading))), abs(math.sin(math.radians(heading))), 1.0)
+    phases = (rng.uniform(0, 2 * math.pi, w.size), rng.uniform(0, 2 * math.pi, w.size), ph)
     est = HeaveEstimator(HeaveFilterConfig())
     sigma = 60e-6 * G * math.sqrt(20.0 / 2.0)
     t = np.arange(0.0, 4200.0, 0.05)
-    a = -np.sin(np.outer(t, w) + ph) @ (amp * w * w) + sigma * rng.standard_normal(t.size)
-    for ti, ai in zip(t, a, strict=True):
-        est.step(float(ti), LEVEL, (0.0, 0.0, G + float(ai)))
+    a = [-np.sin(np.outer(t, w) + phases[k]) @ (scale[k] * amp * w * w)
+         + sigma * rng.standard_normal(t.size) for k in range(3)]
+    for i, ti in enumerate(t):
+        est.step(float(ti), LEVEL, (float(a[0][i]), float(a[1][i]), G + float(a[2][i])))
     assert est.state == OK and est.drifts == 0, est.status().message
+
+
+def _run_surge(cfg: HeaveFilterConfig, surge_hs: float, fault: str, size: float
+               ) -> tuple[np.ndarray, np.ndarray, list[str], HeaveEstimator]:
+    """A level IMU in a 2 m / 8 s sea with a surge of significant height ``surge_hs`` m (0: a beam
+    sea, the surge axis quiet); from 800 s ``fault``: ``"bias"`` adds ``size`` m/s^2 to the x
+    reading, ``"speed"`` the ship's speed changes by ``size`` m/s over 60 s (a constant surge
+    acceleration). Returns stamps, the surge estimate's error (NaN while not valid), the first
+    fault message after 800 s and the estimator."""
+    w, amp, ph = _jonswap(2.0, 8.0, 11)
+    _, amp_x, ph_x = _jonswap(max(surge_hs, 1e-9), 8.0, 111)
+    est = HeaveEstimator(cfg)
+    t = np.arange(0.0, 1300.0, 0.05)
+    phases = np.outer(t, w)
+    a_z = -np.sin(phases + ph) @ (amp * w * w)
+    x = np.sin(phases + ph_x) @ amp_x
+    a_x = -np.sin(phases + ph_x) @ (amp_x * w * w)
+    extra = np.zeros(t.size)
+    if fault == "bias":
+        extra[t >= 800.0] = size
+    else:
+        extra[(t >= 800.0) & (t < 860.0)] = size / 60.0
+    err, messages = np.full(t.size, np.nan), []
+    for i, ti in enumerate(t):
+        if est.step(float(ti), LEVEL, (float(a_x[i] + extra[i]), 0.0, G + float(a_z[i]))):
+            err[i] = est.displacement[0] - x[i]
+        elif ti >= 800.0 and est.fault and not messages:
+            messages.append(est.status().message)
+    return t, err, messages, est
+
+
+@pytest.mark.parametrize("surge_hs", [1.0, 0.0])
+@pytest.mark.parametrize("fault, size", [("bias", 1.0 * MG), ("speed", 1.0)])
+def test_a_surge_drift_is_an_error_on_a_moving_and_a_quiet_axis(surge_hs: float, fault: str,
+                                                                size: float) -> None:
+    # the sheave laws pay out dx cos(theta): a surge error is a payout error. Unchecked, 1 mg on x
+    # is 1.2 m of surge error (0.9 m of payout at 43 deg) and a speed change of 1 m/s in a minute
+    # 2 m, at OK for 55 and 119 s; checked, held within 25 s (18-24 s measured), then right
+    t, err, messages, est = _run_surge(HeaveFilterConfig(), surge_hs, fault, size)
+    _, err_free, _, free = _run_surge(HeaveFilterConfig(max_drift=1e9), surge_hs, fault, size)
+    after = t >= 800.0
+    wrong_free = (after & (np.abs(err_free) > 0.25)).sum() * 0.05
+    wrong = (after & (np.abs(err) > 0.25)).sum() * 0.05
+    assert free.drifts == 0 and wrong_free > 50.0, "the unchecked transient is the reference"
+    assert est.drifts >= 1 and "surge estimate drifting" in messages[0], messages
+    assert "changing speed" in messages[0] and "heave.max_drift" in messages[0]
+    held = t[after & np.isnan(err)]
+    assert held[0] - 800.0 < 25.0
+    assert wrong < 0.5 * wrong_free
+    back = t > held[-1] + 1.0
+    assert np.isfinite(err[back]).all() and np.abs(err[back]).max() < 0.1
 
 
 def test_drift_keys_are_read_and_checked() -> None:
