@@ -87,6 +87,7 @@ from tow_common.scenario import ScenarioError, get_bool, get_float, get_str
 from tow_compensation.angle_estimator import AngleEstimator, AngleEstimatorConfig, describe_estimate
 from tow_compensation.compensation_laws import LawGeometry, law_for
 from tow_compensation.motion_predictor import MotionPredictor, PredictorConfig
+from tow_compensation.spike_guard import KEEPS_SPIKING, BurstGuard, SpikeLog
 from tow_compensation.winch import ENVELOPE_KEYS, payout_limits
 
 DISPLACEMENT_TOPIC = "/sheave/displacement"
@@ -97,6 +98,17 @@ VECTOR_FIELDS = ("vector.x", "vector.y", "vector.z")
 
 #: Velocities kept by stamp for pairing with displacements.
 _VELOCITY_BUFFER = 64
+
+#: Smallest jump of the measured tow-line angle (rad) off the straight line through its last two
+#: samples called a spike (``tow_compensation.spike_guard.BurstGuard``; 8 sigma of the stream's
+#: own residual above it): 10 deg. The largest such residual of a real sample over every shipped
+#: scenario and law (15 s, the simulated 100 Hz sensor) is 6.6 deg (flume_46cm's turbulence on its
+#: 6 cm first link), 5.7 deg in preliminary's diverging Rigorous Waterline run: none is held.
+ANGLE_SPIKE_FLOOR = math.radians(10.0)
+#: Samples in a row the angle guard holds before it takes an excursion as real (50 ms at 100 Hz).
+ANGLE_SPIKE_REACH = 5
+#: Off switch of the angle guard for studies (scripts/angle_tension_spikes.py --guards off).
+ANGLE_GUARD = True
 
 
 @dataclass(frozen=True)
@@ -236,6 +248,9 @@ class Compensator:
         self._angle_input: tuple[float, float] | None = None  # last (stamp, value) passed to update
         self._theta: float | None = None  # filtered measured angle, rad
         self._theta_rate = 0.0
+        #: spikes and short bursts of the measured angle (ANGLE_SPIKE_FLOOR, ANGLE_SPIKE_REACH)
+        self._angle_spikes = BurstGuard(ANGLE_SPIKE_FLOOR, ANGLE_SPIKE_REACH)
+        self._angle_log = SpikeLog(self._angle_spikes)
         self._estimator = AngleEstimator(replace(config.angle_estimator, angle_filter=config.angle_filter,
                                                  max_gap=config.angle_stale_timeout),
                                          config.geometry.nominal_tow_angle)
@@ -305,14 +320,31 @@ class Compensator:
             # makes the angle unusable until the next valid sample, so the compensator holds.
             self._angle_status = _worse(self._angle_status, bad[0])
             return bad
-        theta = self._estimator.update(float(stamp), value)  # measured, filtered, slow mean or shift
+        stamp = float(stamp)
+        guard = self._angle_spikes
+        if not ANGLE_GUARD:
+            passed = [(stamp, value)]
+        else:
+            last = guard.last_stamp
+            if last is not None and guard.pending == 0 and stamp - last > self.config.angle_stale_timeout:
+                guard.reset()  # after a dropout the line through the last two says nothing
+            passed = guard.offer(stamp, value)
+            self._angle_log.note(stamp)
+            if not passed:  # held (a spike, a burst, or the start of a real jump): the angle in
+                return []  # use stays the last one for up to ANGLE_SPIKE_REACH samples
+        for ts, angle in passed:  # a held spike comes back on its neighbours' line
+            theta = self._estimator.update(ts, angle)  # measured, filtered, slow mean or shift
         self._theta_rate = self._estimator.rate if self.config.angle_rate_feedforward else 0.0
         self._theta = theta
         if self._reference is None:
             self._reference = theta
+        jump = self._angle_log.recent_jump(stamp)
+        if jump is not None or self._angle_log.recent_spikes() >= KEEPS_SPIKING:
+            self._angle_status = _angle_spike_warning(theta, field_name, jump, self._angle_log)
+            return []
         # formatted when read (/diagnostics), from the figures of now (_angle_text)
         self._angle_status = LazyHealth.of(_HEALTH_NAME[ANGLE_TOPIC], Level.OK, _angle_text, theta,
-                                           self._estimator.description())
+                                           self._estimator.description(), guard.replaced_samples)
         return []
 
     def observe_velocity(self, stamp: float, velocity: Sequence[float] | np.ndarray) -> list[Health]:
@@ -552,6 +584,7 @@ class Compensator:
         disp, vel, angle = self._disp.restarts, self._vel.restarts, self._angle.restarts
         if angle != seen_angle:
             self._estimator.new_time_line()
+            self._angle_spikes.reset()
             self._angle_input = None
         if vel != seen_vel:
             self._velocities.clear()
@@ -643,13 +676,39 @@ def _tracking_text(method: str, payout: float, rate: float) -> tuple[str, dict[s
             {"payout_m": f"{payout:.6g}", "rate_m_s": f"{rate:.6g}"})
 
 
-def _angle_text(theta: float, description: tuple[Any, ...] | None) -> tuple[str, dict[str, str]]:
-    """Message and values of the OK ``/tow/angle`` status for the angle in use ``theta`` (rad) and
-    the estimator's figures (:meth:`AngleEstimator.description`): what
-    ``ok(ANGLE_TOPIC, ...)`` made of them (a :class:`LazyHealth`'s render)."""
+def _angle_text(theta: float, description: tuple[Any, ...] | None,
+                replaced: int = 0) -> tuple[str, dict[str, str]]:
+    """Message and values of the OK ``/tow/angle`` status for the angle in use ``theta`` (rad),
+    the estimator's figures (:meth:`AngleEstimator.description`) and the samples the spike guard
+    replaced since start: what ``ok(ANGLE_TOPIC, ...)`` made of them (a :class:`LazyHealth`'s
+    render)."""
     phrase, values = describe_estimate(description)
     return (f"{ANGLE_TOPIC}: {math.degrees(theta):.3f} deg{phrase}",
-            {"angle_rad": f"{theta:.9g}", **values})
+            {"angle_rad": f"{theta:.9g}", **values, "spikes_replaced": str(replaced)})
+
+
+def _angle_spike_warning(theta: float, field_name: str, jump: tuple[float, int, float] | None,
+                         log: SpikeLog) -> Health:
+    """WARN ``/tow/angle`` after the angle guard took an excursion longer than its reach as it came
+    (``jump``: stamp s, samples, residual rad; within the last 10 s), or while it keeps replacing
+    spikes (:data:`KEEPS_SPIKING` within 10 s)."""
+    guard = log.guard
+    values = {"topic": ANGLE_TOPIC, "field": field_name, "angle_rad": f"{theta:.9g}",
+              "spikes_replaced": str(guard.replaced_samples), "spikes_recent": str(log.recent_spikes()),
+              "jumps": str(guard.jumps)}
+    if jump is not None:
+        t, _, size = jump
+        message = (f"{ANGLE_TOPIC}: {field_name} left the line of its last two samples by "
+                   f"{math.degrees(size):+.1f} deg at t = {t:.3f} s and stayed off for more than "
+                   f"{guard.reach} samples (the guard replaces shorter bursts; a line's top angle "
+                   f"does not move {math.degrees(guard.floor):g} deg off that line in a sample): "
+                   "taken as it came, a jump of the sensor or a burst longer than the guard's reach?")
+        values["jump_t_s"] = f"{t:.9g}"
+    else:
+        message = (f"{ANGLE_TOPIC}: {log.recent_spikes()} spikes of {field_name} replaced within "
+                   f"{log.window:g} s (each off the line of its neighbours by more than "
+                   f"{math.degrees(guard.threshold):.3g} deg): a sensor that keeps spiking")
+    return Health(_HEALTH_NAME[ANGLE_TOPIC], Level.WARN, message, values)
 
 
 def _worse(current: Health | None, new: Health) -> Health:

@@ -126,3 +126,150 @@ class SpikeGuard:
         self._accept(tp, line)
         self._accept(t, a)
         return [(tp, dtp, line), (t, dt, a)]
+
+
+Point = tuple[float, float]  #: (t s, value)
+
+
+class BurstGuard:
+    """Spikes and bursts of up to ``reach`` samples of one scalar stream, replaced by the line
+    between their neighbours; a longer excursion taken as it came and counted as a jump.
+
+    The tow-line angle and the load-cell tension (``compensator``, ``winch``). Each sample is
+    compared with the straight line through the last two accepted ones, extrapolated to its
+    stamp (the residual ``r`` of :class:`SpikeGuard`); it is off when ``|r| > max(floor, sigmas *
+    1.2533 <|r|>)`` (the scale learnt as in :class:`SpikeGuard`, from accepted samples only).
+    Off samples are held, up to ``reach`` of them in a row:
+
+    * a sample back on the line ends the burst: the held samples are replaced by the straight line
+      between the last accepted sample and this one (:attr:`replaced` bursts,
+      :attr:`replaced_samples` samples) and passed on with it;
+    * the ``reach + 1``-th off sample in a row: the change was real, or a burst longer than the
+      guard's reach. Every held sample is passed on as it came, :attr:`jumps` counts it and
+      :attr:`last_jump` keeps ``(t of its first sample, samples, residual of its first)``, which
+      the owner reports (a jump beyond the floor is not something its stream does).
+
+    ``floor`` may be changed between samples (the tension's floor follows its level). A clean
+    stream is never delayed; a held sample is passed on ``reach`` samples late at most. Stamps must
+    increase (the owner's stamp check drops the others); :meth:`reset` after a gap or a new time
+    line (the next two samples are taken as they come; held samples are dropped).
+    """
+
+    def __init__(self, floor: float, reach: int, sigmas: float = SPIKE_SIGMAS,
+                 time_constant: float = SCALE_TIME) -> None:
+        """``floor``: smallest residual called off, in the stream's unit; ``reach`` >= 1 samples."""
+        if reach < 1:
+            raise ValueError(f"BurstGuard reach must be >= 1 sample, got {reach}")
+        self.floor = floor
+        self.reach = reach
+        self.sigmas = sigmas
+        self.time_constant = time_constant
+        self.replaced = 0  #: bursts (of 1..reach samples) replaced since start (kept across resets)
+        self.replaced_samples = 0  #: samples replaced in them
+        self.jumps = 0  #: excursions longer than ``reach`` taken as they came
+        self.last_jump: tuple[float, int, float] | None = None  #: (t s, samples, residual) of the last
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget the stream: the next two samples are taken as they come; held ones are dropped."""
+        self._last: list[Point] = []
+        self._held: list[Point] = []
+        self._scale = 0.0
+        self._learnt = 0
+
+    @property
+    def pending(self) -> int:
+        """Samples held now."""
+        return len(self._held)
+
+    @property
+    def last_stamp(self) -> float | None:
+        """Stamp of the newest accepted sample, s (None after a reset)."""
+        return self._last[-1][0] if self._last else None
+
+    @property
+    def threshold(self) -> float:
+        """The residual beyond which a sample is off now, in the stream's unit."""
+        return max(self.floor, self.sigmas * MAD_TO_SIGMA * self._scale)
+
+    def _accept(self, t: float, x: float) -> None:
+        last = self._last
+        last.append((t, x))
+        if len(last) > 2:
+            del last[0]
+
+    def offer(self, t: float, x: float) -> list[Point]:
+        """The sample ``x`` stamped ``t`` s: the samples to use now, in order (none while held)."""
+        last = self._last
+        if len(last) < 2:
+            self._accept(t, x)
+            return [(t, x)]
+        (t1, x1), (t2, x2) = last
+        r = x - (x2 + (x2 - x1) * ((t - t2) / (t2 - t1) if t2 > t1 else 0.0))
+        limit = self.threshold
+        held = self._held
+        if abs(r) <= limit:
+            self._learnt += 1
+            g = max(min(1.0, (t - t2) / self.time_constant), 1.0 / self._learnt)
+            self._scale += g * (abs(r) - self._scale)
+            if not held:  # (the usual sample: on the line, nothing held)
+                self._accept(t, x)
+                return [(t, x)]
+            # back on the line: the held samples were a burst, their neighbours' line instead
+            span = t - t2
+            out = [(th, x2 + (th - t2) / span * (x - x2) if span > 0.0 else x2) for th, _ in held]
+            self.replaced += 1
+            self.replaced_samples += len(held)
+            self._held = []
+            out.append((t, x))
+            for point in out[-2:]:
+                self._accept(*point)
+            return out
+        held.append((t, x))
+        if len(held) <= self.reach:
+            return []
+        # off for more than the reach: a real change (or a burst longer than the guard sees)
+        tj, xj = held[0]
+        self.jumps += 1
+        self.last_jump = (tj, len(held), xj - (x2 + (x2 - x1) * ((tj - t2) / (t2 - t1) if t2 > t1 else 0.0)))
+        self._held = []
+        for point in held[-2:]:
+            self._accept(*point)
+        return held
+
+
+class SpikeLog:
+    """What a :class:`BurstGuard` did lately, for a stream's status: the times of its replaced
+    bursts within ``window`` s (``KEEPS_SPIKING`` of them make the stream's status WARN) and the
+    last jump while it is younger than ``window`` s."""
+
+    def __init__(self, guard: BurstGuard, window: float = SCALE_TIME) -> None:
+        self.guard = guard
+        self.window = window
+        self._seen = (0, 0)  # the guard's (replaced, jumps) at the last look
+        self._times: list[float] = []  # stamps of the replaced bursts within the window, s
+
+    def note(self, t: float) -> None:
+        """After each offer at stamp ``t`` s: take what the guard replaced since the last call."""
+        g = self.guard
+        if (g.replaced, g.jumps) == self._seen:
+            if self._times and t - self._times[0] > self.window:
+                self._times = [s for s in self._times if t - s <= self.window]
+            return
+        self._times += [t] * (g.replaced - self._seen[0])
+        self._seen = (g.replaced, g.jumps)
+        self._times = [s for s in self._times if t - s <= self.window]
+
+    def recent_jump(self, t: float) -> tuple[float, int, float] | None:
+        """The guard's last jump if it began within ``window`` s before ``t``, else None."""
+        jump = self.guard.last_jump
+        return jump if jump is not None and t - jump[0] <= self.window else None
+
+    def recent_spikes(self) -> int:
+        """Bursts replaced within the window (as of the last :meth:`note`)."""
+        return len(self._times)
+
+
+#: Replaced bursts within :attr:`SpikeLog.window` (10 s) that make a stream's status WARN: a
+#: sensor that keeps spiking is worth a look even while every spike is replaced.
+KEEPS_SPIKING = 3

@@ -67,6 +67,7 @@ from tow_common.health import Health, Level
 from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_str
 from tow_compensation.dc_motor import DcMotorBackend, MotorParams
 from tow_compensation.drive import LIMITS, DriveBackend, DriveParams
+from tow_compensation.spike_guard import KEEPS_SPIKING, BurstGuard, SpikeLog
 from tow_compensation.winch_backend import WinchBackend
 from tow_compensation.winch_stability import (
     analysis_tick,
@@ -77,6 +78,21 @@ from tow_compensation.winch_stability import (
 )
 
 MODELS = ("dc_motor", "ideal", "drive")
+#: Smallest jump of the load cell's tension off the straight line through its last two samples
+#: called a spike, as a share of the tension's own level (its exponential mean over
+#: ``spike_guard.SCALE_TIME``; 8 sigma of the stream's residual above it): a change of the whole
+#: tension in one sample (``tow_compensation.spike_guard.BurstGuard``). Only the tension
+#: feed-forward's samples pass the guard (``winch.tension_feedforward``); the plant is not touched.
+TENSION_SPIKE_RATIO = 1.0
+#: Samples in a row the tension guard holds before it takes an excursion as real: one. Every held
+#: sample delays the feed-forward of a real change beyond the floor (a snap load, a line taking its
+#: load: what the feed-forward is for) by a sample; a 20 kN step on a drive holding 0 m
+#: (test_winch_drive.py) gave 2.57 mm with the feed-forward off, 0.74 mm on, 0.77 mm on with this
+#: guard, and 2.57 mm again with a reach of 10 samples (0.1 s). A longer burst is taken as it came
+#: and reported (``tension`` WARN).
+TENSION_SPIKE_REACH = 1
+#: Off switch of the tension guard for studies (scripts/angle_tension_spikes.py --guards off).
+TENSION_GUARD = True
 #: ``winch.feedforward``: the paper's PD only, + setpoint rate, + setpoint rate and acceleration.
 FEEDFORWARDS = ("none", "velocity", "velocity_acceleration")
 #: A drive limit active within this many seconds keeps ``drive`` at WARN, s.
@@ -345,6 +361,12 @@ class Winch:
         self._tension_samples: deque[tuple[float, float]] = deque(maxlen=8)  # (stamp s, N)
         self._tension_meas = math.nan  # the tension sample the last tick used, N (NaN: none)
         self._tension_age = math.inf  # its age at the last tick, s
+        #: spikes and short bursts of the feed-forward's load-cell samples (TENSION_SPIKE_*)
+        self._tension_guard = BurstGuard(0.0, TENSION_SPIKE_REACH)
+        self._tension_log = SpikeLog(self._tension_guard)
+        self._tension_level: float | None = None  # exponential mean of |accepted tension|, N
+        self._tension_taken = 0  # samples in that mean
+        self._tension_offered = -math.inf  # stamp of the newest sample offered, s
         self._dt = config.dt
         self._t0: float | None = None
         self._t = 0.0
@@ -539,8 +561,8 @@ class Winch:
             self._event("tension_invalid")
             line_tension_n = 0.0
         elif tension_stamp is not None and math.isfinite(tension_stamp) and (
-                not self._tension_samples or tension_stamp > self._tension_samples[-1][0]):
-            self._tension_samples.append((tension_stamp, line_tension_n))
+                tension_stamp > self._tension_offered):
+            self.offer_tension(tension_stamp, line_tension_n)
         self._tension = line_tension_n
         if not math.isfinite(t_end):
             self._event("time_invalid")
@@ -577,6 +599,35 @@ class Winch:
             if t_end > self._t:
                 self._plant(t_end - self._t, line_tension_n)
                 self._t = t_end
+
+    def offer_tension(self, stamp: float, tension: float) -> None:
+        """One load-cell sample (``stamp`` s, newer than the last; ``tension`` N, finite) for the
+        tension feed-forward. With ``winch.tension_feedforward`` it passes the spike guard first
+        (:data:`TENSION_SPIKE_RATIO`, :data:`TENSION_SPIKE_REACH`): a spike or a burst of up to the
+        reach is replaced by the line between its neighbours, held meanwhile (the feed-forward
+        uses the last accepted sample, stale past ``winch.tension_timeout``)."""
+        self._tension_offered = stamp
+        guard = self._tension_guard
+        if not (self.config.tension_feedforward and TENSION_GUARD):
+            self._tension_samples.append((stamp, tension))
+            return
+        level = self._tension_level
+        guard.floor = TENSION_SPIKE_RATIO * (abs(tension) if level is None else level)
+        if guard.pending == 0 and self._tension_samples and (
+                stamp - self._tension_samples[-1][0] > self.config.tension_timeout):
+            guard.reset()  # after a gap the line through the last two says nothing
+        passed = guard.offer(stamp, tension)
+        self._tension_log.note(stamp)
+        for ts, value in passed:
+            self._tension_samples.append((ts, value))
+            self._tension_taken += 1
+            if level is None:
+                level = abs(value)
+            else:
+                gain = max(min(1.0, (ts - self._tension_samples[-2][0]) / guard.time_constant)
+                           if len(self._tension_samples) > 1 else 1.0, 1.0 / self._tension_taken)
+                level += gain * (abs(value) - level)
+        self._tension_level = level
 
     def _ticks_repeat(self) -> bool:
         """True when a control tick's effect does not depend on the ticks before it (all but the
@@ -648,6 +699,8 @@ class Winch:
         self._target_accel = 0.0
         self._target_t = t
         self._tension_samples.clear()
+        self._tension_guard.reset()
+        self._tension_offered = -math.inf
         self._start(t)
 
     def _event(self, name: str) -> None:
@@ -881,7 +934,33 @@ class Winch:
         if "tension_stale" in self._events:
             return Health("tension", Level.WARN, "line tension was stale since the last report: "
                           "tension feed-forward was off meanwhile", values)
+        spikes = self._tension_health_spikes(values)
+        if spikes is not None:
+            return spikes
         return Health("tension", Level.OK, "tension feed-forward on", values)
+
+    def _tension_health_spikes(self, values: dict[str, str]) -> Health | None:
+        """WARN ``tension`` when the guard took a load-cell excursion longer than its reach as it
+        came within the last 10 s, or keeps replacing spikes; else None (``values`` gain the
+        counts)."""
+        guard, log = self._tension_guard, self._tension_log
+        values |= {"spikes_replaced": str(guard.replaced_samples), "jumps": str(guard.jumps)}
+        now = self._tension_offered
+        jump = log.recent_jump(now)
+        if jump is not None:
+            t, _, size = jump
+            return Health("tension", Level.WARN,
+                          f"load cell (/tow/angle effort) left the line of its last two samples by "
+                          f"{size:+.4g} N at t = {t:.3f} s and stayed off for more than {guard.reach} "
+                          f"samples (shorter bursts are replaced; the floor is {TENSION_SPIKE_RATIO:g} "
+                          f"x its level, {guard.floor:.4g} N): taken as it came, a real change or a "
+                          "load cell's burst longer than the guard's reach?",
+                          {**values, "jump_t_s": f"{t:.9g}"})
+        if log.recent_spikes() >= KEEPS_SPIKING:
+            return Health("tension", Level.WARN,
+                          f"{log.recent_spikes()} spikes of the load cell (/tow/angle effort) replaced "
+                          f"within {log.window:g} s: a load cell that keeps spiking", values)
+        return None
 
     def _health(self, payout: float) -> list[Health]:
         cfg, ev = self.config, self._events

@@ -255,7 +255,12 @@ def test_a_line_leaning_forward_of_the_vertical_is_compensated_not_held(method, 
     0 m/s: held 51 % of a 60 s run, ellipse -645 % instead of 99.9 %)."""
     c = make(method)
     run_good(c)
-    sp = c.update(0.1, D, V, deg * DEG, 0.1)
+    # the line swings there as a line does, 0.5 deg a sample (a jump of tens of degrees in one
+    # sample is a faulty sensor: the angle guard holds it, tow_compensation.spike_guard.BurstGuard)
+    steps = math.ceil((deg * DEG - TH) / (0.5 * DEG))
+    for k in range(1, steps + 1):
+        t = 0.09 + 0.01 * k
+        sp = c.update(t, D, V, TH + (deg * DEG - TH) * k / steps, t)
     assert not sp.holding
     assert by_name(sp)["input /tow/angle"].level == Level.OK
     geometry = c.config.geometry

@@ -42,7 +42,8 @@ def eager_angle(theta: float, estimator: AngleEstimator) -> Health:
     """The angle status as ``Compensator.observe_angle`` built it before it was lazy (the
     estimator's ``describe`` formatted at once)."""
     phrase, values = estimator.describe()
-    return ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg{phrase}", {"angle_rad": f"{theta:.9g}", **values})
+    return ok(ANGLE_TOPIC, f"{math.degrees(theta):.3f} deg{phrase}",
+              {"angle_rad": f"{theta:.9g}", **values, "spikes_replaced": "0"})  # (the angle guard's count)
 
 
 @settings(max_examples=300, deadline=None)
