@@ -690,7 +690,7 @@ def _angle_text(theta: float, description: tuple[Any, ...] | None,
 def _angle_spike_warning(theta: float, field_name: str, jump: tuple[float, int, float] | None,
                          log: SpikeLog) -> Health:
     """WARN ``/tow/angle`` after the angle guard took an excursion longer than its reach as it came
-    (``jump``: stamp s, samples, residual rad; within the last 10 s), or while it keeps replacing
+    (``jump``: stamp s, samples, residual rad; within the last 2 s), or while it keeps replacing
     spikes (:data:`KEEPS_SPIKING` within 10 s)."""
     guard = log.guard
     values = {"topic": ANGLE_TOPIC, "field": field_name, "angle_rad": f"{theta:.9g}",

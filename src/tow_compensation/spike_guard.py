@@ -241,11 +241,14 @@ class BurstGuard:
 class SpikeLog:
     """What a :class:`BurstGuard` did lately, for a stream's status: the times of its replaced
     bursts within ``window`` s (``KEEPS_SPIKING`` of them make the stream's status WARN) and the
-    last jump while it is younger than ``window`` s."""
+    last jump while it is younger than ``jump_window`` s (:data:`JUMP_REPORT_S`: at least one
+    report of a once-a-second ``/diagnostics``)."""
 
-    def __init__(self, guard: BurstGuard, window: float = SCALE_TIME) -> None:
+    def __init__(self, guard: BurstGuard, window: float = SCALE_TIME,
+                 jump_window: float | None = None) -> None:
         self.guard = guard
         self.window = window
+        self.jump_window = JUMP_REPORT_S if jump_window is None else jump_window
         self._seen = (0, 0)  # the guard's (replaced, jumps) at the last look
         self._times: list[float] = []  # stamps of the replaced bursts within the window, s
 
@@ -261,15 +264,17 @@ class SpikeLog:
         self._times = [s for s in self._times if t - s <= self.window]
 
     def recent_jump(self, t: float) -> tuple[float, int, float] | None:
-        """The guard's last jump if it began within ``window`` s before ``t``, else None."""
+        """The guard's last jump if it began within ``jump_window`` s before ``t``, else None."""
         jump = self.guard.last_jump
-        return jump if jump is not None and t - jump[0] <= self.window else None
+        return jump if jump is not None and t - jump[0] <= self.jump_window else None
 
     def recent_spikes(self) -> int:
         """Bursts replaced within the window (as of the last :meth:`note`)."""
         return len(self._times)
 
 
+#: s a jump taken as it came keeps its stream's status WARN (:meth:`SpikeLog.recent_jump`).
+JUMP_REPORT_S = 2.0
 #: Replaced bursts within :attr:`SpikeLog.window` (10 s) that make a stream's status WARN: a
 #: sensor that keeps spiking is worth a look even while every spike is replaced.
 KEEPS_SPIKING = 3

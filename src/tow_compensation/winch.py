@@ -941,7 +941,7 @@ class Winch:
 
     def _tension_health_spikes(self, values: dict[str, str]) -> Health | None:
         """WARN ``tension`` when the guard took a load-cell excursion longer than its reach as it
-        came within the last 10 s, or keeps replacing spikes; else None (``values`` gain the
+        came within the last 2 s, or keeps replacing spikes; else None (``values`` gain the
         counts)."""
         guard, log = self._tension_guard, self._tension_log
         values |= {"spikes_replaced": str(guard.replaced_samples), "jumps": str(guard.jumps)}

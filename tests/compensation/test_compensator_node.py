@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import math
 import signal
 import time
@@ -232,6 +233,48 @@ def test_a_frozen_angle_sensor_is_refused_and_the_rigorous_law_holds(node_proces
             h.sample(t, (0.0, 0.0, 0.2), angle=theta + 1e-4 * j)
             h.spin_until(lambda: False, 0.02)
         assert h.spin_until(lambda: any(h.has_setpoint(t) for t in sent[-10:]), 10.0)
+        assert node_process.poll() is None
+    finally:
+        h.close()
+
+
+def test_a_one_sample_angle_spike_is_replaced_live_and_a_long_burst_is_warned(node_process):
+    """Live, Rigorous Sheave with the sheave 0.5 m aft of its nominal point: one /tow/angle sample
+    30 deg off (a potentiometer's wiper lifting off) had moved the setpoint 0.2 m for a sample
+    with every status OK. Now the spike is replaced by its neighbours' line: consecutive setpoints
+    stay within a millimetre and the angle's status counts it (``spikes_replaced``); a burst
+    longer than the guard's reach (ANGLE_SPIKE_REACH samples) is taken, with a WARN naming it."""
+    from tow_compensation.compensator import ANGLE_SPIKE_REACH
+
+    h = Harness()
+    try:
+        assert h.spin_until(lambda: (h.pub_disp.get_subscription_count() > 0
+                                     and h.pub_angle.get_subscription_count() > 0
+                                     and h.node.count_publishers("/winch/setpoint") > 0), 30.0), (
+            f"node did not come up: {node_process.poll()}")
+        theta = math.radians(22.0)
+
+        def play(samples: int, burst: range) -> list[float]:
+            sent = []
+            for k in range(samples):
+                t = time.time() + LEAD
+                sent.append(t)
+                angle = theta + 1e-5 * k + (math.radians(30.0) if k in burst else 0.0)
+                h.sample(t, (0.5, 0.0, 0.3 + 1e-6 * k), angle=angle)
+                h.spin_until(lambda: False, 0.02)
+            return sent
+
+        sent = play(150, range(100, 101))
+        assert h.spin_until(lambda: h.has_setpoint(sent[-1]), 10.0)
+        mine = sorted((stamp_to_seconds(m.header.stamp), m.position[0]) for m in h.setpoints
+                      if sent[10] <= stamp_to_seconds(m.header.stamp) <= sent[-1] + 1e-6)
+        steps = [abs(b[1] - a[1]) for a, b in itertools.pairwise(mine)]
+        assert len(mine) > 100 and max(steps) < 1e-3, max(steps)
+        assert h.spin_until(lambda: h.diag_has("/tow/angle", "spikes_replaced=1"), 5.0), h.diagnostics[-5:]
+        n = len(h.diagnostics)
+        play(60, range(20, 20 + ANGLE_SPIKE_REACH + 5))
+        assert h.spin_until(lambda: h.diag_has("/tow/angle", "taken as it came", since=n), 5.0), (
+            h.diagnostics[n:])
         assert node_process.poll() is None
     finally:
         h.close()

@@ -227,6 +227,49 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
 
 
+def test_a_load_cell_spike_is_replaced_and_a_burst_is_warned(probe: Probe) -> None:
+    """Live, preliminary_winch_undersized's drive with the tension feed-forward: one load-cell
+    sample at 5 x the tension (an amplifier glitch) had gone into the feed-forward's force as it
+    came, `tension` OK. Now it is replaced by its neighbours' line (`spikes_replaced` 1 in the
+    `tension` values, still OK); 0.2 s at 5 x is longer than the guard's one sample: taken, and
+    `tension` WARNs it (`taken as it came`)."""
+
+    def tension_statuses(since: int) -> list[tuple[int, str, dict[str, str]]]:
+        return [(s.level[0] if isinstance(s.level, bytes) else int(s.level), s.message,
+                 {kv.key: kv.value for kv in s.values})
+                for arr in probe.diags[since:] for s in arr.status if s.name == "winch_driver: tension"]
+
+    noise = random.Random(5)
+
+    def run(until: Callable[[], bool], burst: int = 0, at: int = 30, timeout: float = 20.0) -> bool:
+        end, k = time.monotonic() + timeout, 0
+        msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
+        while time.monotonic() < end:
+            msg.header.stamp = seconds_to_stamp(time.time())
+            msg.effort = [(950.0 + noise.gauss(0.0, 0.5)) * (5.0 if at <= k < at + burst else 1.0)]
+            probe.pub_angle.publish(msg)
+            probe.setpoint(0.0, stamp=time.time())
+            k += 1
+            if probe.spin_until(until, 0.02):
+                return True
+        return until()
+
+    with driver("scenario:=preliminary_winch_undersized", "winch.tension_feedforward:=true") as proc:
+        assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
+        n = len(probe.diags)
+        assert run(lambda: any(lv == 0 and "feed-forward on" in m for lv, m, _ in tension_statuses(n))), (
+            tension_statuses(n))
+        n = len(probe.diags)
+        assert run(lambda: any(v.get("spikes_replaced") == "1" for _, _, v in tension_statuses(n)),
+                   burst=1), tension_statuses(n)[-3:]
+        assert not any(lv != 0 for lv, _, _ in tension_statuses(n)), tension_statuses(n)
+        n = len(probe.diags)
+        assert run(lambda: any(lv == 1 and "taken as it came" in m for lv, m, _ in tension_statuses(n)),
+                   burst=10), tension_statuses(n)[-3:]
+        assert proc.poll() is None, "node died"
+    assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
+
+
 def test_two_setpoint_publishers_are_refused_and_the_winch_holds(probe: Probe) -> None:
     """Two compensators on /winch/setpoint (here a second publisher sending 0 m beside the first
     one's 20 mm): before, the live winch took both by turns and settled between them (17 mm)
