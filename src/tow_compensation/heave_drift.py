@@ -14,8 +14,9 @@ cut-off) it is 1.16 m 26 s later. Nothing in the estimate's own checks sees it u
 :class:`HeaveDriftMonitor` measures that slow part and compares it with what wave motion allows::
 
     d(t)  = z_hat through 1 / (1 + s / w_d)^3,  w_d = 2 pi / (DRIFT_PERIODS T_z)       (m)
-    T_z   = 2 pi sqrt(<z_hat^2> / <v_hat^2>)   (the displacement's mean period, s)
-    Hs    = 4 sqrt(<z_hat^2>)  (exponential mean, time constant tau; the significant heave, m)
+    T_z   = 2 pi sqrt(<(z_hat - d)^2> / <v_hat^2>)   (the displacement's mean period, s)
+    Hs    = 4 sqrt(<(z_hat - d)^2>)  (exponential means, time constant tau; d of the sample
+            before; the significant heave of the wave part, m)
     drift when |d| > heave.max_drift + heave.max_drift_fraction * Hs
 
 ``<.>`` are exponential means over ``tau``; until ``T_z`` is known (a plain mean over the first
@@ -42,6 +43,16 @@ the check comes at or after the transient's peak (1 mg on the flume: 5.3 s, the 
 it changes is that the status no longer says OK for the rest of it (a cut-off period and more),
 the winch holds and the bias is fitted again (:meth:`HeaveEstimator._drift`); for larger steps it
 also cuts the peak (5 mg in a 2 m sea: 3.1 m at OK against 7.7 m).
+
+Surge and sway (``HeaveEstimator.drift_axes``) are watched alike: the sheave laws pay out
+``dx cos(theta)``, and a bias on x, a tilt error, or the ship changing speed (a slow horizontal
+acceleration) is a transient of metres there. Two differences, measured (docs/ship-motion.md,
+"Horizontal drift"): a horizontal axis' low-pass follows its own ``T_z`` only up to
+:data:`HORIZONTAL_PERIOD_CAP` times the heave's (a quiet axis, surge in a beam sea, would take
+the transient itself for its waves: ``T_z`` 130 s, a 1 mg step seen 158 s late), and not the
+heave's alone (in a swell under a wind sea the surge then called 31 drifts an hour). On every
+axis ``Hs`` is taken from the *wave part* ``z_hat - d``, so a drift does not raise its own
+tolerance.
 """
 
 from __future__ import annotations
@@ -92,7 +103,7 @@ class HeaveDriftMonitor:
 
     @property
     def hs(self) -> float:
-        """Significant heave of the estimate so far, m (4 rms)."""
+        """Significant heave of the estimate's wave part so far, m (4 rms of ``z_hat - d``)."""
         return 4.0 * math.sqrt(self._mean_square)
 
     @property
