@@ -225,6 +225,10 @@ RATE_MIN_STEPS = 3
 GAP_STEPS = 2.5
 #: Samples per wave period the filter needs ("Slow IMUs": 1.5 % of the heave at 20, 6 % at 10).
 SAMPLES_PER_PERIOD = 20
+#: Fewer samples per measured mean wave period than this make an ``ok`` estimate WARN (about 3 %
+#: of the heave and its phase: the measured 1.5 % at 20 and 6.1 % at 10 go as ``(2 pi / N)^2``;
+#: below 20, not at it, so that a 10 Hz IMU on the flume's 2 s waves, 20 a period, does not flap).
+COARSE_SAMPLES_PER_PERIOD = 15
 #: Longest own step (s) that raises the gap limit by itself: 10 Hz (and 10 % of stamp jitter),
 #: 20 samples per period of the shortest shipped wave (the flume's 2 s); a slower stream is
 #: refused (ERROR) until ``heave.max_gap`` is set for it (module docstring).
@@ -1158,6 +1162,21 @@ class HeaveEstimator:
             return None
         return sorted(self._steps)[len(self._steps) // 2]
 
+    def measured_period(self) -> float:
+        """The measured mean wave period, s: the adaptive bank's ``T_m``, else (a fixed cut-off)
+        the heave's ``T_z`` from its drift monitor; NaN before either is known."""
+        period = self.filter.mean_period
+        return period if 0.0 < period < math.inf else self.drift.period
+
+    def samples_per_period(self) -> float | None:
+        """Samples of the stream per measured mean wave period (:meth:`measured_period` /
+        :attr:`own_step`); None before both are known."""
+        m = self.own_step
+        period = self.measured_period()
+        if m is None or not m > 0.0 or not 0.0 < period < math.inf:
+            return None
+        return period / m
+
     @property
     def gap_limit(self) -> float:
         """The longest step stepped over, s: ``max(heave.max_gap, 2.5 own_step)`` for an own step
@@ -1399,11 +1418,20 @@ class HeaveEstimator:
         """Level, state, message (with the time left while warming up) and values; rebuilt only
         when the state or the whole seconds left change."""
         left = math.ceil(self.time_left)
-        key = (self._epoch, left)
+        n = self.samples_per_period() if self.state == OK else None
+        coarse = n if n is not None and n < COARSE_SAMPLES_PER_PERIOD else None
+        key = (self._epoch, left, None if coarse is None else round(coarse))
         if self._status is not None and key == self._status_key:
             return self._status
         cfg = self.config
-        if self.state == OK:
+        if self.state == OK and coarse is not None:
+            step = self.own_step or math.nan
+            message = (f"heave estimate ok but coarse: the IMU's {1.0 / step:.3g} Hz samples the "
+                       f"{self.measured_period():.3g} s mean wave period {coarse:.3g} times, "
+                       f"fewer than the {COARSE_SAMPLES_PER_PERIOD} that keep the heave within "
+                       f"about 3 % (its error grows as (2 pi / N)^2: 6 % of the heave at 10 "
+                       f"samples a period); a faster IMU output rate")
+        elif self.state == OK:
             message = "heave estimate ok"
         elif self.state == REACQUIRING and self._reacq is not None:
             message = (f"re-acquiring, {left} s left: {self.reason}, fitting the wave to "
@@ -1423,7 +1451,7 @@ class HeaveEstimator:
         if self.fault is not None:
             level, message = Level.ERROR, f"{self.fault}; {message}"
         else:
-            level = Level.OK if self.state == OK else Level.WARN
+            level = Level.OK if self.state == OK and coarse is None else Level.WARN
         b = self.bias
         values = {
             "state": self.state,
@@ -1439,6 +1467,7 @@ class HeaveEstimator:
             "faults": str(self.faults),
             "drifts": str(self.drifts),
             "spikes_replaced": str(self.spikes.replaced),
+            "samples_per_period": f"{n:.3g}" if n is not None else "",
             "drift_m": f"{self.drift.offset:.3e}",
             "horizontal_drift_m": (f"[{self.drift_axes[0].offset:.3e}, "
                                    f"{self.drift_axes[1].offset:.3e}]"),

@@ -79,7 +79,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from tow_common.health import Health
+from tow_common.health import Health, Level
 from tow_common.input_guard import (
     StreamGuard,
     check_unit_quaternion,
@@ -361,7 +361,11 @@ class ImuToSheave:
             values = {"accepted": str(self.accepted), "rejected": str(self.rejected),
                       "stamp": f"{self._last_t:.9g}"}
             if self.config.input == "imu":
-                values.update(self._heave.status().values)
+                heave = self._heave.status()
+                values.update(heave.values)
+                if heave.level != Level.OK:  # ok but coarse (too few samples a wave period)
+                    return [Health(health_name(self.config.topic), heave.level,
+                                   f"{self.config.topic}: {heave.message}", values)]
             return [ok(self.config.topic, f"ok ({self.config.input} input)", values)]
         return [self._status]
 

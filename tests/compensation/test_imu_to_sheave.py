@@ -727,3 +727,24 @@ def test_at_100_hz_the_gap_limit_is_heave_max_gap() -> None:
     assert core.heave.gap_limit == 0.1
     core.on_imu(0.09 + 0.15, [0, 0, 0, 1], [0, 0, 0], [0, 0, 9.81])
     assert core.heave.restarts == 1 and core.heave.gap_limit == 0.1
+
+
+@pytest.mark.parametrize("period, coarse", [(1.2, True), (2.0, False)])
+def test_too_few_samples_a_measured_wave_period_warn_naming_the_rate(period: float, coarse: bool
+                                                                     ) -> None:
+    # a 10 Hz IMU on 1.2 s waves: 12 samples a period, 4 % of the heave off (1 % at 100 Hz); it is
+    # used, but its status WARNs naming the rate and the measured period. On the flume's 2 s
+    # waves (20 a period) it stays OK
+    core, err, _ = _largest_error(10.0, period)
+    last = 20.0 + core.heave.settle_time + 20.0 + 0.4 + 30.0 - 0.1
+    status = core.poll(last)[0]
+    assert float(status.values["samples_per_period"]) == pytest.approx(10.0 * period, rel=0.05)
+    if coarse:
+        assert err > 0.03 * 0.04, err
+        assert status.level == Level.WARN, status.message
+        assert status.message.startswith("/ship/imu: heave estimate ok but coarse: the IMU's 10 Hz "
+                                         "samples the 1.19 s mean wave period 11.9 times, fewer "
+                                         "than the 15"), status.message
+        assert status.message.endswith("a faster IMU output rate")
+    else:
+        assert status.level == Level.OK, status.message
