@@ -9,12 +9,25 @@ ellipse window, default 60 s), ``flush_period_s`` (default 1 s).
 Subscriptions are ``raw=True``: the CDR bytes go straight into the bag (no deserialisation), with
 the wall-clock receive time as the bag timestamp (rosbag2's default; header stamps keep the
 simulated time). A steady-clock timer flushes every ``flush_period_s`` and publishes the rolling
-95 % ellipse area of ``/towfish/pose`` x, z on ``/diagnostics``; on Ctrl-C or SIGTERM the
-bag is closed properly. The writing logic is :class:`tow_analysis.bag_writer.BagWriter`.
+95 % ellipse area of ``/towfish/pose`` x, z on ``/diagnostics`` (computed on a worker thread,
+:class:`tow_analysis.rolling_ellipse.EllipseWorker`, so that it never holds the subscriptions
+up); on Ctrl-C or SIGTERM the bag is closed properly. The writing logic is
+:class:`tow_analysis.bag_writer.BagWriter`.
+
+Losses are reported, not left to the report: status ``continuity`` names every hole in a written
+stream's ``header.stamp`` (:class:`tow_analysis.stream_continuity.StampGaps`) and every sample the
+middleware says was lost (the subscriptions' ``message_lost`` QoS event). In simulated time the
+recorder also publishes ``/recorder/progress`` (``rosgraph_msgs/Clock``: the newest
+``/towfish/pose`` stamp it has written), which tow_sim's lockstep waits for, so a recorder that is
+held up holds the simulation up instead of losing what its queues cannot keep.
+
+Fault injection (tests): environment variable ``TOW_RECORDER_STALL=AT_S,STALL_S`` makes the write
+path sleep ``STALL_S`` wall seconds once, at the first ``/towfish/pose`` stamped ``>= AT_S``.
 """
 
 from __future__ import annotations
 
+import os
 import sys
 import time
 from collections.abc import Sequence
@@ -23,8 +36,10 @@ from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.clock import Clock, ClockType
+from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock as ClockMsg
 from std_msgs.msg import String
 
 from tow_analysis.bag_conventions import (
@@ -37,18 +52,24 @@ from tow_analysis.bag_conventions import (
 from tow_analysis.bag_qos import profile_from_rclpy
 from tow_analysis.bag_writer import BagWriter
 from tow_analysis.errors import RecorderError
-from tow_analysis.rolling_ellipse import RollingEllipse, pose_xz_from_cdr
+from tow_analysis.rolling_ellipse import EllipseWorker, RollingEllipse, pose_xz_from_cdr
+from tow_analysis.rolling_ellipse import warm_up as warm_up_ellipse
+from tow_analysis.stream_continuity import ProgressReport, StampGaps, continuity_health
 from tow_common.health import Health, Level
 from tow_common.node_runtime import (
     LIVE_SENSOR_QOS,
+    RECORDER_PROGRESS_QOS,
+    RECORDER_PROGRESS_TOPIC,
     SENSOR_TOPICS,
     STREAM_QOS,
     diagnostic_array,
     message_class,
     node_options,
     run_node,
+    seconds_to_stamp,
     stopping,
 )
+from tow_common.ros_cdr import header_stamp
 
 #: Deep reliable queue: the recorder must not drop messages under a burst.
 RECORD_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
@@ -60,14 +81,31 @@ RUN_INFO_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST)
 
 
+#: The message types whose CDR starts with a ``std_msgs/Header``: their stamps are checked for gaps.
+STAMPED_TYPES = frozenset({
+    "geometry_msgs/msg/PoseStamped", "geometry_msgs/msg/Vector3Stamped", "sensor_msgs/msg/Imu",
+    "sensor_msgs/msg/JointState", "visualization_msgs/msg/Marker",
+})
+#: Topics with a header that are not one stream (every node publishes /diagnostics).
+UNCHECKED_TOPICS = frozenset({"/diagnostics"})
+#: Environment variable of the fault injection (module docstring).
+STALL_ENV = "TOW_RECORDER_STALL"
+
+
 def warm_up() -> None:
-    """Compile or load the numba kernels of the ellipse metric once."""
-    import numpy as np
+    """Compile or load every numba kernel of the rolling ellipse (:func:`rolling_ellipse.warm_up`)."""
+    warm_up_ellipse()
 
-    from tow_analysis.ellipse import min_area_ellipse
 
-    t = np.linspace(0.0, 6.0, 50)
-    min_area_ellipse(np.stack([np.sin(t), np.cos(t) * 0.5 + 0.01 * t], axis=1), n_random=1)
+def stall_from_env(value: str | None) -> tuple[float, float] | None:
+    """``(at_s, stall_s)`` of ``TOW_RECORDER_STALL=AT_S,STALL_S``; None when unset."""
+    if not value:
+        return None
+    try:
+        at, stall = (float(v) for v in value.split(","))
+    except ValueError as exc:
+        raise RecorderError(f"{STALL_ENV}={value!r}: expected AT_S,STALL_S (two numbers, s)") from exc
+    return at, stall
 
 
 
@@ -91,6 +129,11 @@ class RecorderNode(Node):
         self.writer = BagWriter(Path(str(output)), labels=labels,
                                 flush_period_s=float(p.get("flush_period_s", 1.0)))
         self.ellipse = RollingEllipse(window_s=float(p.get("window_s", 60.0)))
+        self.ellipse_worker = EllipseWorker(self.ellipse)
+        self.gaps: dict[str, StampGaps] = {}  # stamped topic -> its holes
+        self.lost: dict[str, int] = {}  # topic -> samples the middleware reports lost
+        self.progress = ProgressReport()
+        self.stall = stall_from_env(os.environ.get(STALL_ENV))
         self.pending = [t for t in topics if t not in DESIGN_TOPICS]
         self.bad_messages = 0
         self.subs: list[tuple[Any, str, bool]] = []
@@ -102,6 +145,10 @@ class RecorderNode(Node):
                 self.subscribe(topic, DESIGN_TOPICS[topic])
         self.pub_diag = self.create_publisher(DiagnosticArray, "/diagnostics", 10)
         self.pub_info = self.create_publisher(String, RUN_INFO_TOPIC, RUN_INFO_QOS)
+        # what a lockstep sim waits for (tow_sim.lockstep.RecorderGate); none live
+        self.pub_progress = (self.create_publisher(ClockMsg, RECORDER_PROGRESS_TOPIC,
+                                                   RECORDER_PROGRESS_QOS)
+                             if self.sim_time else None)
         labelled = {k: v for k, v in labels.items() if v}
         if labelled:
             self.pub_info.publish(String(data=run_info_text(labelled)))
@@ -123,10 +170,14 @@ class RecorderNode(Node):
         # reliable subscription never matches: record those streams best effort (it matches both).
         sensor = not self.sim_time and topic in SENSOR_TOPICS
         qos = STREAM_QOS if ours else LIVE_SENSOR_QOS if sensor else RECORD_QOS
+        if normalise_type(msgtype) in STAMPED_TYPES and topic not in UNCHECKED_TOPICS:
+            self.gaps[topic] = StampGaps()
+        events = SubscriptionEventCallbacks(
+            message_lost=lambda info, t=topic: self.on_lost(t, int(info.total_count_change)))
         sub = self.create_subscription(
             message_class(msgtype), topic,
             lambda data, t=topic, pose=is_pose: self.on_message(t, data, pose),
-            qos, raw=True,
+            qos, raw=True, event_callbacks=events,
         )
         self.subs.append((sub, topic, is_pose))
 
@@ -147,15 +198,63 @@ class RecorderNode(Node):
                               else None)
         return True
 
+    def on_lost(self, topic: str, count: int) -> None:
+        """The middleware says ``count`` samples of ``topic`` were lost (QoS event)."""
+        self.lost[topic] = self.lost.get(topic, 0) + count
+        self._warn(f"{topic}: the middleware reports {count} sample(s) lost "
+                   f"({self.lost[topic]} in all)")
+
+    def _warn(self, text: str) -> None:
+        """A WARN in the log; once stopping (the drain) on stderr only: rosout is gone then."""
+        if stopping(self.context):
+            print(f"[WARN] [recorder]: {text}", file=sys.stderr, flush=True)
+        else:
+            self.get_logger().warn(text)
+
     def on_message(self, topic: str, data: bytes, is_pose: bool) -> None:
         if topic not in self.writer.topics:
             self.admit(topic, need_publisher=False)
         self.writer.write(topic, time.time_ns(), data)
+        gaps = self.gaps.get(topic)
+        if gaps is not None:
+            try:
+                sec, nanosec = header_stamp(data)
+            except ValueError:
+                pass  # (bytes of another layout: the bag has them as they came)
+            else:
+                gap = gaps.add(sec + 1e-9 * nanosec)
+                if gap is not None:
+                    self._warn(f"{topic}: {gap.step:.2f} s hole in header.stamp after "
+                               f"{gap.after:.3f} s (samples lost, or never sent)")
         if is_pose:
             try:
-                self.ellipse.add(*pose_xz_from_cdr(data))
+                t, x, z = pose_xz_from_cdr(data)
             except ValueError:
                 self.bad_messages += 1
+                return
+            self.ellipse.add(t, x, z)
+            if self.stall is not None and t >= self.stall[0]:
+                self._stall(self.stall[1])
+            if self.pub_progress is not None and self.progress.wrote(t):
+                self.publish_progress()
+
+    def _stall(self, seconds: float) -> None:
+        """The fault injection: hold the executor thread ``seconds`` (once; a stop ends it)."""
+        self.stall = None
+        self._warn(f"{STALL_ENV}: stalling the write path for {seconds:g} s")
+        end = time.monotonic() + seconds
+        while time.monotonic() < end and not stopping(self.context):
+            time.sleep(0.05)
+
+    def publish_progress(self) -> None:
+        """``/recorder/progress`` = the newest ``/towfish/pose`` stamp written."""
+        if self.pub_progress is None:
+            return
+        try:
+            self.pub_progress.publish(ClockMsg(clock=seconds_to_stamp(self.progress.take())))
+        except Exception:
+            if not stopping(self.context):
+                raise
 
     def discover(self) -> None:
         """Subscribe to requested non-DESIGN topics once the graph shows their type."""
@@ -174,6 +273,8 @@ class RecorderNode(Node):
 
     def on_timer(self) -> None:
         self.writer.flush()
+        if self.progress.due():
+            self.publish_progress()
         self.discover()
         for topic in self.types:
             self.admit(topic, need_publisher=True)
@@ -187,13 +288,9 @@ class RecorderNode(Node):
             + (f"; {self.bad_messages} unreadable /towfish/pose" if self.bad_messages else ""),
             {t: str(n) for t, n in counts.items()},
         )
-        try:
-            ellipse = self.ellipse.health()
-        except (KeyboardInterrupt, SystemError):
-            # Ctrl-C/SIGTERM landed inside the numba metric (numba re-raises it as SystemError):
-            # skip this report; the shutdown that follows drains and closes the recording.
-            return
-        msg = diagnostic_array(self, [ellipse, status])
+        ellipse = self.ellipse_worker.poll()  # (computed on the worker: one period old)
+        continuity = continuity_health(self.gaps, self.lost)
+        msg = diagnostic_array(self, [ellipse, status, continuity])
         try:
             self.pub_diag.publish(msg)
         except Exception:
@@ -221,6 +318,7 @@ class RecorderNode(Node):
 
     def destroy_node(self) -> None:
         try:
+            self.ellipse_worker.close()
             self.drain()
         finally:
             self.writer.close()  # summary, footer and final metadata.yaml

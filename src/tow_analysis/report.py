@@ -57,6 +57,7 @@ from tow_analysis.ellipse import (
     rms,
 )
 from tow_analysis.recording_model import Recording, Series, xz
+from tow_analysis.stream_continuity import GAP_MIN_S, GAP_STEPS
 
 #: At most this many points are drawn in a cloud or a time series (all are analysed).
 PLOT_POINTS = 40_000
@@ -180,10 +181,9 @@ def _settling(rec: Recording, settle_s: float | None, sim_s: float, problems: li
     return settle
 
 
-#: A step between two samples of the body series counts as a gap when it is longer than this
-#: many of the series' own median steps, and than :data:`GAP_MIN_S`.
-GAP_STEPS = 10.0
-GAP_MIN_S = 0.5  #: s
+#: A step between two samples of the body series counts as a gap when it is longer than
+#: ``GAP_STEPS`` of the series' own median steps, and than ``GAP_MIN_S`` (s): the rule the
+#: recorder applies as it writes (:mod:`tow_analysis.stream_continuity`).
 
 
 def stamp_gaps(t: np.ndarray, start: float) -> tuple[float, float, float, int] | None:

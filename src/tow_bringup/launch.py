@@ -387,12 +387,14 @@ def run_graph(
 
 class HeldNotes:
     """What holds a simulated graph up, for the launcher's stderr: tow_sim's WARN and ERROR
-    statuses ``lockstep`` (held, stepped past on stale inputs), ``ship pose`` and ``winch payout``
-    (refused inputs), each at most once per :attr:`PERIOD_S` wall seconds. Without them a graph
+    statuses ``lockstep`` (held, stepped past on stale inputs), ``recorder`` (held up by the
+    recorder, stepping on without it), ``ship pose`` and ``winch payout`` (refused inputs), each
+    at most once per :attr:`PERIOD_S` wall seconds. Without them a graph
     whose inputs tow_sim refuses sat 30 s per step with no word from ``tow launch``."""
 
     #: The statuses relayed.
-    WATCHED = ("tow_sim: lockstep", "tow_sim: ship pose", "tow_sim: winch payout")
+    WATCHED = ("tow_sim: lockstep", "tow_sim: recorder", "tow_sim: ship pose",
+               "tow_sim: winch payout")
     #: Wall seconds between two lines of one status.
     PERIOD_S = 10.0
 

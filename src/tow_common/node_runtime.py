@@ -79,6 +79,13 @@ LIVE_INPUT_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.RELIABLE,
 #: throws samples away unseen: a backlog is cut by :class:`InputStream`, which counts what it drops.
 LIVE_SENSOR_QOS = QoSProfile(depth=1000, reliability=ReliabilityPolicy.BEST_EFFORT,
                              history=HistoryPolicy.KEEP_LAST, durability=DurabilityPolicy.VOLATILE)
+#: What the recorder of a simulated-time graph publishes and tow_sim's lockstep waits for
+#: (``rosgraph_msgs/Clock``: the newest ``/towfish/pose`` stamp it has written): latched, so a
+#: late match still gets the latest value, and reliable.
+RECORDER_PROGRESS_TOPIC = "/recorder/progress"
+RECORDER_PROGRESS_QOS = QoSProfile(depth=1, reliability=ReliabilityPolicy.RELIABLE,
+                                   history=HistoryPolicy.KEEP_LAST,
+                                   durability=DurabilityPolicy.TRANSIENT_LOCAL)
 #: The streams that come from sensors (other software on a ship), not from the project's nodes.
 SENSOR_TOPICS = ("/ship/imu", "/ship/pose", "/tow/angle")
 #: Defaults of ``input.max_stamp_offset`` (s) and ``input.max_rate`` (Hz).

@@ -416,6 +416,10 @@ _SPECS: list[KeySpec] = [
     _k("real_time", "bool", "", False, "tow_sim paces its steps on wall time"),
     _k("lockstep_timeout", "float", "s", 30.0, "wall seconds before stepping on stale inputs", **_POS),
     _k("lockstep_warn_after", "float", "s", 2.0, "wall seconds held up before a WARN", **_POS),
+    _k("recorder_lead", "float", "s", 1.0, "tow_sim steps at most this far (simulated time) ahead "
+       "of what a recorder in the graph has written (/recorder/progress); 0 = never waits", **_NONNEG),
+    _k("recorder_timeout", "float", "s", 30.0, "wall seconds tow_sim waits for a recorder that "
+       "reports no progress before it steps on without it (ERROR)", **_POS),
     _k("sim.max_payout", "float", "m", UNSET, "tow_sim refuses larger payouts (absent: none)", **_POS),
     _k("sim.min_cable_length", "float", "m", 0.0, "tow_sim refuses payouts leaving less cable",
        **_NONNEG),

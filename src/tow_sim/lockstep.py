@@ -24,6 +24,16 @@ Clocking (docs/architecture.md, "Clocking of a simulated-time graph run"). With
    preliminary case raised the body's 95 % ellipse area by about 65 %. A stale input is held
    (zero velocity or rate).
 
+Recorder: when a recorder is part of the graph (a publisher of ``/recorder/progress`` at the
+start, or a progress message since), the step from ``t_k`` also waits until the recorder has
+written ``/towfish/pose`` up to ``t_k - recorder_lead`` (:class:`RecorderGate`; default 1 s of
+simulated time, far inside its 1000-sample queues at 100 Hz), and the run ends only once it has
+written the last step. A recorder held up thus holds the simulation up instead of losing samples
+(seen: a recorder held 14 s by a numba compilation lost 10 s of every topic). A wait longer than
+``lockstep_warn_after`` is a WARN; after ``recorder_timeout`` wall seconds without progress the
+node steps on without the recorder (ERROR: the recording may now lose samples) until it reports
+again. Waiting changes only when a step is taken, never what it computes.
+
 ``real_time: true`` paces the steps on wall time instead (one step per ``sim.step_period`` wall
 seconds, latest inputs, no waiting), for live demos; ``lockstep: false`` without ``real_time``
 runs free, as fast as it can, on the latest inputs.
@@ -79,7 +89,9 @@ class SimNodeConfig:
     ``offset`` sheave.offset,
     ``cable_length`` cable.length, ``cable_period`` sim seconds between ``/tow/cable`` markers,
     ``diagnostics_period`` wall seconds between periodic ``/diagnostics``, ``build_up_time``
-    sim.build_up_time (the ship motion faded in over it: :mod:`tow_sim.build_up`; 0 = off).
+    sim.build_up_time (the ship motion faded in over it: :mod:`tow_sim.build_up`; 0 = off),
+    ``recorder_lead`` simulated s the lockstep may run ahead of a recorder's progress (0 = off),
+    ``recorder_timeout`` wall s of waiting for a recorder before stepping on without it.
     """
 
     step_period: float = 0.01
@@ -95,6 +107,8 @@ class SimNodeConfig:
     cable_period: float = 0.1
     diagnostics_period: float = 1.0
     build_up_time: float = 0.0
+    recorder_lead: float = 1.0
+    recorder_timeout: float = 30.0
 
     @property
     def waits_for_inputs(self) -> bool:
@@ -124,6 +138,8 @@ class SimNodeConfig:
             cable_length=cable_length,
             cable_period=get_float(p, "sim.cable_marker_period", 0.1, non_negative=True),
             diagnostics_period=get_float(p, "sim.diagnostics_period", 1.0, positive=True),
+            recorder_lead=get_float(p, "recorder_lead", 1.0, non_negative=True),
+            recorder_timeout=get_float(p, "recorder_timeout", 30.0, positive=True),
         )
 
 
@@ -179,6 +195,81 @@ class LockstepGate:
         if self._wait_start is not None and wall_now - self._wait_start >= self.timeout:
             return True, missing
         return False, missing
+
+
+@dataclass
+class RecorderGate:
+    """Keeps the lockstep within ``lead`` simulated s of what the graph's recorder has written.
+
+    ``written`` is the newest ``/recorder/progress`` (s): the recorder has written
+    ``/towfish/pose`` up to it. Until a recorder has :meth:`joined` the gate holds nothing; a
+    recorder that has joined but not reported yet counts as having written up to 0 s (the run's
+    start). ``timeout`` wall s of one wait without a report make the gate give up on the recorder
+    (until it reports again); ``warn_after`` wall s make a WARN, once per wait.
+    """
+
+    lead: float
+    timeout: float
+    warn_after: float = math.inf
+    present: bool = False
+    written: float = 0.0
+    given_up: bool = False
+    _wait_t: float | None = None
+    _wait_start: float = 0.0
+    _warned: bool = False
+
+    def join(self) -> None:
+        """A recorder is in the graph (its progress publisher was seen)."""
+        self.present = True
+
+    def report(self, stamp: float) -> Health | None:
+        """A ``/recorder/progress`` of ``stamp`` s arrived; an OK note if the gate had given up."""
+        self.present = True
+        self.written = max(self.written, stamp)
+        self._wait_start_reset()
+        if not self.given_up:
+            return None
+        self.given_up = False
+        return Health("recorder", Level.OK,
+                      f"the recorder reports again (written up to t = {self.written:.3f} s); "
+                      "the lockstep waits for it again", {"written_t": f"{self.written:.6f}"})
+
+    def _wait_start_reset(self) -> None:
+        self._wait_t = None  # a report restarts the clock of the current wait
+
+    def holds(self, t_k: float, wall_now: float, lead: float | None = None) -> tuple[bool, Health | None]:
+        """``(hold, note)``: True while the step from ``t_k`` must wait for the recorder (``lead``:
+        this one instead of :attr:`lead`, 0 at the end of the run); the note is the WARN after
+        ``warn_after`` or the ERROR when it gives up (each once)."""
+        lead = self.lead if lead is None else lead
+        if self.lead <= 0.0 or not self.present or self.given_up:
+            return False, None
+        behind = t_k - self.written
+        if behind <= lead + STAMP_TOLERANCE_S:
+            self._wait_t = None
+            return False, None
+        if self._wait_t != t_k:
+            self._wait_t, self._wait_start, self._warned = t_k, wall_now, False
+        waited = wall_now - self._wait_start
+        values = {"t": f"{t_k:.6f}", "written_t": f"{self.written:.6f}",
+                  "waited_s": f"{waited:.3f}"}
+        if waited >= self.timeout:
+            self.given_up = True
+            return False, Health(
+                "recorder", Level.ERROR,
+                f"no progress from the recorder for {waited:.1f} s wall (it has written "
+                f"/towfish/pose up to t = {self.written:.3f} s, {behind:.2f} s behind t = "
+                f"{t_k:.3f} s): stepping on without it after recorder_timeout = "
+                f"{self.timeout:g} s; the recording may lose samples", values)
+        if not self._warned and waited >= self.warn_after:
+            self._warned = True
+            return True, Health(
+                "recorder", Level.WARN,
+                f"waiting {waited:.1f} s wall for the recorder: it has written /towfish/pose up "
+                f"to t = {self.written:.3f} s, {behind:.2f} s behind t = {t_k:.3f} s "
+                f"(recorder_lead {self.lead:g} s; it steps on without it after recorder_timeout "
+                f"= {self.timeout:g} s)", values)
+        return True, None
 
 
 @dataclass
@@ -407,6 +498,8 @@ class SimLoop:
         self.config = config
         self._blow_up = blow_up
         self.gate = LockstepGate(config.lockstep_timeout, config.lockstep_warn_after)
+        self.recorder = RecorderGate(config.recorder_lead, config.recorder_timeout,
+                                     config.lockstep_warn_after)
         self.track = SheaveTrack.with_offset(config.offset)
         limits = getattr(model, "payout_limits", (-math.inf, math.inf))
         self.guard = PayoutGuard.from_config(config, limits)
@@ -419,6 +512,8 @@ class SimLoop:
         self.refused = 0
         self.stale_steps = 0
         self._start = np.asarray(config.offset, dtype=float)  # tow point where the motion starts
+        #: The recorder gate's last WARN/ERROR/OK note, for the node's log (it clears it).
+        self.recorder_note: Health | None = None
 
     # --- time ----------------------------------------------------------------------------------
     @property
@@ -499,8 +594,29 @@ class SimLoop:
         self.gate.start_wait(wall_now)
 
     def ready(self, wall_now: float) -> tuple[bool, list[str]]:
-        """Lockstep decision for t_k: ``(step_now, stale_inputs)``."""
-        return self.gate.decide(self.t, wall_now)
+        """Lockstep decision for t_k: ``(step_now, stale_inputs)``: the inputs of t_k are in (or
+        stale after the timeout) and the recorder, if any, is within its lead
+        (:meth:`recorder_holds`)."""
+        go, stale = self.gate.decide(self.t, wall_now)
+        if go and self.recorder_holds(wall_now):
+            return False, stale
+        return go, stale
+
+    def recorder_holds(self, wall_now: float, final: bool = False) -> bool:
+        """True while the recorder is too far behind t_k (``final``: behind t_k at all, for the
+        end of the run); its WARN or ERROR goes to the events and to :attr:`recorder_note`."""
+        hold, note = self.recorder.holds(self.t, wall_now, 0.0 if final else None)
+        if note is not None:
+            self._events.append(note)
+            self.recorder_note = note
+        return hold
+
+    def on_recorder_progress(self, stamp: float) -> None:
+        """A ``/recorder/progress`` message: the recorder has written up to ``stamp`` s."""
+        note = self.recorder.report(stamp)
+        if note is not None:
+            self._events.append(note)
+            self.recorder_note = note
 
     def held_up(self, wall_now: float) -> Health | None:
         """A WARN (once per step) when the inputs of t_k are ``lockstep_warn_after`` s late."""

@@ -18,6 +18,8 @@ Subscribes ``/winch/state`` (JointState ``winch``: payout m, rate m/s) and ``/sh
 | ``lockstep`` | true | wait for /ship/pose and /winch/state stamped >= t_k before stepping |
 | ``lockstep_warn_after`` | 2.0 | wall s of waiting for the inputs of a step before a WARN |
 | ``lockstep_timeout`` | 30.0 | wall s to wait, then step anyway and WARN naming the stale input |
+| ``recorder_lead`` | 1.0 | simulated s a step may be ahead of a recorder's ``/recorder/progress`` (0 = off) |
+| ``recorder_timeout`` | 30.0 | wall s without progress from the recorder, then step on without it (ERROR) |
 | ``real_time`` | false | pace steps on wall time on the latest inputs (live demos) |
 | ``sim.max_payout`` | none | refuse ``|payout|`` above this, m (the model's limits always apply) |
 | ``sim.min_cable_length`` | 0 | refuse payouts leaving no more than this much cable, m |
@@ -50,6 +52,8 @@ from visualization_msgs.msg import Marker
 from tow_common.health import Health, Level
 from tow_common.joint_state import joint_index
 from tow_common.node_runtime import (
+    RECORDER_PROGRESS_QOS,
+    RECORDER_PROGRESS_TOPIC,
     STREAM_QOS,
     diagnostic_array,
     input_qos,
@@ -103,11 +107,15 @@ class TowSimNode(Node):
         inputs = input_qos(self.config.waits_for_inputs)  # lockstep: only our nodes publish these
         self.create_subscription(PoseStamped, SHIP_POSE, self._on_pose, inputs)
         self.create_subscription(JointState, WINCH_STATE, self._on_winch, inputs)
+        if self.config.waits_for_inputs:  # a recorder in the graph: do not run away from it
+            self.create_subscription(Clock, RECORDER_PROGRESS_TOPIC, self._on_recorder,
+                                     RECORDER_PROGRESS_QOS)
         self._started = False
         self._start_wall = time.monotonic()
         self._subscriber_seen: float | None = None  # wall time the endpoint counts last changed
         self._graph_counts: tuple[int, ...] = ()
         self._finishing = False
+        self._lingering = False
         self._clock_wall = 0.0
         self._run_wall0 = 0.0
         self._failed_wall: float | None = None
@@ -145,6 +153,23 @@ class TowSimNode(Node):
         self._flush_events()
         self._maybe_step()
 
+    def _on_recorder(self, msg: Clock) -> None:
+        self.loop.on_recorder_progress(stamp_to_seconds(msg.clock))
+        self._log_recorder_note()
+        if self._finishing:
+            self._maybe_finish()
+        else:
+            self._maybe_step()
+
+    def _log_recorder_note(self) -> None:
+        note, self.loop.recorder_note = self.loop.recorder_note, None
+        if note is None:
+            return
+        log = self.get_logger()
+        {Level.OK: log.info, Level.WARN: log.warn}.get(note.level, log.error)(
+            f"lockstep: {note.message}")
+        self._flush_events()
+
     # --- clocking ------------------------------------------------------------------------------
     def _on_timer(self) -> None:
         now = time.monotonic()
@@ -166,6 +191,9 @@ class TowSimNode(Node):
         if self.loop.failure is not None:
             self._after_failure(now)
             return
+        if self._finishing:
+            self._maybe_finish()
+            return
         if self.config.real_time:
             due = int((now - self._run_wall0) / self.config.step_period + 1e-9)
             for _ in range(min(10, due - self.loop.k)):
@@ -176,9 +204,10 @@ class TowSimNode(Node):
             self._maybe_step()
 
     def _log_start(self, matched: bool, now: float) -> None:
-        sub, angle, pose, ship, winch = self._graph_counts or (0, 0, 0, 0, 0)
+        sub, angle, pose, ship, winch, recorder = self._graph_counts or (0, 0, 0, 0, 0, 0)
         counts = (f"/clock {sub}, /tow/angle {angle}, /towfish/pose {pose} subscribers; "
-                  f"{SHIP_POSE} {ship}, {WINCH_STATE} {winch} publishers")
+                  f"{SHIP_POSE} {ship}, {WINCH_STATE} {winch}, {RECORDER_PROGRESS_TOPIC} "
+                  f"{recorder} publishers")
         waited = now - self._start_wall
         if matched:
             self.get_logger().info(f"graph settled after {waited:.2f} s ({counts}); first step")
@@ -197,7 +226,10 @@ class TowSimNode(Node):
             self.count_subscribers("/towfish/pose"),
             self.count_publishers(SHIP_POSE),
             self.count_publishers(WINCH_STATE),
+            self.count_publishers(RECORDER_PROGRESS_TOPIC),
         )
+        if counts[5] > 0 and self.config.waits_for_inputs:
+            self.loop.recorder.join()  # a recorder is in the graph: the lockstep waits for it
         inputs_ok = counts[0] > 0 and (not self.config.lockstep or (counts[3] > 0 and counts[4] > 0))
         if counts != self._graph_counts or not inputs_ok:
             self._graph_counts = counts
@@ -212,6 +244,7 @@ class TowSimNode(Node):
             return
         now = time.monotonic()
         go, stale = self.loop.ready(now)
+        self._log_recorder_note()
         if go:
             self._advance(stale, now - self._clock_wall)
         elif (late := self.loop.held_up(now)) is not None:
@@ -250,6 +283,18 @@ class TowSimNode(Node):
         self._finishing = True
         self.get_logger().info(f"tow_sim: reached sim.duration = {self.config.duration} s; stopping")
         self.pub_diag.publish(diagnostic_array(self, self.loop.status()))
+        self._maybe_finish()
+
+    def _maybe_finish(self) -> None:
+        """Stop once a recorder in the graph has written the last step (or the gate gave up)."""
+        if self._lingering:
+            return
+        if self.config.waits_for_inputs:
+            held = self.loop.recorder_holds(time.monotonic(), final=True)
+            self._log_recorder_note()
+            if held:
+                return  # the watchdog timer and the recorder's next report check again
+        self._lingering = True
         self._timer.cancel()
         # Linger so the last step's messages reach every subscriber (the recorder) before this
         # participant goes away; a reliable writer destroyed at once may drop what is in flight.
