@@ -389,7 +389,8 @@ class HeldNotes:
     """What holds a simulated graph up, for the launcher's stderr: tow_sim's WARN and ERROR
     statuses ``lockstep`` (held, stepped past on stale inputs), ``recorder`` (held up by the
     recorder, stepping on without it), ``ship pose`` and ``winch payout`` (refused inputs), each
-    at most once per :attr:`PERIOD_S` wall seconds. Without them a graph
+    at most once per :attr:`PERIOD_S` wall seconds and level (a WARN "held up" followed by the
+    ERROR "stepping on without it" a second later shows both). Without them a graph
     whose inputs tow_sim refuses sat 30 s per step with no word from ``tow launch``."""
 
     #: The statuses relayed.
@@ -399,7 +400,7 @@ class HeldNotes:
     PERIOD_S = 10.0
 
     def __init__(self) -> None:
-        self._last: dict[str, float] = {}
+        self._last: dict[tuple[str, int], float] = {}  # (status, level) -> when printed
 
     def update(self, statuses: Sequence[tuple[str, int, str]], now: float) -> list[str]:
         """Lines to print for ``statuses`` (name, level 0-3, message) received by wall time
@@ -408,9 +409,9 @@ class HeldNotes:
         for name, level, message in statuses:
             if name not in self.WATCHED or level < 1:
                 continue
-            if now - self._last.get(name, -math.inf) < self.PERIOD_S:
+            if now - self._last.get((name, level), -math.inf) < self.PERIOD_S:
                 continue
-            self._last[name] = now
+            self._last[(name, level)] = now
             lines.append(f"{'WARN' if level == 1 else 'ERROR'} {name}: {message}")
         return lines
 

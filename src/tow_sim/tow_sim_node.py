@@ -165,9 +165,14 @@ class TowSimNode(Node):
         note, self.loop.recorder_note = self.loop.recorder_note, None
         if note is None:
             return
-        log = self.get_logger()
-        {Level.OK: log.info, Level.WARN: log.warn}.get(note.level, log.error)(
-            f"lockstep: {note.message}")
+        text = f"lockstep: {note.message}"
+        # (one call site per severity: rclpy refuses a call site whose severity changes)
+        if note.level == Level.OK:
+            self.get_logger().info(text)
+        elif note.level == Level.WARN:
+            self.get_logger().warn(text)
+        else:
+            self.get_logger().error(text)
         self._flush_events()
 
     # --- clocking ------------------------------------------------------------------------------

@@ -22,3 +22,15 @@ def test_held_graph_is_named_once_per_period() -> None:
     assert notes.update([held], now=120.0) == [lines[0]]
     assert notes.update([("tow_sim: winch payout", 2, "refused")], now=120.0) == [
         "ERROR tow_sim: winch payout: refused"]
+
+
+def test_a_recorder_that_holds_the_graph_up_or_is_left_behind_is_named() -> None:
+    """tow_sim's ``recorder`` status (held up by the recorder; stepping on without it) reaches
+    the launcher's stderr like the lockstep's."""
+    notes = HeldNotes()
+    held = ("tow_sim: recorder", 1, "waiting 2.0 s wall for the recorder")
+    gone = ("tow_sim: recorder", 2, "no progress from the recorder for 30.0 s wall")
+    assert notes.update([held], now=0.0) == ["WARN tow_sim: recorder: waiting 2.0 s wall for the recorder"]
+    assert notes.update([held], now=1.0) == []
+    assert notes.update([gone], now=1.0) == [  # within the period of the WARN: shown all the same
+        "ERROR tow_sim: recorder: no progress from the recorder for 30.0 s wall"]

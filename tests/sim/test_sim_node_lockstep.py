@@ -230,3 +230,67 @@ def test_loop_finishes_at_duration() -> None:
         assert loop.step()
         steps += 1
     assert steps == 5
+
+
+# --- the recorder gate: a lockstep graph does not run away from its recorder -----------------------
+def test_recorder_gate_holds_nothing_without_a_recorder() -> None:
+    from tow_sim.lockstep import RecorderGate
+
+    gate = RecorderGate(lead=1.0, timeout=30.0, warn_after=2.0)
+    assert gate.holds(100.0, 0.0) == (False, None)  # batch, and a graph without a recorder
+    off = RecorderGate(lead=0.0, timeout=30.0)
+    off.join()
+    assert off.holds(100.0, 0.0) == (False, None)  # recorder_lead 0: never waits
+
+
+def test_recorder_gate_keeps_the_lead_warns_gives_up_and_takes_the_recorder_back() -> None:
+    from tow_sim.lockstep import RecorderGate
+
+    gate = RecorderGate(lead=1.0, timeout=30.0, warn_after=2.0)
+    gate.join()  # seen at the start, nothing written yet: counts from t = 0
+    assert gate.holds(1.0, 0.0) == (False, None)
+    assert gate.holds(1.01, 0.0) == (True, None)
+    assert gate.report(0.5) is None
+    assert gate.holds(1.5, 10.0) == (False, None) and gate.holds(1.51, 10.0)[0]
+    hold, warn = gate.holds(1.51, 12.5)  # the same wait, 2.5 s later: one WARN
+    assert hold and warn is not None and warn.level == Level.WARN
+    assert "t = 0.500 s" in warn.message and "recorder_timeout = 30 s" in warn.message
+    assert gate.holds(1.51, 13.0) == (True, None)
+    gate.report(0.51)  # progress restarts the wait's clock
+    assert gate.holds(1.52, 13.0)[0] and gate.holds(1.52, 42.0)[0]
+    hold, error = gate.holds(1.52, 43.0)  # 30 s without progress: steps on, ERROR
+    assert not hold and error is not None and error.level == Level.ERROR
+    assert "recorder_timeout = 30 s" in error.message and "may lose samples" in error.message
+    assert gate.holds(50.0, 44.0) == (False, None)  # given up: never waits again ...
+    back = gate.report(2.0)  # ... until it reports again
+    assert back is not None and back.level == Level.OK
+    assert gate.holds(3.0, 45.0) == (False, None) and gate.holds(3.02, 45.0)[0]
+    # the end of the run: everything written, no lead
+    assert gate.holds(2.01, 46.0, lead=0.0)[0] and not gate.holds(2.0, 46.0, lead=0.0)[0]
+
+
+def test_sim_loop_waits_for_the_recorder_and_the_keys_are_read() -> None:
+    cfg = SimNodeConfig.from_params({"cable.length": 1.0, "sheave.offset": [0.0, 0.0, 0.0],
+                                     "recorder_lead": 0.5, "recorder_timeout": 4.0})
+    assert cfg.recorder_lead == 0.5 and cfg.recorder_timeout == 4.0
+    default = SimNodeConfig.from_params({"cable.length": 1.0, "sheave.offset": [0.0, 0.0, 0.0]})
+    assert default.recorder_lead == 1.0 and default.recorder_timeout == 30.0
+    with pytest.raises(ScenarioError, match="recorder_lead"):
+        SimNodeConfig.from_params({"cable.length": 1.0, "sheave.offset": [0.0, 0.0, 0.0],
+                                   "recorder_lead": -1.0})
+    loop = _loop(recorder_lead=0.05)
+    loop.recorder.join()
+    for k in range(6):  # t_0 .. t_5: within 0.05 s of t = 0, where a joined recorder starts
+        loop.on_pose(loop.t, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+        loop.on_winch(loop.t, 0.0, 0.0)
+        loop.clock_published(float(k))
+        assert loop.ready(float(k)) == (True, [])
+        assert loop.step()
+    loop.on_pose(loop.t, np.zeros(3), np.array([0.0, 0.0, 0.0, 1.0]))
+    loop.on_winch(loop.t, 0.0, 0.0)
+    loop.clock_published(6.0)
+    assert loop.ready(6.0) == (False, [])  # inputs in, the recorder 0.06 s behind
+    assert loop.ready(8.5) == (False, []) and loop.recorder_note is not None
+    assert any(h.name == "recorder" and h.level == Level.WARN for h in loop.pending_events())
+    loop.on_recorder_progress(0.01)
+    assert loop.ready(8.6) == (True, [])
