@@ -234,3 +234,34 @@ def test_run_info_is_latched_on_the_graph_and_topics_without_publishers_stay_out
     assert "/towfish/pose" in rec.topics and rec.topics["/towfish/pose"].count == 0
     assert rec.topics["/towfish/pose"].offered_qos  # admitted once its publisher was seen
     assert "/ship/imu" not in rec.topics  # requested, never published
+
+
+def test_a_hole_in_a_live_stream_is_reported_by_the_recorder(ros_domain: int, tmp_path: Path) -> None:
+    """Live, nothing can slow the sensors down: what the recording lacks is said on /diagnostics
+    (status ``continuity``) as it happens, naming the topic and the time missing. A live
+    recorder publishes no ``/recorder/progress`` (only a simulated graph waits for it)."""
+    out = tmp_path / "holes"
+    proc = start_recorder(out, "/towfish/pose", "/winch/state")
+    pub = Publisher()
+    try:
+        wait_connected(pub)
+        for i in [*range(150), *range(400, 550)]:  # 2.5 s of both streams missing after 1.49 s
+            pub.send(i)
+            pub.executor.spin_once(timeout_sec=0.002)
+
+        def hole() -> str | None:
+            for d in pub.diags:
+                for s in d.status:
+                    if s.name == "recorder: continuity" and s.level == b"\x01":
+                        return s.message
+            return None
+
+        assert pub.spin_until(lambda: hole() is not None, 10.0), "no continuity WARN"
+        message = hole() or ""
+        assert "/towfish/pose: 2.50 s missing" in message and "after header.stamp 1.490 s" in message
+        assert "/winch/state: 2.50 s missing" in message
+        assert pub.node.count_publishers("/recorder/progress") == 0
+    finally:
+        pub.close()
+    log = stop(proc, signal.SIGTERM)
+    assert proc.returncode == 0, log
