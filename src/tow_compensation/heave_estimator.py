@@ -229,6 +229,10 @@ SAMPLES_PER_PERIOD = 20
 #: of the heave and its phase: the measured 1.5 % at 20 and 6.1 % at 10 go as ``(2 pi / N)^2``;
 #: below 20, not at it, so that a 10 Hz IMU on the flume's 2 s waves, 20 a period, does not flap).
 COARSE_SAMPLES_PER_PERIOD = 15
+#: ... judged only when the heave's significant height (its wave part) is above this, m: a still
+#: IMU's "period" is that of round-off (a still IMU read 4.5 s after 700 s, then less), and under
+#: 1 cm of heave a few per cent of it is a fraction of a millimetre.
+COARSE_MIN_HS = 0.01
 #: Longest own step (s) that raises the gap limit by itself: 10 Hz (and 10 % of stamp jitter),
 #: 20 samples per period of the shortest shipped wave (the flume's 2 s); a slower stream is
 #: refused (ERROR) until ``heave.max_gap`` is set for it (module docstring).
@@ -1419,7 +1423,8 @@ class HeaveEstimator:
         when the state or the whole seconds left change."""
         left = math.ceil(self.time_left)
         n = self.samples_per_period() if self.state == OK else None
-        coarse = n if n is not None and n < COARSE_SAMPLES_PER_PERIOD else None
+        coarse = (n if n is not None and n < COARSE_SAMPLES_PER_PERIOD
+                  and self.drift.hs > COARSE_MIN_HS else None)
         key = (self._epoch, left, None if coarse is None else round(coarse))
         if self._status is not None and key == self._status_key:
             return self._status
