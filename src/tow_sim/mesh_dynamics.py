@@ -75,6 +75,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -90,8 +91,69 @@ MAX_LOAD_FRACTION = 0.10
 #: bend of the line must be spread over several links (added after the threshold above missed a
 #: rope bent sharply at its body; docs/simulator.md, "Mesh convergence of the dynamics").
 MAX_BEND_DEG = 25.0
+#: The ship motion *unloads* the line when the tow point's largest acceleration along the first
+#: link, times the mass it moves along the line (line and body, ``TowModel.line_inertia``), is more
+#: than this times the settled top tension (:func:`unload_ratio`): then the dynamic tension falls
+#: to near nothing once a cycle (800 m of the preliminary wire under Table 2 motion, ratio 1.67:
+#: down to 1 % of the settled tension and up to 17 times it) and the static criterion above does
+#: not hold (docs/simulator.md, "Long light lines").
+UNLOAD_RATIO = 1.0
+#: Largest wave lag ``K = waves x coarse^2`` (:func:`wave_lag`) of a line the motion unloads:
+#: set on the study's first cases with long light lines (every mesh off by more than 20 % there
+#: above 0.2, the least 0.205) and tested on held-out tows (docs/simulator.md, "Long light lines").
+MAX_WAVE_LAG = 0.12
 #: Link counts tried at most, each way, for the smallest that passes (each one static solve).
 PASS_TRIES = 8
+
+
+@dataclass(frozen=True)
+class MotionLoad:
+    """What a generated ship motion asks of the line, for :data:`UNLOAD_RATIO`'s clause:
+    ``frequency`` (Hz) its fastest significant component (:func:`fastest_significant_hz`),
+    ``accel`` (K, 3) m/s^2 the tow point's accelerations over the checked track, ``mass`` (kg)
+    what it moves along the line (line and body with its added mass along the chord) and
+    ``normal_mass`` (kg/m) the line's mass plus normal added mass per length."""
+
+    frequency: float
+    accel: np.ndarray
+    mass: float
+    normal_mass: float
+
+
+def unload_ratio(nodes: np.ndarray, tensions: np.ndarray, load: MotionLoad) -> float:
+    """``D = mass x max_k |a_k . e_0| / T_0`` (dimensionless): the largest force (N) the tow
+    point's accelerations ``load.accel`` (m/s^2) along the first link's unit vector ``e_0`` (of
+    the settled ``nodes`` (N+1, 3) m) need to move ``load.mass`` (kg) along the line, against
+    the first link's settled tension ``T_0`` (N). Above :data:`UNLOAD_RATIO` the motion can
+    take the whole tension off the line once a cycle."""
+    x = np.asarray(nodes, dtype=float)
+    e = x[1] - x[0]
+    e = e / float(np.linalg.norm(e))
+    along = float(np.max(np.abs(np.asarray(load.accel, dtype=float) @ e)))
+    top = float(tensions[0])
+    return math.inf if top <= 0.0 else load.mass * along / top
+
+
+def wave_lag(link_length: float, tensions: np.ndarray, normal_mass: float,
+             frequency: float) -> tuple[float, float, float, int]:
+    """``(K, waves, coarse, i)`` of links of ``link_length`` m with the settled tensions
+    ``tensions`` (N,) N at ``frequency`` Hz: with the transverse wave speed ``c_i = sqrt(T_i /
+    m_n)`` (m/s; ``m_n = normal_mass`` kg/m) each link spans ``p_i = l f / c_i`` local
+    wavelengths; ``waves = sum_i p_i`` the wavelengths along the line, ``coarse = max_i p_i``
+    (at link ``i``, 0 at the tow point: the lowest tension) and ``K = waves x coarse^2``.
+
+    A chain of point masses carries a transverse wave of ``p`` wavelengths a link with a phase
+    speed error of about ``(2 pi p)^2 / 24`` (``omega = 2 c / l sin(k l / 2)``), which the line
+    accumulates over its ``waves`` wavelengths: ``K`` is that lag's bound by the coarsest link
+    (over ``(2 pi)^3 / 24``, radians). It falls as ``1 / links^2``. (The lines are drag-damped,
+    so this is the number that separated the study's meshes, not a derivation of their error.)"""
+    t = np.asarray(tensions, dtype=float)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        per = np.where(t > 0.0, link_length * frequency
+                       / np.sqrt(np.where(t > 0.0, t, 1.0) / normal_mass), np.inf)
+    i = int(np.argmax(per))
+    waves, coarse = float(np.sum(per)), float(per[i])
+    return waves * coarse * coarse, waves, coarse, i
 
 
 def fastest_significant_hz(omega: np.ndarray, coeff: np.ndarray, lever: float) -> float | None:
@@ -136,30 +198,49 @@ def bend_deg(nodes: np.ndarray) -> tuple[float, int]:
     return math.degrees(math.acos(float(cosines[j]))), j
 
 
-def _excess(nodes: np.ndarray, tensions: np.ndarray) -> float:
-    """How far the settled line is beyond the criterion: the larger of ``eps /
-    MAX_LOAD_FRACTION`` and ``bend / MAX_BEND_DEG`` (it passes at 1 or less)."""
-    return max(load_fraction(tensions)[0] / MAX_LOAD_FRACTION, bend_deg(nodes)[0] / MAX_BEND_DEG)
+def _unloaded_lag(nodes: np.ndarray, tensions: np.ndarray, link_length: float,
+                  load: MotionLoad | None) -> float | None:
+    """The wave lag ``K`` (:func:`wave_lag`) of a settled line that ``load`` unloads
+    (:func:`unload_ratio` above :data:`UNLOAD_RATIO`), else None (no clause)."""
+    if load is None or unload_ratio(nodes, tensions, load) <= UNLOAD_RATIO:
+        return None
+    return wave_lag(link_length, tensions, load.normal_mass, load.frequency)[0]
+
+
+def _excess(nodes: np.ndarray, tensions: np.ndarray, link_length: float,
+            load: MotionLoad | None) -> float:
+    """How far the settled line is beyond the criterion, as a link-length factor (each falls
+    about as ``1 / links``): the largest of ``eps / MAX_LOAD_FRACTION``, ``bend /
+    MAX_BEND_DEG`` and, for a line the motion unloads, ``sqrt(K / MAX_WAVE_LAG)`` (it passes at
+    1 or less)."""
+    lag = _unloaded_lag(nodes, tensions, link_length, load)
+    return max(load_fraction(tensions)[0] / MAX_LOAD_FRACTION, bend_deg(nodes)[0] / MAX_BEND_DEG,
+               0.0 if lag is None else math.sqrt(lag / MAX_WAVE_LAG))
 
 
 def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tensions: np.ndarray,
                       settled_at: Callable[[int], tuple[np.ndarray, np.ndarray] | None],
-                      most: int) -> str | None:
+                      most: int, load: MotionLoad | None = None) -> str | None:
     """The refusal text (the ``cable.links`` value first, as ScenarioError's ``detail``) when the
     settled line of ``links`` links of ``link_length`` m (node positions ``nodes`` m, link
     tensions ``tensions`` N) steps its tension by more than :data:`MAX_LOAD_FRACTION` or turns
-    by more than :data:`MAX_BEND_DEG` at a joint, else None.
+    by more than :data:`MAX_BEND_DEG` at a joint or, on a line that ``load`` (the generated ship
+    motion; None for a recorded one: not checked) unloads (:data:`UNLOAD_RATIO`), lags its
+    transverse waves by more than :data:`MAX_WAVE_LAG` (:func:`wave_lag`), else None.
 
     ``settled_at(n)`` gives the settled nodes and tensions of the same tow at ``n`` links (None
     when it does not settle); it is asked only for a refused mesh: from the estimate
     ``n' = ceil(n x)`` (``x`` the :func:`_excess`, which falls about as ``1 / links``), repeated
     with each tried count's own (at most :data:`PASS_TRIES` counts, none above ``most``, the
-    largest count the tow's other limits take), then down while the count below passes too.
+    largest count the tow's other limits take), then bisected down between the largest count
+    refused and the first that passes (at most ``2 PASS_TRIES`` more), to one whose count below
+    is refused.
     The text names that smallest passing count, or that none up to there passes. (Each try is
     one static solve: milliseconds for ``deep_tow``, about 0.4 s for a 350-link light hose.)"""
     eps, i = load_fraction(tensions)
     bend, j = bend_deg(nodes)
-    if eps <= MAX_LOAD_FRACTION and bend <= MAX_BEND_DEG:
+    lag = _unloaded_lag(nodes, tensions, link_length, load)
+    if eps <= MAX_LOAD_FRACTION and bend <= MAX_BEND_DEG and (lag is None or lag <= MAX_WAVE_LAG):
         return None
     if eps > MAX_LOAD_FRACTION:
         what = (f"its settled tension steps by {100 * eps:.0f} % from link {i + 1} to link {i + 2} "
@@ -167,20 +248,33 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
                 f"than the {100 * MAX_LOAD_FRACTION:.0f} % within which the body's motion came out "
                 "within 15 % of a fine mesh's (more, and it was off by up to 9 times: deep_tow at "
                 "5 links, a 19 % step, gave 2.0 times the ellipse")
-    else:
+    elif bend > MAX_BEND_DEG:
         what = (f"the settled line turns {bend:.0f} deg from link {j + 1} to link {j + 2}, more than "
                 f"the {MAX_BEND_DEG:.0f} deg a joint may take (a 100 m rope at 10 links, 31 deg "
                 "at its body, gave 1.34 times the ellipse")
+    else:
+        assert load is not None and lag is not None
+        _, waves, coarse, k = wave_lag(link_length, tensions, load.normal_mass, load.frequency)
+        what = (f"the ship motion unloads this line (its tow point moves {load.mass:.0f} kg along "
+                f"it with {unload_ratio(nodes, tensions, load):.2g} times its "
+                f"{_newtons(float(tensions[0]))} N settled tension) and the chain then lags the "
+                f"{1.0 / load.frequency:.3g} s transverse wave by {lag:.2f}: {waves:.3g} "
+                f"wavelengths along the line x ({coarse:.3f} a link at link {k + 1})^2, more than "
+                f"the {MAX_WAVE_LAG:g} within which long light lines came out within 11 % of a "
+                "fine mesh (800 m of the preliminary wire at 101 links, 0.52, gave 1.77 times the "
+                "ellipse")
     head = (f"{links}: links of {link_length:.4g} m are too long for the line's dynamics under the "
             f"ship motion: {what}; docs/simulator.md, 'Mesh convergence of the dynamics'; "
             "sim.mesh_check: false runs it anyway, warned)")
 
+    length = links * link_length
+
     def excess_at(n: int) -> float | None:
         trial = settled_at(n)
-        return None if trial is None else _excess(*trial)
+        return None if trial is None else _excess(*trial, length / n, load)
 
-    n = max(links + 1, math.ceil(links * _excess(nodes, tensions)))
-    found, tried = None, links
+    n = max(links + 1, math.ceil(links * _excess(nodes, tensions, link_length, load)))
+    found, tried, low = None, links, links  # low: the largest count known to be refused
     for _ in range(PASS_TRIES):
         if n > most:
             break
@@ -188,6 +282,7 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
         if x is not None and x <= 1.0:
             found = n
             break
+        low = n
         # the excess falls as 1 / links: the next estimate from this count's (5 % on if unsettled)
         n = max(n + 1, math.ceil(n * (x if x is not None else 1.05)))
     if found is None and n > most:
@@ -196,11 +291,15 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
                 "line raises it)")
     if found is None:
         return f"{head}; none of the link counts tried up to {tried} passes"
-    for _ in range(PASS_TRIES):  # an estimate can overshoot: the smallest count that passes
-        x = excess_at(found - 1) if found - 1 > links else None
-        if x is None or x > 1.0:
+    for _ in range(2 * PASS_TRIES):  # an estimate can overshoot: bisect down to the count
+        if found - low <= 1:        # whose one below is refused
             break
-        found -= 1
+        mid = (low + found) // 2
+        x = excess_at(mid)
+        if x is not None and x <= 1.0:
+            found = mid
+        else:
+            low = mid
     return f"{head}; cable.links: {found} passes"
 
 

@@ -56,6 +56,7 @@ from tow_sim.errors import SimError
 from tow_sim.flow import SpeedSchedule, Turbulence, profile_arrays
 from tow_sim.mesh_dynamics import (
     SIGNIFICANT_ACCEL,  # noqa: F401 (its home was here; the step-period docstring names it)
+    MotionLoad,
     coarse_for_motion,
     fastest_significant_hz,
 )
@@ -674,10 +675,11 @@ class TowModel:
             offset = np.array(model.cfg.sheave_offset, dtype=float)
             motion = ShipMotion.from_params(p)
             _check_step_period(p, motion, offset)
-            if fastest_significant_hz(motion.omega, motion.coeff,
-                                      float(np.linalg.norm(offset))) is not None:
-                model.check_mesh_for_motion(strict=strict)
-            why = model.slack_under_motion(_check_track(motion, offset, build_up), TAUT_CHECK_DT)
+            track = _check_track(motion, offset, build_up)
+            f_max = fastest_significant_hz(motion.omega, motion.coeff, float(np.linalg.norm(offset)))
+            if f_max is not None:
+                model.check_mesh_for_motion(strict=strict, load=model.motion_load(track, f_max))
+            why = model.slack_under_motion(track, TAUT_CHECK_DT)
             if why is not None:
                 from tow_common.scenario import ScenarioError
 
@@ -688,11 +690,25 @@ class TowModel:
             model.check_mesh_for_motion(strict=strict)
         return model
 
-    def check_mesh_for_motion(self, *, strict: bool = True) -> None:
+    def motion_load(self, track: np.ndarray, frequency: float) -> MotionLoad:
+        """What the ship motion asks of this line (:class:`tow_sim.mesh_dynamics.MotionLoad`):
+        the tow point's accelerations (m/s^2, second differences of the checked ``track`` (K, 3)
+        m sampled every ``TAUT_CHECK_DT`` s), the fastest significant ``frequency`` (Hz), the
+        mass moved along the line (:attr:`line_inertia`, kg) and the line's mass plus normal
+        added mass per length (kg/m)."""
+        cfg = self.cfg
+        accel = np.diff(np.asarray(track, dtype=float), 2, axis=0) / (TAUT_CHECK_DT * TAUT_CHECK_DT)
+        return MotionLoad(frequency=float(frequency), accel=accel, mass=self.line_inertia,
+                          normal_mass=cfg.mass_per_length
+                          + cfg.added_mass * cfg.water_density * cfg.area)
+
+    def check_mesh_for_motion(self, *, strict: bool = True, load: MotionLoad | None = None) -> None:
         """Refuse (ScenarioError on ``cable.links``) a settled mesh too coarse for the line's
         dynamics under a moving tow point (:func:`tow_sim.mesh_dynamics.coarse_for_motion`: a
-        tension step between adjacent links above ``MAX_LOAD_FRACTION``, or a joint turning
-        more than ``MAX_BEND_DEG``), naming the smallest link count that passes. Reads the
+        tension step between adjacent links above ``MAX_LOAD_FRACTION``, a joint turning
+        more than ``MAX_BEND_DEG``, or, on a line the generated motion ``load`` unloads
+        (``UNLOAD_RATIO``; a recorded motion passes None), a transverse wave lag above
+        ``MAX_WAVE_LAG``), naming the smallest link count that passes. Reads the
         static shape and tensions of :meth:`settle` (microseconds); only a refused mesh solves
         the static shape again, at the link counts it tries. Not ``strict`` (``sim.mesh_check:
         false``): the same line is kept in :attr:`mesh_warning` and the tow runs."""
@@ -713,7 +729,7 @@ class TowModel:
                 return None
 
         why = coarse_for_motion(cfg.links, cfg.link_length, self._x, self._steady_tension,
-                                settled_at, most)
+                                settled_at, most, load)
         if why is None:
             return
         if not strict:

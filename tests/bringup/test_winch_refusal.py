@@ -90,29 +90,31 @@ def _one_line(done: subprocess.CompletedProcess) -> str:
 def test_a_drive_too_light_for_its_line_is_refused_before_the_run():
     """A 1500 m line on the 600 kg drive of preliminary_winch: the line's inertia is 2.6x the
     drum's, where the one-step drum-line coupling of the simulator oscillates (docs/simulator.md,
-    "Known limits"). Refused before the run, naming the key and a mass that is accepted. (191
-    links: 20 links of 75 m are refused first, as too coarse for the motion.)"""
-    line = _one_line(_batch("-p", "cable.length:=1500", "-p", "cable.links:=191"))
+    "Known limits"). Refused before the run, naming the key and a mass that is accepted. (487
+    links: fewer are refused first, as too coarse for the motion: 20 links of 75 m by their
+    tension step, the 191 that step passes by their wave lag, tow_sim.mesh_dynamics.)"""
+    line = _one_line(_batch("-p", "cable.length:=1500", "-p", "cable.links:=487"))
     assert "preliminary_winch.yaml: winch.drive.mass: the line's inertia along the payout" in line, line
     assert "2.58x the drive's reflected 600 kg" in line and "winch.model: ideal" in line, line
     assert "simulation blew up" not in line
     mass = float(line.split("winch.drive.mass >= ")[1].split()[0])
     scale = mass / 600.0
     scenario = load_scenario("preliminary_winch", {
-        "cable.length": 1500.0, "cable.links": 191, "winch.drive.mass": mass,
+        "cable.length": 1500.0, "cable.links": 487, "winch.drive.mass": mass,
         "winch.drive.line_pull_max": 9200.0 * 3 * scale,
         "winch.drive.power_max": 12700.0 * 3 * scale})
     model = TowModel.from_params(scenario.params("tow_sim"))
     model.settle()
     check_drum_line_coupling(Winch.from_params(scenario.params("winch_driver")), model.line_inertia)
     # the same line on the ideal winch (the drum holds whatever the line does) runs
-    ok = _batch("-p", "cable.length:=1500", "-p", "cable.links:=191", "-p", "winch.model:=ideal")
+    ok = _batch("-p", "cable.length:=1500", "-p", "cable.links:=487", "-p", "winch.model:=ideal")
     assert ok.returncode == 0, ok.stderr[-500:]
 
 
 #: The blow-up below needs the 40 m links of 800 m on 20 links, which the run now refuses as too
 #: coarse for the motion (tow_sim.mesh_dynamics: the tension steps by 52 % into the last link); at
-#: the 101 links that check asks, the same line on the same drive runs. The blow-up line's wording
+#: the 209 links that check asks (101 before its wave-lag clause), the same line on the same drive
+#: runs. The blow-up line's wording
 #: is what these two tests hold, so they run that mesh with the check switched off
 #: (``sim.mesh_check: false``, whose warning line they leave aside).
 COARSE_800 = ["-p", "cable.length:=800", "-p", "winch.drive.mass:=1200"]
@@ -156,12 +158,12 @@ def test_a_blow_up_in_a_batch_of_methods_names_the_method_and_those_not_run(
 
 
 def test_the_800_m_line_on_the_links_the_mesh_check_asks_is_refused_then_runs() -> None:
-    """What the two tests above bypass: 20 links refused naming 101, and 101 run to the end
+    """What the two tests above bypass: 20 links refused naming 209, and 209 run to the end
     (the drum stays within its speed: an undersized-drive warning, no blow-up)."""
     line = _one_line(_batch(*COARSE_800))
     assert "cable.links: 20: links of 40 m are too long for the line's dynamics" in line, line
-    assert line.endswith("cable.links: 101 passes"), line
-    done = _batch(*COARSE_800, "-p", "cable.links:=101")
+    assert line.endswith("cable.links: 209 passes"), line
+    done = _batch(*COARSE_800, "-p", "cable.links:=209")
     assert done.returncode == 0 and "simulation blew up" not in done.stderr, done.stderr[-500:]
 
 
@@ -170,7 +172,7 @@ def test_the_800_m_line_on_the_links_the_mesh_check_asks_is_refused_then_runs() 
 NO_LIMIT = ["-p", "winch.drive.line_pull_max:=1.0e7", "-p", "winch.drive.power_max:=1.0e9"]
 
 
-def _ratio(**keys: float) -> float:
+def _ratio(**keys: float | bool) -> float:
     """The inertia ratio (line over drum) of preliminary_winch with ``keys`` overridden."""
     scenario = load_scenario("preliminary_winch", keys)
     model = TowModel.from_params(scenario.params("tow_sim"))
@@ -178,14 +180,15 @@ def _ratio(**keys: float) -> float:
 
 
 def test_the_drum_line_threshold_refuses_a_measured_wrong_case_above_it() -> None:
-    """1500 m on a 1200 kg drive, 382 links (twice what the mesh check asks): inertia ratio 1.29,
-    just above DRUM_LINE_RATIO_MAX = 1.2. Measured (docs/simulator.md, "Known limits"), its top
-    tension chatters at 50 Hz by 61 % of the mean tension (11 % at ratio 0.52 on the same line)
-    and the mean rises 4 %: refused before the run."""
+    """1500 m on a 1200 kg drive: inertia ratio 1.29, just above DRUM_LINE_RATIO_MAX = 1.2.
+    Measured at 382 links (docs/simulator.md, "Known limits"), its top tension chatters at 50 Hz
+    by 61 % of the mean tension (11 % at ratio 0.52 on the same line) and the mean rises 4 %:
+    refused before the run. (Here on 487 links, the count the mesh check asks since its wave-lag
+    clause refuses 382; the ratio does not depend on the mesh.)"""
     assert _ratio(**{"cable.length": 1500.0, "winch.drive.mass": 1200.0,
-                     "cable.links": 382}) == pytest.approx(1.29, abs=0.005)
+                     "cable.links": 487}) == pytest.approx(1.29, abs=0.005)
     line = _one_line(_batch("-p", "cable.length:=1500", "-p", "winch.drive.mass:=1200",
-                            "-p", "cable.links:=382", *NO_LIMIT))
+                            "-p", "cable.links:=487", *NO_LIMIT))
     assert "winch.drive.mass: the line's inertia along the payout" in line, line
     assert "1.29x the drive's reflected 1200 kg" in line and "from 1.2x" in line, line
 
@@ -199,21 +202,25 @@ def test_the_drum_line_threshold_runs_a_measured_right_case_below_it(
     """Measured right (docs/simulator.md, "Known limits"): 300 m on the shipped 600 kg drive
     (ratio 0.81; Simplified Sheave 0.83x the ideal winch's area, as 0.92-0.97x at 0.3-1.0 on
     250 m) and 800 m on 800 kg (1.16; chatter 22 % of the tension, areas on the trend of that
-    line from 0.31), at twice the links the mesh check asks. They run, unrefused, to the end."""
-    assert _ratio(**{"cable.length": length, "winch.drive.mass": mass,
-                     "cable.links": links}) == pytest.approx(ratio, abs=0.005)
+    line from 0.31), at twice the links the tension-step check asked. They run, unrefused by the
+    drum-line check, to the end (the 800 m on its measured 202 links with ``sim.mesh_check:
+    false``: the mesh check's wave-lag clause asks 209 there)."""
+    unchecked = ["-p", "sim.mesh_check:=false"] if length == 800.0 else []
+    assert _ratio(**{"cable.length": length, "winch.drive.mass": mass, "cable.links": links,
+                     "sim.mesh_check": not unchecked}) == pytest.approx(ratio, abs=0.005)
     done = _batch("-p", f"cable.length:={length:g}", "-p", f"winch.drive.mass:={mass:g}",
-                  "-p", f"cable.links:={links}", *NO_LIMIT)
+                  "-p", f"cable.links:={links}", *NO_LIMIT, *unchecked)
     assert done.returncode == 0, done.stderr[-500:]
     assert "simulation blew up" not in done.stderr and "winch.drive.mass" not in done.stderr
 
 
 def test_at_another_lockstep_step_the_drum_line_threshold_is_lower() -> None:
     """The drum-line exchange's edge depends on sim.step_period: 800 m on a 1200 kg drive (ratio
-    0.77, 202 links) is right at the measured 0.01 s (runs; test above for 1.16) but wrong at
-    0.005 s (chatter 62 % of the tension, the mean +4 %): refused there, naming the step; 800 m on
-    2000 kg (0.46, measured right at 0.005 s) runs."""
-    step = ["-p", "sim.step_period:=0.005", "-p", "cable.links:=202", *NO_LIMIT]
+    0.77, measured on 202 links) is right at the measured 0.01 s (runs; test above for 1.16) but
+    wrong at 0.005 s (chatter 62 % of the tension, the mean +4 %): refused there, naming the
+    step; 800 m on 2000 kg (0.46, measured right at 0.005 s) runs. (On 209 links, the count the
+    mesh check asks; the ratio does not depend on the mesh.)"""
+    step = ["-p", "sim.step_period:=0.005", "-p", "cable.links:=209", *NO_LIMIT]
     line = _one_line(_batch("-p", "cable.length:=800", "-p", "winch.drive.mass:=1200", *step))
     assert "0.77x the drive's reflected 1200 kg" in line, line
     assert "from 0.5x at sim.step_period 0.005 s" in line, line
@@ -230,7 +237,7 @@ def test_the_launch_preflight_refuses_the_drive_at_the_step_the_graph_runs() -> 
     passes at 0.01 s and is refused at 0.005 s, before any node starts."""
     from tow_bringup.preflight import check_graph
 
-    keys = {"cable.length": 800.0, "winch.drive.mass": 1200.0, "cable.links": 202,
+    keys = {"cable.length": 800.0, "winch.drive.mass": 1200.0, "cable.links": 209,
             "winch.drive.line_pull_max": 1.0e7, "winch.drive.power_max": 1.0e9}
     check_graph(load_scenario("preliminary_winch", keys), ["none"], live=False, duration=4.0)
     with pytest.raises(ScenarioError) as err:

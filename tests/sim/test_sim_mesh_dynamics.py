@@ -17,9 +17,21 @@ import numpy as np
 import pytest
 
 from tow_common.scenario import ScenarioError, load_scenario, shipped_scenarios
-from tow_sim.mesh_dynamics import MAX_BEND_DEG, MAX_LOAD_FRACTION, bend_deg, load_fraction
+from tow_sim.mesh_dynamics import (
+    MAX_BEND_DEG,
+    MAX_LOAD_FRACTION,
+    MAX_WAVE_LAG,
+    UNLOAD_RATIO,
+    MotionLoad,
+    bend_deg,
+    fastest_significant_hz,
+    load_fraction,
+    unload_ratio,
+    wave_lag,
+)
+from tow_sim.ship_motion import ShipMotion
 from tow_sim.tow_config import TowConfig
-from tow_sim.tow_model import TowModel
+from tow_sim.tow_model import TowModel, _check_track
 
 REPO = Path(__file__).resolve().parents[2]
 
@@ -195,3 +207,104 @@ def test_a_line_no_mesh_within_its_limits_resolves_is_refused_saying_so() -> Non
     assert err.value.key == "cable.links" and "\n" not in message
     assert "steps by 177 % from link 19 to link 20 (95.9 to 34.6 N)" in message
     assert "no link count up to 486, the most this line's length takes, passes" in message
+
+
+# Long light lines (docs/simulator.md, "Long light lines"): the preliminary 12 mm wire and body on
+# long lines under Table 2 motion. The tension-step and bend clauses passed them at counts whose
+# area was 20-96 % off a fine mesh; the motion unloads these lines (unload ratio above 1) and the
+# wave-lag clause refuses those counts.
+LONG_WIRE_OFF = [  # (cable.length m, links the old clauses passed, the study's area over the finest)
+    (250.0, 33, 1.25),
+    (400.0, 51, 1.42),
+    (800.0, 101, 1.77),
+    (1500.0, 191, 1.96),
+    (1500.0, 286, 1.43),
+]
+
+
+@pytest.mark.parametrize(("length", "links", "ratio"), LONG_WIRE_OFF)
+def test_a_long_preliminary_wire_the_tension_step_passes_is_refused_by_its_wave_lag(
+        length: float, links: int, ratio: float) -> None:
+    """The old clauses pass these meshes (tension step at most 10 %, bends at most 25 deg); the
+    motion unloads the line and the chain lags the 1.43 s wave by more than MAX_WAVE_LAG: refused
+    in one line keyed cable.links, naming a count that passes (and the one below it does not)."""
+    p = _params("preliminary", **{"cable.length": length, "cable.links": links})
+    settled = TowModel(TowConfig.from_params(p))
+    assert load_fraction(settled.tensions)[0] <= MAX_LOAD_FRACTION
+    assert bend_deg(settled.node_positions)[0] <= MAX_BEND_DEG
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(p)
+    message = str(err.value)
+    assert err.value.key == "cable.links" and "\n" not in message
+    assert message.startswith(f"cable.links: {links}: links of ")
+    assert "the ship motion unloads this line" in message
+    assert f"more than the {MAX_WAVE_LAG:g} within which" in message
+    named = int(message.rsplit("cable.links: ", 1)[1].removesuffix(" passes"))
+    assert named > links
+    TowModel.from_params(_params("preliminary", **{"cable.length": length, "cable.links": named}))
+    with pytest.raises(ScenarioError, match="unloads this line"):
+        TowModel.from_params(_params("preliminary", **{"cable.length": length,
+                                                       "cable.links": named - 1}))
+
+
+def test_the_800_m_wire_names_its_unload_ratio_its_lag_and_209_links() -> None:
+    """800 m at 101 links: area 1.77 times the 404-link one; at 209, the count it names, 1.05."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("preliminary", **{"cable.length": 800.0, "cable.links": 101}))
+    message = str(err.value)
+    assert "its tow point moves 929 kg along it with 1.7 times its 4161 N settled tension" in message
+    assert "lags the 1.43 s transverse wave by 0.52" in message
+    assert message.endswith("; cable.links: 209 passes")
+
+
+def _load(name: str, **overrides: object) -> tuple[TowModel, MotionLoad]:
+    p = _params(name, **overrides)
+    model = TowModel(TowConfig.from_params(p))
+    motion = ShipMotion.from_params(p)
+    offset = np.array(model.cfg.sheave_offset, dtype=float)
+    f = fastest_significant_hz(motion.omega, motion.coeff, float(np.linalg.norm(offset)))
+    assert f is not None
+    return model, model.motion_load(_check_track(motion, offset, model.cfg.build_up_time), f)
+
+
+def test_the_unload_ratio_separates_table_2_motion_from_the_irregular_sea_and_deep_tow() -> None:
+    """Above 1 only where the motion's along-line pull exceeds the settled tension: the 800 m
+    wire under Table 2 motion (1.69: its tension falls to 1 % of the settled one), not under
+    the irregular sea (0.27: to 82 %) nor deep_tow (0.29: to 54 %)."""
+    ratios = {}
+    for key, name, overrides in (("table2", "preliminary", {"cable.length": 800.0, "cable.links": 209}),
+                                 ("sea", "preliminary_irregular", {"cable.length": 800.0,
+                                                                   "cable.links": 101}),
+                                 ("deep", "deep_tow", {})):
+        model, load = _load(name, **overrides)
+        ratios[key] = unload_ratio(model.node_positions, model.tensions, load)
+    assert ratios["table2"] == pytest.approx(1.69, abs=0.01)
+    assert ratios["sea"] == pytest.approx(0.27, abs=0.01)
+    assert ratios["deep"] == pytest.approx(0.29, abs=0.01)
+    assert ratios["table2"] > UNLOAD_RATIO > ratios["sea"]
+
+
+def test_the_same_long_wire_under_the_irregular_sea_is_not_refused_by_the_wave_lag() -> None:
+    """800 m at 101 links under preliminary_irregular: the wave lag is 0.27 (above 0.12), but
+    the sea does not unload the line and the study found it 5.8 % off: it runs."""
+    model, load = _load("preliminary_irregular", **{"cable.length": 800.0, "cable.links": 101})
+    assert wave_lag(model.cfg.link_length, model.tensions, load.normal_mass,
+                    load.frequency)[0] > MAX_WAVE_LAG
+    TowModel.from_params(_params("preliminary_irregular", **{"cable.length": 800.0,
+                                                             "cable.links": 101}))
+
+
+def test_the_wave_lag_of_a_uniform_tension_and_its_fall_with_the_link_count() -> None:
+    """Uniform tension T: every link spans ``p = l f / sqrt(T / m_n)`` wavelengths, ``waves =
+    N p`` and ``K = N p^3``; on the 800 m wire K falls as 1 / links^2."""
+    k, waves, coarse, i = wave_lag(2.0, np.full(10, 400.0), 1.0, 0.5)
+    assert coarse == pytest.approx(2.0 * 0.5 / 20.0) and waves == pytest.approx(10 * coarse)
+    assert k == pytest.approx(10 * coarse**3) and i == 0
+    assert wave_lag(2.0, np.array([400.0, 0.0]), 1.0, 0.5)[0] == math.inf
+    lag = {}
+    for links in (101, 202):
+        model, load = _load("preliminary", **{"cable.length": 800.0, "cable.links": links})
+        lag[links] = wave_lag(model.cfg.link_length, model.tensions, load.normal_mass,
+                              load.frequency)[0]
+    assert lag[101] == pytest.approx(0.52, abs=0.01)
+    assert lag[101] / lag[202] == pytest.approx(4.0, rel=0.05)
