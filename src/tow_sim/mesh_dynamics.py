@@ -231,10 +231,10 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
     ``settled_at(n)`` gives the settled nodes and tensions of the same tow at ``n`` links (None
     when it does not settle); it is asked only for a refused mesh: from the estimate
     ``n' = ceil(n x)`` (``x`` the :func:`_excess`, which falls about as ``1 / links``), repeated
-    with each tried count's own (at most :data:`PASS_TRIES` counts, none above ``most``, the
-    largest count the tow's other limits take), then bisected down between the largest count
-    refused and the first that passes (at most ``2 PASS_TRIES`` more), to one whose count below
-    is refused.
+    with each tried count's own (at most :data:`PASS_TRIES` counts; an estimate above ``most``,
+    the largest count the tow's other limits take, is tried at ``most``), then bisected down
+    between the largest count refused and the first that passes (at most ``2 PASS_TRIES`` more),
+    to one whose count below is refused.
     The text names that smallest passing count, or that none up to there passes. (Each try is
     one static solve: milliseconds for ``deep_tow``, about 0.4 s for a 350-link light hose.)"""
     eps, i = load_fraction(tensions)
@@ -276,7 +276,8 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
     n = max(links + 1, math.ceil(links * _excess(nodes, tensions, link_length, load)))
     found, tried, low = None, links, links  # low: the largest count known to be refused
     for _ in range(PASS_TRIES):
-        if n > most:
+        n = min(n, most)  # an estimate beyond the most is tried at the most
+        if n <= tried:
             break
         x, tried = excess_at(n), n
         if x is not None and x <= 1.0:
@@ -285,7 +286,7 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
         low = n
         # the excess falls as 1 / links: the next estimate from this count's (5 % on if unsettled)
         n = max(n + 1, math.ceil(n * (x if x is not None else 1.05)))
-    if found is None and n > most:
+    if found is None and tried >= most:
         return (f"{head}; no link count up to {most}, the most this line's length takes, passes: "
                 "its tension is too small there against its load (a heavier body or a shorter "
                 "line raises it)")

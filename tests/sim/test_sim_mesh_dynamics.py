@@ -308,3 +308,14 @@ def test_the_wave_lag_of_a_uniform_tension_and_its_fall_with_the_link_count() ->
                               load.frequency)[0]
     assert lag[101] == pytest.approx(0.52, abs=0.01)
     assert lag[101] / lag[202] == pytest.approx(4.0, rel=0.05)
+
+
+def test_a_count_near_the_most_a_line_takes_is_found_and_beyond_it_refused_saying_so() -> None:
+    """1500 m of the wire from 20 links: the first estimate (over 498, the most its length takes)
+    is tried at 498 and bisected down to 487; 2000 m passes at no count up to its 498."""
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("preliminary", **{"cable.length": 1500.0, "cable.links": 20}))
+    assert str(err.value).endswith("; cable.links: 487 passes")
+    with pytest.raises(ScenarioError) as err:
+        TowModel.from_params(_params("preliminary", **{"cable.length": 2000.0, "cable.links": 20}))
+    assert "no link count up to 498, the most this line's length takes, passes" in str(err.value)
