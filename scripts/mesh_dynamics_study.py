@@ -17,6 +17,14 @@ Markdown table (area relative to the finest count that ran) to stdout.
     PYTHONPATH=src .venv/bin/python scripts/mesh_dynamics_study.py [--cases C ...]
         [--links 3 5 10 20 40 80] [--duration 60] [--jobs 2] [--out study.jsonl]
     PYTHONPATH=src .venv/bin/python scripts/mesh_dynamics_study.py --table study.jsonl
+    PYTHONPATH=src .venv/bin/python scripts/mesh_dynamics_study.py --decide study.jsonl ...
+
+The long light lines (``wire_*``, ``wire8_*``, ``rope_400m*``, ``wire10_1000m``) were run with
+``--factors 0.5 0.75 1 1.5 2 3 4`` (their :data:`BASE_LINKS`, the count the tension-step check
+named, times each) and at the counts the wave-lag clause names (``--links``); ``--decide`` prints,
+per mesh, its area against the finest mesh of its case and whether the criterion without and with
+the wave-lag clause passes it, and a summary over the cases that set the threshold and those held
+out (:data:`HELD_OUT`).
 """
 
 from __future__ import annotations
@@ -64,6 +72,14 @@ _ROPE = {"cable.length": 100.0, "cable.diameter": 0.012, "cable.density": 1380.0
 _FAST = {"cable.length": 400.0, "body.mass": 500.0, "body.volume": 0.2, "flow.speed": 2.5,
          "motion.spectrum.ship_speed": 2.5}
 
+#: Long light lines, added after the check passed 250-1500 m of the preliminary wire whose areas
+#: were 20-76 % off (docs/simulator.md, "Necessary, not sufficient"): the preliminary 12 mm wire
+#: and body at 100-1500 m under Table 2 motion, under the irregular sea and under a 3 s heave; an
+#: 8 mm steel wire (600 m, a 150 kg body of 31 kg wet at 2.5 m/s) and the polyester rope on 400 m.
+_WIRE8 = {"cable.diameter": 0.008, "body.mass": 150.0, "flow.speed": 2.5,
+          "motion.spectrum.ship_speed": 2.5}
+_ROPE400 = {**_ROPE, "cable.length": 400.0}
+
 #: case name -> (scenario, overrides).
 CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "preliminary": ("preliminary", {}),
@@ -85,6 +101,36 @@ CASES: dict[str, tuple[str, dict[str, Any]]] = {
     "rope_heave_6s": ("preliminary", {**_ROPE, **_heave(0.5, 6.0)}),
     "fast_deep": ("deep_tow", _FAST),
     "fast_deep_heave_6s": ("deep_tow", {**_FAST, **_heave(0.5, 6.0)}),
+    **{f"wire_{length:g}m": ("preliminary", {"cable.length": length})
+       for length in (100.0, 150.0, 250.0, 400.0, 800.0, 1500.0)},
+    **{f"wire_{length:g}m_irregular": ("preliminary_irregular", {"cable.length": length})
+       for length in (250.0, 800.0)},
+    **{f"wire_{length:g}m_heave_3s": ("preliminary", {"cable.length": length, **_heave(0.5, 3.0)})
+       for length in (250.0, 800.0)},
+    "wire8_600m": ("preliminary", {**_WIRE8, "cable.length": 600.0}),
+    "wire8_600m_irregular": ("preliminary_irregular", {**_WIRE8, "cable.length": 600.0}),
+    "rope_400m_heave_2s": ("preliminary", {**_ROPE400, **_heave(0.3, 2.0)}),
+    "rope_400m": ("preliminary", _ROPE400),
+    # held out of the wave-lag threshold until it was fixed (docs/simulator.md, "Long light lines")
+    "wire10_1000m": ("preliminary", {"cable.length": 1000.0, "cable.diameter": 0.010,
+                                     "body.mass": 250.0}),
+    "wire_600m_heave_1.2s": ("preliminary", {"cable.length": 600.0, **_heave(0.4, 1.2)}),
+}
+
+#: Cases held out of the wave-lag threshold (tow_sim.mesh_dynamics.MAX_WAVE_LAG): set on the
+#: others. (``wire10_1000m`` and ``wire_600m_heave_1.2s`` were run only after it was fixed.)
+HELD_OUT = ("wire_150m", "wire_400m", "wire_1500m", "wire_800m_irregular", "wire_250m_heave_3s",
+            "wire8_600m", "wire8_600m_irregular", "rope_400m", "rope_400m_heave_2s",
+            "wire10_1000m", "wire_600m_heave_1.2s")
+
+#: The link count the check of the first study (``eps <= 0.10``, bend <= 25 deg) named for a
+#: long light line (``--factors`` multiplies it; the shipped 20 where that passed).
+BASE_LINKS: dict[str, int] = {
+    "wire_100m": 13, "wire_150m": 19, "wire_250m": 32, "wire_400m": 51, "wire_800m": 101,
+    "wire_1500m": 191, "wire_250m_irregular": 32, "wire_800m_irregular": 101,
+    "wire_250m_heave_3s": 32, "wire_800m_heave_3s": 101, "wire8_600m": 80,
+    "wire8_600m_irregular": 80, "rope_400m_heave_2s": 65, "rope_400m": 65,
+    "wire10_1000m": 54, "wire_600m_heave_1.2s": 76,
 }
 
 
@@ -123,7 +169,7 @@ def _measure_refused_meshes() -> None:
     dynamics (``TowModel.check_mesh_for_motion``): the study measures the meshes it refuses."""
     from tow_sim.tow_model import TowModel
 
-    TowModel.check_mesh_for_motion = lambda self: None  # type: ignore[method-assign]
+    TowModel.check_mesh_for_motion = lambda self, **_: None  # type: ignore[method-assign]
 
 
 def _criterion(scenario: Any) -> dict[str, Any]:
@@ -132,11 +178,18 @@ def _criterion(scenario: Any) -> dict[str, Any]:
     bend (deg, ``bend_deg``), and, for the record, the links per transverse wavelength
     ``n = min_i sqrt(T_i / m_n) P / l_i`` at the motion's fastest significant period ``P`` (s;
     ``m_n`` line mass plus normal added mass, kg/m), which the study found not to predict the
-    error (docs/simulator.md)."""
-    from tow_sim.mesh_dynamics import bend_deg, fastest_significant_hz, load_fraction
+    error (docs/simulator.md), and, with it, the unload ratio and wave lag of the clause for long
+    light lines (``tow_sim.mesh_dynamics.unload_ratio``, ``wave_lag``)."""
+    from tow_sim.mesh_dynamics import (
+        bend_deg,
+        fastest_significant_hz,
+        load_fraction,
+        unload_ratio,
+        wave_lag,
+    )
     from tow_sim.ship_motion import ShipMotion
     from tow_sim.tow_config import TowConfig
-    from tow_sim.tow_model import TowModel
+    from tow_sim.tow_model import TowModel, _check_track
 
     p = scenario.params("tow_sim")
     model = TowModel(TowConfig.from_params(p))  # the settled line, without the run's checks
@@ -145,13 +198,74 @@ def _criterion(scenario: Any) -> dict[str, Any]:
                            "bend_deg": bend_deg(model.node_positions)[0]}
     if p.get("motion.type") in ("sinusoid", "spectrum"):
         motion = ShipMotion.from_params(p)
-        f = fastest_significant_hz(motion.omega, motion.coeff,
-                                   float(np.linalg.norm(cfg.sheave_offset)))
+        offset = np.array(cfg.sheave_offset, dtype=float)
+        f = fastest_significant_hz(motion.omega, motion.coeff, float(np.linalg.norm(offset)))
         if f is not None:
             m_n = cfg.mass_per_length + cfg.added_mass * cfg.water_density * cfg.area
             c = np.sqrt(np.maximum(tension, 0.0) / m_n)
             out.update(per_wavelength=float(np.min(c / f / model.link_lengths)), period_s=1.0 / f)
+            load = model.motion_load(_check_track(motion, offset, cfg.build_up_time), f)
+            out.update(unload_ratio=unload_ratio(model.node_positions, tension, load),
+                       wave_lag=wave_lag(cfg.link_length, tension, load.normal_mass, f)[0])
     return out
+
+
+def decide(rows: list[dict[str, Any]]) -> str:
+    """Per measured mesh: its area over the finest mesh of its case that ran, and whether the
+    criterion passes it without the wave-lag clause (the study's first two clauses) and with it
+    (``tow_sim.mesh_dynamics.coarse_for_motion``, on the settled line alone); then, for the cases
+    that set the threshold and for those held out (:data:`HELD_OUT`), how many meshes are off by
+    more than 20 %, how many of those each rule passes, and the worst it passes."""
+    from tow_common.scenario import load_scenario
+    from tow_sim.mesh_dynamics import coarse_for_motion, fastest_significant_hz
+    from tow_sim.ship_motion import ShipMotion
+    from tow_sim.tow_config import TowConfig
+    from tow_sim.tow_model import TowModel, _check_track
+
+    by: dict[str, dict[int, float]] = {}
+    for r in rows:
+        if "area" in r:
+            by.setdefault(r["case"], {})[r["links"]] = r["area"]
+    cells = []
+    for case, areas in by.items():
+        finest = max(areas)
+        name, overrides = CASES[case]
+        for n in sorted(areas):
+            if n == finest:
+                continue
+            p = load_scenario(name).with_overrides({**overrides, "cable.links": n}).params("tow_sim")
+            model = TowModel(TowConfig.from_params(p))
+            cfg, load = model.cfg, None
+            if p.get("motion.type") in ("sinusoid", "spectrum"):
+                motion = ShipMotion.from_params(p)
+                offset = np.array(cfg.sheave_offset, dtype=float)
+                f = fastest_significant_hz(motion.omega, motion.coeff, float(np.linalg.norm(offset)))
+                if f is not None:
+                    load = model.motion_load(_check_track(motion, offset, cfg.build_up_time), f)
+            args = (n, cfg.link_length, model.node_positions, model.tensions, lambda _: None, 0)
+            cells.append({"case": case, "links": n, "finest": finest,
+                          "error": areas[n] / areas[finest] - 1.0,
+                          "old": coarse_for_motion(*args) is None,
+                          "new": coarse_for_motion(*args, load) is None})
+    out = ["| case | links | finest | area off | passed before | passed now |",
+           "|---|---|---|---|---|---|"]
+    out += [f"| {c['case']} | {c['links']} | {c['finest']} | {100 * c['error']:+.1f} % "
+            f"| {'yes' if c['old'] else 'no'} | {'yes' if c['new'] else 'no'} |" for c in cells]
+    for group, held in (("threshold set on", False), ("held out", True)):
+        part = [c for c in cells if (c["case"] in HELD_OUT) == held]
+        off = [c for c in part if abs(c["error"]) > 0.20]
+        for rule in ("old", "new"):
+            passed = [c for c in part if c[rule]]
+            worst = max(passed, key=lambda c: abs(c["error"]), default=None)
+            out.append(
+                f"{group} ({rule}): {len(part)} meshes, {len(off)} off by more than 20 %, "
+                f"{sum(c[rule] for c in off)} of them passed; {len(passed)} passed "
+                f"({sum(abs(c['error']) <= 0.10 for c in passed)} within 10 %), "
+                f"{sum(not c[rule] and abs(c['error']) <= 0.10 for c in part)} refused within "
+                f"10 %; worst passed: " + ("-" if worst is None else
+                                          f"{worst['case']} at {worst['links']}, "
+                                          f"{100 * worst['error']:+.1f} %"))
+    return "\n".join(out)
 
 
 def table(rows: list[dict[str, Any]], links: list[int]) -> str:
@@ -185,12 +299,21 @@ def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--cases", nargs="+", default=list(CASES), choices=list(CASES))
     ap.add_argument("--links", nargs="+", type=int, default=[3, 5, 10, 20, 40, 80])
+    ap.add_argument("--factors", nargs="+", type=float, default=None,
+                    help="instead of --links: these times each case's BASE_LINKS (long light lines)")
     ap.add_argument("--duration", type=float, default=60.0)
     ap.add_argument("--settle", type=float, default=10.0)
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--out", type=Path, default=None, help="append one JSON line per cell")
     ap.add_argument("--table", type=Path, default=None, help="only print the table of a JSONL file")
+    ap.add_argument("--decide", type=Path, nargs="+", default=None,
+                    help="only print each mesh's area off and the criterion's decisions")
     args = ap.parse_args()
+    if args.decide is not None:
+        rows = [json.loads(line) for path in args.decide for line in path.read_text().splitlines()
+                if line.strip()]
+        print(decide(rows))
+        return 0
     if args.table is not None:
         from tow_common.scenario import load_scenario
 
@@ -203,7 +326,11 @@ def main() -> int:
         links = sorted({r["links"] for r in rows})
         print(table(rows, links))
         return 0
-    jobs = [(c, n) for c in args.cases for n in args.links]
+    if args.factors:  # each case's own counts: its BASE_LINKS times each factor
+        jobs = sorted({(c, max(2, round(f * BASE_LINKS[c]))) for c in args.cases
+                       for f in args.factors}, key=lambda j: (args.cases.index(j[0]), j[1]))
+    else:
+        jobs = [(c, n) for c in args.cases for n in args.links]
     rows = []
     with ProcessPoolExecutor(max_workers=args.jobs) as pool:
         futures = {pool.submit(cell, c, n, args.duration, args.settle): (c, n) for c, n in jobs}
@@ -216,7 +343,7 @@ def main() -> int:
             what = r.get("error") or f"area {r['area']:.4g} m^2"
             print(f"{r['case']} {r['links']} links: {what} ({r['wall_s']:.1f} s) "
                   f"eps {r.get('eps')}", file=sys.stderr, flush=True)
-    print(table(rows, args.links))
+    print(table(rows, sorted({r["links"] for r in rows})))
     return 0
 
 
