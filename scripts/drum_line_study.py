@@ -27,9 +27,11 @@ to ``--out`` (appended), a Markdown table to stdout.
     PYTHONPATH=src .venv/bin/python scripts/drum_line_study.py --table drum_line.jsonl
 
 The table of docs/simulator.md ("Known limits") is the 40 m cases at ``--links-factor 1`` (20
-links, converged there) and the longer lines at ``--links-factor 2``: at the mesh check's own
-count these lines are not converged (the ideal winch's ``none`` area at 800 m: 1.246 m^2 at 101
-links, 0.731 at 202, 0.706 at 404). The step's effect: ``--links-factor 2 --step-period 0.005``
+links, converged there) and the longer lines at ``--links-factor 2``, measured when the mesh check
+had its tension-step and bend clauses only: at that check's count these lines are not converged
+(the ideal winch's ``none`` area at 800 m: 1.246 m^2 at 101 links, 0.731 at 202, 0.706 at 404).
+Its wave-lag clause now names more (800 m: 209, 1500 m: 487), so a re-run meshes them finer.
+The step's effect: ``--links-factor 2 --step-period 0.005``
 and ``0.02``. Some 2-10 s of wall time per run on two shared cores (one process, sequential).
 """
 

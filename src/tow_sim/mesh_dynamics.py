@@ -5,7 +5,8 @@ a shape that does not settle is refused). A mesh that settles can still be too c
 motion: ``deep_tow`` at 5 links settles close to 160 links (depth, trail and tension within
 0.5 %, top angle 1 deg), yet its uncompensated ellipse area is 2.0 times the converged one (3
 links: 3.1 times; under a 16 s heave: 4.9 times), and nothing said so. This module holds the
-criterion that predicts it from the settled line alone.
+criterion that predicts it from the settled line alone (and, for its third clause, the ship
+motion's tow-point accelerations and fastest significant period).
 
 **The criterion: the load one link carries against the tension.** A lumped chain carries the
 line's distributed load (wet weight, drag; ``q`` N/m) as point loads at its nodes, so the tension
@@ -26,7 +27,8 @@ more than ``MAX_BEND_DEG`` (below). Since ``eps`` falls as ``1 / links``,
 the tension's variation along the line sets the link count: ``deep_tow``'s tension doubles along
 its 1500 m (10.6 to 21 kN) and needs 10 links, a 3000 m line of that cable triples it and needs
 20, the 40 m preliminary line (720 to 956 N) 6, a 200 m hose whose tension grows 25-fold
-(60 N at its 4 kg-wet body to 1450 N) about 350. The ship motion's period does not enter.
+(60 N at its 4 kg-wet body to 1450 N) about 350. The ship motion's period does not enter these
+two clauses (it enters the third, below).
 
 **The threshold and where it comes from** (docs/simulator.md, "Mesh convergence of the
 dynamics"; ``scripts/mesh_dynamics_study.py``): the 95 % ellipse area of the uncompensated body
@@ -52,6 +54,21 @@ the side of refusing: 27 of the 108 refused were within 10 % (preliminary at 5 l
 ``eps = 0.1002``: -3 % under Table 2 motion, -15 % under the irregular sea). Every shipped
 scenario passes at its own link count (20: ``eps`` 0.051 ``deep_tow``, 0.021 the preliminary
 line, below 0.001 the flume lines; bends below 9 deg).
+
+**The third clause, for a line the motion unloads.** Long light lines under Table 2 motion
+passed both clauses at counts 20-96 % off (the 12 mm preliminary wire: 250 m at 32-33 links +20 to
++25 %, 400 m at 51 +42 %, 800 m at 101 +77 %, 1500 m at 191 +96 %; an 8 mm wire on 600 m at 80,
++62 %). Their tow point pulls line and body along the line harder than the settled tension holds
+them (:func:`unload_ratio` ``D`` 1.45-2.1; under an irregular sea or a 3 s heave 0.2-0.4, where
+the same meshes are within 10 %), and their tension falls to 1-7 % of the settled one once a cycle.
+Where ``D > UNLOAD_RATIO`` the chain's wave lag ``K`` (:func:`wave_lag`: the transverse
+wavelengths along the settled line at the fastest significant period times the square of the
+coarsest link's share of its local wavelength) may be at most :data:`MAX_WAVE_LAG` = 0.12: every
+measured mesh off by more than 20 % is then refused (79 of 380; 8 had passed), and those that pass
+and are unloaded are within 11 %. Set on the first study's cases and five long-line ones, tested
+on eleven held out (docs/simulator.md, "Long light lines": how, and what is not covered: a
+recorded motion gets the first two clauses only). It changes no count of the first study's cases;
+800 m of the wire now needs 209 links, 1500 m 487 (of the 498 its length takes).
 
 **What was tried and does not predict it:** links per transverse wavelength at the motion's
 fastest significant period, ``n = min_i c_i P / l_i``. ``deep_tow`` under a 16 s heave is off by
@@ -98,9 +115,11 @@ MAX_BEND_DEG = 25.0
 #: down to 1 % of the settled tension and up to 17 times it) and the static criterion above does
 #: not hold (docs/simulator.md, "Long light lines").
 UNLOAD_RATIO = 1.0
-#: Largest wave lag ``K = waves x coarse^2`` (:func:`wave_lag`) of a line the motion unloads:
-#: set on the study's first cases with long light lines (every mesh off by more than 20 % there
-#: above 0.2, the least 0.205) and tested on held-out tows (docs/simulator.md, "Long light lines").
+#: Largest wave lag ``K = waves x coarse^2`` (:func:`wave_lag`) of a line the motion unloads. Set
+#: on the study's threshold cases: first at 0.2 (the least ``K`` of a mesh off by more than 20 %
+#: was 0.205), but the count that names sits on an erratic edge (250 m of the wire at 33 links,
+#: ``K`` 0.193: +25 %), so 1.6 times below it; every unloaded mesh at or below it in the study is
+#: within 11 % (docs/simulator.md, "Long light lines": which cases were held out).
 MAX_WAVE_LAG = 0.12
 #: Link counts tried at most, each way, for the smallest that passes (each one static solve).
 PASS_TRIES = 8
