@@ -46,6 +46,14 @@ class Harness(ProbeNode):
             self.diagnostics.append(f"[{status.level[0]}] {status.name}: {status.message} {values}")
 
 
+    def wait_for_rigorous_node(self, node_process) -> None:
+        """Until the node under test (a rigorous law: it takes the angle) has matched the harness'
+        displacement and angle publishers and publishes /winch/setpoint (30 s)."""
+        assert self.spin_until(lambda: (self.pub_disp.get_subscription_count() > 0
+                                        and self.pub_angle.get_subscription_count() > 0
+                                        and self.node.count_publishers("/winch/setpoint") > 0),
+                               30.0), f"node did not come up: {node_process.poll()}"
+
     def vector(self, pub, stamp: float, xyz: tuple[float, float, float], stamp_ns: int | None = None) -> None:
         msg = Vector3Stamped()
         exact = stamp_ns is not None
@@ -207,10 +215,7 @@ def test_a_frozen_angle_sensor_is_refused_and_the_rigorous_law_holds(node_proces
     rigorous law holds; a moving angle is taken again."""
     h = Harness()
     try:
-        assert h.spin_until(lambda: (h.pub_disp.get_subscription_count() > 0
-                                     and h.pub_angle.get_subscription_count() > 0
-                                     and h.node.count_publishers("/winch/setpoint") > 0), 30.0), (
-            f"node did not come up: {node_process.poll()}")
+        h.wait_for_rigorous_node(node_process)
         theta = math.radians(22.0)
         start = time.time() + LEAD
         k = 0
@@ -248,10 +253,7 @@ def test_a_one_sample_angle_spike_is_replaced_live_and_a_long_burst_is_warned(no
 
     h = Harness()
     try:
-        assert h.spin_until(lambda: (h.pub_disp.get_subscription_count() > 0
-                                     and h.pub_angle.get_subscription_count() > 0
-                                     and h.node.count_publishers("/winch/setpoint") > 0), 30.0), (
-            f"node did not come up: {node_process.poll()}")
+        h.wait_for_rigorous_node(node_process)
         theta = math.radians(22.0)
 
         def play(samples: int, burst: range) -> list[float]:
