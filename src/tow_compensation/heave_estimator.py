@@ -175,7 +175,7 @@ from tow_common.health import Level
 from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_int
 from tow_common.stream_sync import STAMP_TOLERANCE_S
 from tow_compensation.heave_drift import Drift, HeaveDriftMonitor
-from tow_compensation.spike_guard import SpikeGuard
+from tow_compensation.spike_guard import SpikeGuard, SpikeLog
 
 Matrix = NDArray[np.float64]
 Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
@@ -962,6 +962,9 @@ class HeaveEstimator:
         self.frame = frame
         self.window = GravityWindow(cfg.gravity_window)
         self.spikes = SpikeGuard()  #: one-sample spikes of the corrected acceleration (spike_guard)
+        #: its replaced spikes within 10 s, noted when a held sample is decided (the owner notes
+        #: it again when it reports: ``imu_to_sheave``)
+        self.spike_log = SpikeLog(self.spikes)
         #: the slow part of each axis' estimate, (surge, sway, heave) (``heave_drift``): the
         #: horizontal ones on the heave's ``T_z``, each against its own significant motion
         self.drift_axes = tuple(
@@ -1096,6 +1099,8 @@ class HeaveEstimator:
             self.displacement = [z + v * dt for z, v in zip(self.displacement, self.velocity,
                                                             strict=True)]
             return True
+        if len(samples) > 1:  # a held sample decided: replaced (a spike) or taken (a jump)
+            self.spike_log.note(t)
         valid = False
         for ts, dts, accel in samples:
             if self.state == MEASURING:  # a fault on the first of two: the second is not taken
@@ -1420,12 +1425,14 @@ class HeaveEstimator:
 
     def status(self) -> HeaveStatus:
         """Level, state, message (with the time left while warming up) and values; rebuilt only
-        when the state or the whole seconds left change."""
+        when the state, the whole seconds left or the spikes replaced change (the count was
+        missing from the key: ``spikes_replaced`` stayed at its value when the estimate came
+        ok)."""
         left = math.ceil(self.time_left)
         n = self.samples_per_period() if self.state == OK else None
         coarse = (n if n is not None and n < COARSE_SAMPLES_PER_PERIOD
                   and self.drift.hs > COARSE_MIN_HS else None)
-        key = (self._epoch, left, None if coarse is None else round(coarse))
+        key = (self._epoch, left, None if coarse is None else round(coarse), self.spikes.replaced)
         if self._status is not None and key == self._status_key:
             return self._status
         cfg = self.config

@@ -105,7 +105,7 @@ from tow_compensation.heave_estimator import (
     HeaveFilterConfig,
     HeaveStatus,
 )
-from tow_compensation.spike_guard import SpikeGuard
+from tow_compensation.spike_guard import KEEPS_SPIKING, SpikeGuard, SpikeLog
 
 POSE_TOPIC = "/ship/pose"
 IMU_TOPIC = "/ship/imu"
@@ -229,6 +229,8 @@ class ImuToSheave:
         self._history: deque[tuple[float, Vector]] = deque(maxlen=3)
         #: one-sample spikes of the pose input's displacement (m: POSE_SPIKE_FLOOR)
         self._pose_spikes = SpikeGuard(floor=POSE_SPIKE_FLOOR)
+        #: its replaced spikes within 10 s (noted when a held sample is decided, and at poll)
+        self._pose_log = SpikeLog(self._pose_spikes)
         self._heave = HeaveEstimator(config.heave, frame=config.imu_frame)
         self._heave_status: HeaveStatus | None = None  # what _heave_health was built from
         self._heave_health: Health | None = None
@@ -284,6 +286,8 @@ class ImuToSheave:
             return self._emit(stamp, last.displacement + last.velocity * dt, last.velocity, p)
         for ts, _, ds in passed:  # a held spike comes back on its neighbours' line
             self._history.append((ts, np.array(ds)))
+        if len(passed) > 1:  # a held sample decided: replaced (a spike) or taken (a jump)
+            self._pose_log.note(stamp)
         d = self._history[-1][1]
         return self._emit(stamp, d, _backward_derivative(self._history), p)
 
@@ -366,8 +370,38 @@ class ImuToSheave:
                 if heave.level != Level.OK:  # ok but coarse (too few samples a wave period)
                     return [Health(health_name(self.config.topic), heave.level,
                                    f"{self.config.topic}: {heave.message}", values)]
+                log = self._heave.spike_log
+            else:
+                log = self._pose_log
+                values["spikes_replaced"] = str(self._pose_spikes.replaced)
+            assert self._last_t is not None  # (an accepted sample set it)
+            log.note(self._last_t)  # (the window as of the latest sample)
+            if log.recent_spikes() >= KEEPS_SPIKING:
+                return [self._spiking(log, values)]
             return [ok(self.config.topic, f"ok ({self.config.input} input)", values)]
         return [self._status]
+
+    def _spiking(self, log: SpikeLog, values: dict[str, str]) -> Health:
+        """WARN: the input's spike guard replaced :data:`KEEPS_SPIKING` spikes or more within
+        its 10 s window (``spike_guard.SpikeLog``), naming the topic and the fields it guards
+        (the pose's sheave displacement, the IMU's corrected acceleration, per seakeeping axis
+        x y z) and the axis of the last; each spike was replaced, so the output is still used."""
+        topic = self.config.topic
+        guard = log.guard
+        assert isinstance(guard, SpikeGuard)
+        axis = "xyz"[guard.last_axis]
+        limit = guard.threshold(guard.last_axis)
+        if self.config.input == "imu":
+            fields, what, unit = "linear_acceleration, orientation", "corrected acceleration", "m/s^2"
+        else:
+            fields, what, unit = "pose.position, pose.orientation", "sheave displacement", "m"
+        field_name = f"{what} {axis} ({fields})"
+        message = (f"{topic}: {log.recent_spikes()} spikes of the {field_name} replaced within "
+                   f"{log.window:g} s (the last off the line of its neighbours by more than "
+                   f"{limit:.3g} {unit}): a sensor that keeps spiking")
+        return Health(health_name(topic), Level.WARN, message,
+                      {**values, "topic": topic, "field": field_name,
+                       "spikes_recent": str(log.recent_spikes()), "jumps": str(guard.jumps)})
 
     # --- internals ------------------------------------------------------------------------------
 

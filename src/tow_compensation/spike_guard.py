@@ -36,6 +36,8 @@ error of ``r dt`` in velocity at most, below what the threshold lets through any
 
 from __future__ import annotations
 
+from typing import Protocol
+
 #: Smallest residual (m/s^2) called a spike: 0.03 g. Below it one sample at 50 Hz is at most
 #: 6 mm/s of velocity, a few centimetres of heave through the default bank.
 SPIKE_FLOOR = 0.3
@@ -60,12 +62,20 @@ class SpikeGuard:
         self.sigmas = sigmas
         self.time_constant = time_constant
         self.replaced = 0  #: spikes replaced since start (kept across resets)
+        #: held samples whose next was off the line too, both taken as they came (kept across resets)
+        self.jumps = 0
+        #: (t s, 2 samples, residual) of the last of those: its first sample's residual on the
+        #: axis farthest off (in the signal's unit)
+        self.last_jump: tuple[float, int, float] | None = None
+        #: the axis (0, 1, 2) on which the last replaced spike was farthest off its threshold
+        self.last_axis = 0
         self.reset()
 
     def reset(self) -> None:
         """Forget the stream (a restart or a gap): the next two samples are taken as they come."""
         self._last: list[tuple[float, tuple[float, float, float]]] = []  # the last two accepted
         self._pending: Sample | None = None
+        self._pending_off = (0, 0.0)  # the held sample's axis farthest off and its residual
         self._scale = [0.0, 0.0, 0.0]  # <|r|> per axis, in the signal's unit
         self._learnt = 0  # residuals in the scale so far
 
@@ -79,6 +89,10 @@ class SpikeGuard:
         ratio = (t - t2) / (t2 - t1) if t2 > t1 else 0.0
         return (a[0] - (a2[0] + (a2[0] - a1[0]) * ratio), a[1] - (a2[1] + (a2[1] - a1[1]) * ratio),
                 a[2] - (a2[2] + (a2[2] - a1[2]) * ratio))
+
+    def threshold(self, axis: int) -> float:
+        """The residual beyond which a sample is suspect now on ``axis`` (0, 1, 2), signal's unit."""
+        return self._thresholds()[axis]
 
     def _thresholds(self) -> list[float]:
         return [max(self.floor, self.sigmas * MAD_TO_SIGMA * s) for s in self._scale]
@@ -107,6 +121,7 @@ class SpikeGuard:
         if held is None:
             if off:
                 self._pending = (t, dt, a)
+                self._pending_off = _farthest(r, limits)
                 return []
             self._learn(dt, r, limits)
             self._accept(t, a)
@@ -114,6 +129,8 @@ class SpikeGuard:
         self._pending = None
         tp, dtp, ap = held
         if off:  # the change was real: both as they came
+            self.jumps += 1
+            self.last_jump = (tp, 2, self._pending_off[1])
             self._learn(dt, r, limits)
             self._accept(tp, ap)
             self._accept(t, a)
@@ -122,10 +139,17 @@ class SpikeGuard:
         f = (tp - t2) / (t - t2) if t > t2 else 0.5
         line = (a2[0] + f * (a[0] - a2[0]), a2[1] + f * (a[1] - a2[1]), a2[2] + f * (a[2] - a2[2]))
         self.replaced += 1
+        self.last_axis = self._pending_off[0]
         self._learn(dt, r, limits)
         self._accept(tp, line)
         self._accept(t, a)
         return [(tp, dtp, line), (t, dt, a)]
+
+
+def _farthest(r: tuple[float, float, float], limits: list[float]) -> tuple[int, float]:
+    """``(axis, residual)`` of the axis of ``r`` farthest beyond its limit (relative to it)."""
+    k = max(range(3), key=lambda i: abs(r[i]) / limits[i] if limits[i] > 0.0 else abs(r[i]))
+    return k, r[k]
 
 
 Point = tuple[float, float]  #: (t s, value)
@@ -238,13 +262,27 @@ class BurstGuard:
         return held
 
 
-class SpikeLog:
-    """What a :class:`BurstGuard` did lately, for a stream's status: the times of its replaced
-    bursts within ``window`` s (``KEEPS_SPIKING`` of them make the stream's status WARN) and the
-    last jump while it is younger than ``jump_window`` s (:data:`JUMP_REPORT_S`: at least one
-    report of a once-a-second ``/diagnostics``)."""
+class CountingGuard(Protocol):
+    """What :class:`SpikeLog` reads of a guard (:class:`BurstGuard`, :class:`SpikeGuard`)."""
 
-    def __init__(self, guard: BurstGuard, window: float = SCALE_TIME,
+    replaced: int
+    jumps: int
+    last_jump: tuple[float, int, float] | None
+
+
+class SpikeLog:
+    """What a :class:`BurstGuard` or a :class:`SpikeGuard` did lately, for a stream's status: the
+    times of its replaced bursts within ``window`` s (``KEEPS_SPIKING`` of them make the stream's
+    status WARN) and the last jump while it is younger than ``jump_window`` s
+    (:data:`JUMP_REPORT_S`: at least one report of a once-a-second ``/diagnostics``).
+
+    :meth:`note` after every offer keeps the window exact; an owner may instead note only
+    after the offers that decided a held sample (those that returned two or more samples: the only
+    ones that change the guard's counts) and once more when it reports, with the stamp of its
+    latest sample (the window then prunes what is older): the same counts at the report, no
+    per-sample cost (``imu_to_sheave``, ``heave_estimator``)."""
+
+    def __init__(self, guard: CountingGuard, window: float = SCALE_TIME,
                  jump_window: float | None = None) -> None:
         self.guard = guard
         self.window = window
