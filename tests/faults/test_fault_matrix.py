@@ -325,6 +325,32 @@ def test_a_one_sample_pose_spike_leaves_the_setpoint_right(mru: ShipScript) -> N
         assert_alive(procs)
 
 
+def test_a_pose_stream_spiking_every_second_is_warned_naming_topic_and_field(mru: ShipScript) -> None:
+    # one /ship/pose sample 1 m off in z every second: each is replaced, and the input status
+    # says the MRU keeps spiking (3 within 10 s); before it read OK with no count
+    with live_graph() as procs:
+        start(mru, procs)
+        mru.play(2.0)
+        t0 = mru.now()
+        done: list[float] = []
+
+        def every_second(t: float, s: Sample) -> Sample:
+            if t >= t0 + len(done):
+                done.append(t)
+                s.position = (*s.position[:2], s.position[2] + 1.0)
+            return s
+
+        mru.play(6.0, every_second)
+        rec = mru.record
+        assert len(done) >= 5, done
+        warned = rec.messages(WARN, text="keeps spiking")
+        assert warned, f"no keeps-spiking WARN: {rec.messages()[-5:]}"
+        assert "/ship/pose" in warned[0] and "pose.position" in warned[0], warned[0]
+        worst, n = rec.worst_error_while_ok(true_setpoint, start=t0 - 1.0)
+        assert n > 100 and worst < BOUND_POSE, (worst, n)
+        assert_alive(procs)
+
+
 def test_three_second_dropout_holds_then_tracks_again(mru: ShipScript) -> None:
     with live_graph() as procs:
         start(mru, procs)
