@@ -50,6 +50,7 @@ from tow_sim.errors import SimError
 from tow_sim.lockstep import SimLoop, SimNodeConfig
 from tow_sim.recorded_motion import RecordedMotion, pose_frame_id
 from tow_sim.ship_motion import ShipMotion
+from tow_sim.slack import SLACK_LINE, SlackEpisode, slack_problem
 from tow_sim.tow_config import TowConfig
 from tow_sim.tow_model import SimulationBlowUp, TowModel
 
@@ -67,6 +68,9 @@ class RunTrace:
     tension: list[float] = field(default_factory=list)
     #: WARN/ERROR messages of the sim loop (refused payouts), each once, in order.
     problems: list[str] = field(default_factory=list)
+    #: The run's slack episodes (tow_sim.slack; the problem line is :func:`summarise`'s, which
+    #: knows the settling interval). A tuple of records: not a trace array.
+    slack: tuple[SlackEpisode, ...] = ()
 
     def note(self, events: Sequence[Any]) -> None:
         """Keep the messages of WARN and ERROR healths (``tow_common.health.Health``)."""
@@ -181,6 +185,7 @@ def simulate(
         if progress is not None and (k % 500 == 0 or time.perf_counter() >= next_report):
             progress(t / duration)
             next_report = time.perf_counter() + PROGRESS_PERIOD_S
+    trace.slack = tuple(loop.slack.so_far())
     trace.problems += held.problems(method, steps + 1)
     trace.problems += nominal_angle_off(compensator.config, steady.top_angle_deg)
     trace.problems += undersized(winch, trace)
@@ -425,7 +430,10 @@ def summarise(
     coverage: float,
     wall_s: float,
 ) -> dict[str, Any]:
-    """One ``runs[]`` entry of the docs/design.md results object from a trace."""
+    """One ``runs[]`` entry of the docs/design.md results object from a trace. Its problems
+    are the trace's plus a ``slack line: ...`` line when the first link was in compression for
+    ``tow_sim.slack.SLACK_MIN_S`` or longer in an episode ending after ``settle_s``
+    (:func:`tow_sim.slack.slack_problem`)."""
     a = trace.arrays()
     keep = a["t"] >= settle_s
     if keep.sum() < 10:
@@ -436,6 +444,7 @@ def summarise(
     body = a["body"][keep]
     sheave = a["sheave"][keep]
     ell = metric_ellipse(body[:, [0, 2]], coverage=coverage)
+    slack = slack_problem(list(trace.slack), settle_s, float(steady.get("top_tension_n", 0.0)))
     return {
         "method": method,
         "ellipse_area_m2": float(ell.area_m2),
@@ -450,7 +459,7 @@ def summarise(
         "settle_s": float(settle_s),
         "wall_s": float(wall_s),
         "steady": steady,
-        "problems": list(trace.problems),
+        "problems": list(trace.problems) + ([slack] if slack else []),
         **({"ellipse_note": ell.note} if ell.note else {}),
     }
 
@@ -534,7 +543,7 @@ def _run_methods(
             runs[-1]["problems"].insert(0, shrunk)
         if progress:
             for line in runs[-1]["problems"]:
-                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD, SHORT_FOLLOWER)):
+                if line.startswith((UNDERSIZED, NOMINAL_OFF, HELD, SHORT_FOLLOWER, SLACK_LINE)):
                     print(f"\rtow batch: warning: {method}: {line}", file=sys.stderr)
             area = runs[-1]["ellipse_area_m2"]
             print(f"\r  {method:<22} done in {wall:6.1f} s, ellipse {area:.4g} m^2", file=sys.stderr)

@@ -67,6 +67,7 @@ from tow_common.scenario import get_bool, get_float, get_vector
 from tow_common.sheave_kinematics import shared_rotation_from_quaternion
 from tow_common.stream_sync import STAMP_TOLERANCE_S
 from tow_sim.build_up import built_up
+from tow_sim.slack import SlackLog, slack_health
 
 Vector = NDArray[np.float64]
 
@@ -514,6 +515,10 @@ class SimLoop:
         self._start = np.asarray(config.offset, dtype=float)  # tow point where the motion starts
         #: The recorder gate's last WARN/ERROR/OK note, for the node's log (it clears it).
         self.recorder_note: Health | None = None
+        #: Runs of compression in the first link (tow_sim.slack), from the model's step means
+        #: (``top_link_mean_tension``; a model without it is not watched).
+        self.slack = SlackLog()
+        self._watch_slack = hasattr(model, "top_link_mean_tension")
 
     # --- time ----------------------------------------------------------------------------------
     @property
@@ -684,16 +689,23 @@ class SimLoop:
             )
             self._events.append(self.failure)
             return False
+        if self._watch_slack:
+            self.slack.add(k * period, t_next, self.model.top_link_mean_tension)
         self.k += 1
         return True
 
     def status(self) -> list[Health]:
-        """Periodic diagnostics: the steady tow and the running state."""
+        """Periodic diagnostics: the steady tow, the slack-line status (tow_sim.slack: WARN
+        once link 0 was in compression for ``SLACK_MIN_S`` after ``sim.build_up_time``) and the
+        running state."""
         if self.failure is not None:
             return [self.steady_status, self.failure]
         level = Level.OK
+        slack = ([slack_health(self.slack, self.t, self.config.build_up_time,
+                               self.steady.top_tension_n)] if self._watch_slack else [])
         return [
             self.steady_status,
+            *slack,
             Health(
                 "simulation",
                 level,

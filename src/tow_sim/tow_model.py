@@ -821,6 +821,13 @@ class TowModel:
         return self._tension.copy()
 
     @property
+    def top_link_mean_tension(self) -> float:
+        """The first link's tension averaged over the last step, N: its constraint impulse over
+        the step divided by the step's span (the substeps' ``(T + T')/2``, plus a projection's
+        impulse). Negative: the link pushed over the step (``tow_sim.slack``)."""
+        return self._top_mean
+
+    @property
     def top_tension(self) -> float:
         """Line tension at the tow point, N: the magnitude of the force the cable puts on the
         sheave, ``|T_0 t_0 + F_0|`` (first-link tension plus the loads lumped on node 0, i.e.
