@@ -8,13 +8,13 @@ mean of the first link (the constraint impulse over the step divided by its span
 stays taut. The study in docs/simulator.md ("Slack line") ran the batch runs' tow-point and
 payout histories into MoorDyn (elastic segments that carry no compression): its segments went
 slack (shorter than their unstretched length by more than 0.1 %) at the times of the chain's
-*runs* of negative steps (waterline laws of the preliminary cases, the winch cases' sheave laws:
-40-217 of 45-272 negative steps within a step of a MoorDyn slack segment), and never at the
-*isolated* negative steps of ``deep_tow`` Rigorous Sheave (21 steps; MoorDyn's least top tension
-24 % of the settled one) or of the turbulent flume runs (7-14 steps; MoorDyn 21 %). Those
-isolated steps do not converge away with a smaller ``sim.dt``: they are the rigid chain's
-instantaneous answer to rough forcing (the Ornstein-Uhlenbeck turbulence, the 75 m links'
-chatter), not a slack line.
+*runs* of negative steps (a waterline law on ``preliminary``: 440 of the chain's 537 negative
+steps within a step of a MoorDyn slack segment; the undersized winch's Simplified Sheave: 85 of
+90), and never at the *isolated* negative steps of ``deep_tow`` Rigorous Sheave (69 in 30 s;
+MoorDyn's least top tension 24 % of the settled one) or of the turbulent flume runs (7-14;
+MoorDyn 21 %). Those isolated steps do not converge away with a smaller ``sim.dt``: they are the
+rigid chain's instantaneous answer to rough forcing (the Ornstein-Uhlenbeck turbulence in the
+water, the 75 m links' chatter), not a slack line.
 
 So a **slack episode** is a run of consecutive steps whose first-link step-mean tension is
 below zero lasting at least :data:`SLACK_MIN_S` (the runs seen on real slack lasted 0.05-0.38 s;
