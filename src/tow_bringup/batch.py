@@ -121,8 +121,7 @@ def simulate(
     motion = _motion_for(scenario)
     if isinstance(motion, RecordedMotion):
         motion.check_covers(duration)
-    recorded = motion if isinstance(motion, RecordedMotion) else None
-    loop = SimLoop(TowModel.from_params(sim_params, recorded), AngleSensor.from_params(sim_params), config,
+    loop = SimLoop(TowModel.from_params(sim_params), AngleSensor.from_params(sim_params), config,
                    SimulationBlowUp)
     steady = loop.steady
     compensator = Compensator.from_params(
@@ -508,9 +507,7 @@ def _run_methods(
     settle, shrunk = resolve_settle(settle_s, duration, build_up)
     # the tow's own refusals (a mesh too coarse for the motion, a line that would go slack, ...)
     # before any warning: a refused tow is one line (the static solve is kept: simulate reuses it)
-    motion = _motion_for(scenario)  # (a recording is read once: simulate reads it from the cache)
-    mesh = TowModel.from_params(scenario.params("tow_sim"), motion if isinstance(
-        motion, RecordedMotion) else None).mesh_warning
+    mesh = TowModel.from_params(scenario.params("tow_sim")).mesh_warning
     if shrunk and progress:
         print(f"tow batch: warning: {shrunk}", file=sys.stderr)
     if mesh and progress:

@@ -115,12 +115,7 @@ def graph_specs(
         specs.append(NodeSpec("bag_player", (), True))
     else:
         specs.append(NodeSpec("ship_motion", (), True))
-    sim_params: tuple[tuple[str, str], ...] = ()
-    if scenario.params("ship_motion").get("motion.type") == "bag":  # tow_sim's mesh check reads it
-        from tow_sim.recorded_motion import bag_path  # (resolved here: beside the scenario file)
-
-        sim_params += (("motion.bag", str(bag_path(scenario.params("ship_motion"), base=scenario.source))),)
-    sim = NodeSpec("tow_sim", (*sim_params, ("sim.duration", f"{duration:.6g}")), sim_time=False)
+    sim = NodeSpec("tow_sim", (("sim.duration", f"{duration:.6g}"),), sim_time=False)
     return specs, sim
 
 

@@ -68,11 +68,7 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     ImuToSheave.from_params(scenario.params("imu_to_sheave"))
     law_params = {m: scenario.params(node_for(m)) for m in methods}
     auto = any(p.get(NOMINAL_KEY) == AUTO_ANGLE for p in law_params.values())
-    motion = scenario.params("ship_motion")
-    recorded = (RecordedMotion.from_params(
-        motion, base=scenario.source, frame_id=pose_frame_id(scenario.params("imu_to_sheave")))
-        if motion.get("motion.type") == "bag" and not live else None)
-    model = TowModel.from_params(scenario.params("tow_sim"), recorded) if auto or not live else None
+    model = TowModel.from_params(scenario.params("tow_sim")) if auto or not live else None
     steady = None if model is None else model.settle()
     settled = None if steady is None else steady.top_angle_deg
     # (without a settled tow no law asks for auto: its parameters are used as they are)
@@ -81,7 +77,10 @@ def check_graph(scenario: Scenario, methods: Sequence[str], *, live: bool,
     resolved = settled if auto else None
     if live:  # the ship's sensors drive a live graph: no simulator, no ship_motion
         return Preflight([], resolved)
-    if recorded is not None:
+    motion = scenario.params("ship_motion")
+    if motion.get("motion.type") == "bag":
+        recorded = RecordedMotion.from_params(
+            motion, base=scenario.source, frame_id=pose_frame_id(scenario.params("imu_to_sheave")))
         if duration is not None:
             recorded.check_covers(duration)
     else:

@@ -66,11 +66,9 @@ wavelengths along the settled line at the fastest significant period times the s
 coarsest link's share of its local wavelength) may be at most :data:`MAX_WAVE_LAG` = 0.12: every
 measured mesh off by more than 20 % is then refused (79 of 380; 8 had passed), and those that pass
 and are unloaded are within 11 %. Set on the first study's cases and five long-line ones, tested
-on eleven held out (docs/simulator.md, "Long light lines": how). A recorded motion gets the
-clause too: its tow-point accelerations over the whole recording and its fastest significant
-frequency from its spectrum (:func:`sampled_fastest_significant_hz`). It changes no count of
-the first study's cases; 800 m of the wire now needs 209 links, 1500 m 487 (of the 498 its
-length takes).
+on eleven held out (docs/simulator.md, "Long light lines": how, and what is not covered: a
+recorded motion gets the first two clauses only). It changes no count of the first study's cases;
+800 m of the wire now needs 209 links, 1500 m 487 (of the 498 its length takes).
 
 **What was tried and does not predict it:** links per transverse wavelength at the motion's
 fastest significant period, ``n = min_i c_i P / l_i``. ``deep_tow`` under a 16 s heave is off by
@@ -129,9 +127,8 @@ PASS_TRIES = 8
 
 @dataclass(frozen=True)
 class MotionLoad:
-    """What a generated or recorded ship motion asks of the line, for :data:`UNLOAD_RATIO`'s
-    clause: ``frequency`` (Hz) its fastest significant component (:func:`fastest_significant_hz`;
-    a recording's: :func:`sampled_fastest_significant_hz`),
+    """What a generated ship motion asks of the line, for :data:`UNLOAD_RATIO`'s clause:
+    ``frequency`` (Hz) its fastest significant component (:func:`fastest_significant_hz`),
     ``accel`` (K, 3) m/s^2 the tow point's accelerations over the checked track, ``mass`` (kg)
     what it moves along the line (line and body with its added mass along the chord) and
     ``normal_mass`` (kg/m) the line's mass plus normal added mass per length."""
@@ -192,52 +189,6 @@ def fastest_significant_hz(omega: np.ndarray, coeff: np.ndarray, lever: float) -
     return float(np.max(omega[accel >= SIGNIFICANT_ACCEL * np.max(accel)])) / (2 * math.pi)
 
 
-#: Bins of the Hann window's main lobe each side of a tone: how far below the highest
-#: significant bin of a recording's spectrum its tone may lie (:func:`sampled_fastest_significant_hz`).
-HANN_HALF_LOBE = 2
-
-
-def sampled_fastest_significant_hz(position: np.ndarray, attitude: np.ndarray, dt: float,
-                                   lever: float) -> float | None:
-    """:func:`fastest_significant_hz` of a *sampled* motion (a recording): ``position`` (K, 3) m
-    and ``attitude`` (K, 3) rad every ``dt`` s. From the spectrum of each degree of freedom
-    (linear trend removed, Hann window, ``|X_j(f)|`` of the real FFT), the tow-point
-    acceleration amplitude of each bin ``(2 pi f)^2 (sum_trans |X_j| + r sum_rot |X_j|)``
-    (``r = lever`` m) plays the harmonic's; the highest bin at least :data:`SIGNIFICANT_ACCEL`
-    of the largest is the fastest significant one. A tone spreads over the window's main lobe
-    (:data:`HANN_HALF_LOBE` bins each side; its side lobes are below 3 %, under the 5 %), so the
-    highest significant bin can be up to 2 above it: the figure is that bin's peak, the largest
-    of it and the 2 below, moved to the tone by a parabola through the logarithms of the
-    peak's and its neighbours' ``sum |X_j|`` when it is a local maximum (the Hann window's
-    Gaussian interpolation). For a recording of a generated motion this is the generated
-    figure (tests/sim/test_sim_recorded_mesh.py: Table 2 within 0.1 % on 60 s); a continuous
-    spectrum's tail reads within ``HANN_HALF_LOBE / (K dt)`` Hz of its own highest significant
-    bin. None when nothing moves (or fewer than 8 samples)."""
-    q = np.hstack([np.asarray(position, dtype=float).reshape(-1, 3),
-                   np.asarray(attitude, dtype=float).reshape(-1, 3)])
-    k = q.shape[0]
-    if k < 8:
-        return None
-    x = np.arange(k, dtype=float) - 0.5 * (k - 1)
-    q = q - q.mean(axis=0) - np.outer(x, (x @ (q - q.mean(axis=0))) / float(x @ x))
-    spectrum = np.abs(np.fft.rfft(q * np.hanning(k)[:, None], axis=0))
-    amplitude = spectrum[:, :3].sum(axis=1) + lever * spectrum[:, 3:].sum(axis=1)
-    freq = np.fft.rfftfreq(k, dt)
-    accel = (2 * math.pi * freq) ** 2 * amplitude
-    top = float(np.max(accel))
-    if not top > 0.0:
-        return None
-    j = int(np.flatnonzero(accel >= SIGNIFICANT_ACCEL * top)[-1])
-    low = max(1, j - HANN_HALF_LOBE)
-    p = low + int(np.argmax(amplitude[low:j + 1]))
-    if 1 <= p < amplitude.size - 1 and amplitude[p] > amplitude[p - 1] and amplitude[p] >= amplitude[p + 1] \
-            and amplitude[p - 1] > 0.0 and amplitude[p + 1] > 0.0:
-        a, b, c = np.log(amplitude[p - 1:p + 2])
-        shift = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c < 0.0 else 0.0
-        return float((p + shift) / (k * dt))
-    return float(freq[p])
-
-
 def load_fraction(tensions: np.ndarray) -> tuple[float, int]:
     """``(eps, i)``: the largest relative step ``|T_i - T_{i+1}| / min(T_i, T_{i+1})`` of the
     link tensions ``tensions`` (N,) N and the link ``i`` where it is (0 at the tow point;
@@ -293,7 +244,7 @@ def coarse_for_motion(links: int, link_length: float, nodes: np.ndarray, tension
     settled line of ``links`` links of ``link_length`` m (node positions ``nodes`` m, link
     tensions ``tensions`` N) steps its tension by more than :data:`MAX_LOAD_FRACTION` or turns
     by more than :data:`MAX_BEND_DEG` at a joint or, on a line that ``load`` (the generated ship
-    motion or a recorded one; None: not checked) unloads (:data:`UNLOAD_RATIO`), lags its
+    motion; None for a recorded one: not checked) unloads (:data:`UNLOAD_RATIO`), lags its
     transverse waves by more than :data:`MAX_WAVE_LAG` (:func:`wave_lag`), else None.
 
     ``settled_at(n)`` gives the settled nodes and tensions of the same tow at ``n`` links (None

@@ -59,7 +59,6 @@ from tow_sim.mesh_dynamics import (
     MotionLoad,
     coarse_for_motion,
     fastest_significant_hz,
-    sampled_fastest_significant_hz,
 )
 from tow_sim.static_tow import StaticSolveError, solve_static
 from tow_sim.tow_config import TowConfig
@@ -489,34 +488,6 @@ def _check_track(motion: Any, offset: np.ndarray, build_up: float) -> np.ndarray
     return disp
 
 
-def _recorded_track(recorded: Any, offset: np.ndarray, build_up: float
-                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """``(track, position, attitude)`` of the recording ``recorded`` (a ``RecordedMotion``)
-    sampled every ``TAUT_CHECK_DT`` s over its whole length: the tow-point displacements (K, 3)
-    m at the sheave ``offset``, faded in over ``build_up`` s as the sim applies it (as
-    :func:`_check_track`), and the CG displacements and attitudes (K, 3) m and rad (for the
-    spectrum). The whole recording, not the first ``TAUT_CHECK_S``: a run may use all of it, and
-    its largest acceleration may come late. Kept on the recording for the same offset and
-    fade-in (``tow batch --method all`` builds the tow once per method)."""
-    key = (offset.tobytes(), float(build_up))
-    kept = recorded.__dict__.get("_mesh_track")
-    if kept is not None and kept[0] == key:
-        return kept[1]
-    times = np.arange(0.0, recorded.duration + 0.5 * TAUT_CHECK_DT, TAUT_CHECK_DT)
-    times = times[times <= recorded.duration]
-    pos_spline, att_spline = recorded.splines()
-    position, attitude = pos_spline(times), att_spline(times)
-    disp = sheave_displacements(position, attitude, offset)
-    if build_up > 0.0:  # the motion as the sim applies it (tow_sim.build_up)
-        r = np.array([build_up_factor(float(t), build_up)[0] for t in times[times < build_up]])
-        disp[:r.size] = disp[0] + r[:, None] * (disp[:r.size] - disp[0])
-    out = (disp, position, attitude)
-    for a in out:
-        a.flags.writeable = False
-    object.__setattr__(recorded, "_mesh_track", (key, out))
-    return out
-
-
 @dataclass(frozen=True)
 class Slack:
     """Why a tow point motion would slacken the line (:meth:`TowModel.slack_under_motion`):
@@ -689,14 +660,10 @@ class TowModel:
             )
 
     @classmethod
-    def from_params(cls, p: Mapping[str, Any], recorded: Any = None) -> TowModel:
+    def from_params(cls, p: Mapping[str, Any]) -> TowModel:
         """Build from flat scenario keys (raises ScenarioError naming key and value). With a
         generated ship motion among the keys (``motion.type`` sinusoid or spectrum) the tow is
-        first checked to stay taut under it (:meth:`slack_under_motion`). With ``motion.type:
-        bag`` the mesh check takes the recorded motion (``recorded``, a
-        ``tow_sim.recorded_motion.RecordedMotion``, or read from ``motion.bag``): its tow-point
-        accelerations over the whole recording and its fastest significant frequency from its
-        spectrum (:func:`_recorded_track`)."""
+        first checked to stay taut under it (:meth:`slack_under_motion`)."""
         from tow_common.scenario import get_bool
 
         model = cls(TowConfig.from_params(p))
@@ -720,16 +687,7 @@ class TowModel:
                     why = replace(why, hint=_build_up_hint(model, motion, offset, build_up))
                 raise ScenarioError(why.message, key="motion.type")
         elif p.get("motion.type") == "bag":  # a recorded ship motion moves the tow point
-            if recorded is None:
-                from tow_sim.recorded_motion import RecordedMotion
-
-                recorded = RecordedMotion.from_params(p, frame_id="")  # (any frame tow_sim takes)
-            offset = np.array(model.cfg.sheave_offset, dtype=float)
-            track, position, attitude = _recorded_track(recorded, offset, build_up)
-            f_max = sampled_fastest_significant_hz(position, attitude, TAUT_CHECK_DT,
-                                                   float(np.linalg.norm(offset)))
-            model.check_mesh_for_motion(
-                strict=strict, load=None if f_max is None else model.motion_load(track, f_max))
+            model.check_mesh_for_motion(strict=strict)
         return model
 
     def motion_load(self, track: np.ndarray, frequency: float) -> MotionLoad:
@@ -748,8 +706,8 @@ class TowModel:
         """Refuse (ScenarioError on ``cable.links``) a settled mesh too coarse for the line's
         dynamics under a moving tow point (:func:`tow_sim.mesh_dynamics.coarse_for_motion`: a
         tension step between adjacent links above ``MAX_LOAD_FRACTION``, a joint turning
-        more than ``MAX_BEND_DEG``, or, on a line the ship motion ``load`` (generated or
-        recorded) unloads (``UNLOAD_RATIO``), a transverse wave lag above
+        more than ``MAX_BEND_DEG``, or, on a line the generated motion ``load`` unloads
+        (``UNLOAD_RATIO``; a recorded motion passes None), a transverse wave lag above
         ``MAX_WAVE_LAG``), naming the smallest link count that passes. Reads the
         static shape and tensions of :meth:`settle` (microseconds); only a refused mesh solves
         the static shape again, at the link counts it tries. Not ``strict`` (``sim.mesh_check:
