@@ -6,8 +6,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 
-import numpy as np
 import pytest
+from test_sim_node_lockstep import FakeModel
 
 from tow_common.health import Level
 from tow_sim.angle_sensor import AngleSensor
@@ -122,28 +122,11 @@ def test_health_warns_only_for_episodes_after_the_build_up() -> None:
 
 # --- SimLoop: the node's status -------------------------------------------------------------------
 @dataclass
-class Steady:
-    trail_m: float = 30.0
-    depth_m: float = 12.0
-    top_angle_deg: float = 20.0
-    top_tension_n: float = 900.0
-
-
-@dataclass
-class ScriptedTension:
+class ScriptedTension(FakeModel):
     """A model whose first link's step-mean tension follows ``script`` (N per step)."""
 
-    script: list[float]
-    t: float = 0.0
+    script: list[float] = field(default_factory=list)
     top_link_mean_tension: float = 900.0
-    body_position: np.ndarray = field(default_factory=lambda: np.array([-35.0, 0.0, -12.0]))
-    body_velocity: np.ndarray = field(default_factory=lambda: np.zeros(3))
-    top_angle: float = math.radians(20.0)
-    top_tension: float = 900.0
-    node_positions: np.ndarray = field(default_factory=lambda: np.zeros((21, 3)))
-
-    def settle(self) -> Steady:
-        return Steady()
 
     def step(self, t_end, position, velocity, payout, rate) -> None:
         k = round(t_end / STEP) - 1
@@ -154,7 +137,7 @@ class ScriptedTension:
 def _status(script: list[float], build_up: float, steps: int) -> dict[str, object]:
     cfg = SimNodeConfig.from_params({"sheave.offset": [-5.5, 0.0, 2.5], "cable.length": 40.0,
                                      "sim.build_up_time": build_up})
-    loop = SimLoop(ScriptedTension(script), AngleSensor.from_params({}), cfg, RuntimeError)
+    loop = SimLoop(ScriptedTension(script=script), AngleSensor.from_params({}), cfg, RuntimeError)
     for _ in range(steps):
         assert loop.step()
     (health,) = [h for h in loop.status() if h.name == "slack line"]
