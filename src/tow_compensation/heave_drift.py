@@ -83,14 +83,14 @@ class HeaveDriftMonitor:
     docstring). ``time_constant`` (s) is the averaging time of ``Hs``."""
 
     def __init__(self, max_drift: float, max_drift_fraction: float, time_constant: float,
-                 *, own_period: bool = True) -> None:
+                 *, period_cap: float | None = None) -> None:
         self.max_drift = max_drift
         self.max_drift_fraction = max_drift_fraction
         self.time_constant = time_constant
-        #: True: the low-pass follows this series' own ``T_z`` once known; False: always the
-        #: ``period`` given to :meth:`update` (a horizontal axis follows the heave's, see
-        #: :data:`HORIZONTAL_AXES`)
-        self.own_period = own_period
+        #: None: the low-pass follows this series' own ``T_z`` once known; a number: its own
+        #: ``T_z`` up to that many times the ``period`` given to :meth:`update` (a horizontal
+        #: axis: :data:`HORIZONTAL_PERIOD_CAP` times the heave's)
+        self.period_cap = period_cap
         self.reset()
 
     def reset(self) -> None:
@@ -121,7 +121,7 @@ class HeaveDriftMonitor:
     def update(self, dt: float, heave: float, rate: float, period: float) -> Drift | None:
         """One sample ``dt`` s after the last: ``heave`` (m) and its ``rate`` (m/s) estimated (or
         a horizontal axis' displacement and rate), the mean wave ``period`` (s, used until
-        ``T_z`` is known, and always when not :attr:`own_period`). The
+        ``T_z`` is known, and as the cap of :attr:`period_cap`). The
         :class:`Drift` when the slow part is beyond the tolerance, else None."""
         if not (dt > 0.0 and period > 0.0 and math.isfinite(heave) and math.isfinite(rate)):
             return None
@@ -133,7 +133,7 @@ class HeaveDriftMonitor:
         self._rate_square += g * (rate * rate - self._rate_square)
         own = self.period
         if own > 0.0:  # (NaN fails)
-            period = own if self.own_period else min(own, HORIZONTAL_PERIOD_CAP * period)
+            period = own if self.period_cap is None else min(own, self.period_cap * period)
         alpha = -math.expm1(-2.0 * math.pi * dt / (DRIFT_PERIODS * period))
         u = heave
         stages = self._stages

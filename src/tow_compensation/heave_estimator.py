@@ -174,7 +174,7 @@ from scipy.linalg import expm
 from tow_common.health import Level
 from tow_common.scenario import Params, ScenarioError, get_bool, get_float, get_int
 from tow_common.stream_sync import STAMP_TOLERANCE_S
-from tow_compensation.heave_drift import Drift, HeaveDriftMonitor
+from tow_compensation.heave_drift import HORIZONTAL_PERIOD_CAP, Drift, HeaveDriftMonitor
 from tow_compensation.spike_guard import SpikeGuard, SpikeLog
 
 Matrix = NDArray[np.float64]
@@ -966,10 +966,12 @@ class HeaveEstimator:
         #: it again when it reports: ``imu_to_sheave``)
         self.spike_log = SpikeLog(self.spikes)
         #: the slow part of each axis' estimate, (surge, sway, heave) (``heave_drift``): the
-        #: horizontal ones on the heave's ``T_z``, each against its own significant motion
+        #: horizontal ones on their own ``T_z`` capped at HORIZONTAL_PERIOD_CAP times the heave's,
+        #: each against its own significant motion
         self.drift_axes = tuple(
             HeaveDriftMonitor(cfg.max_drift, cfg.max_drift_fraction, cfg.period_time_constant,
-                              own_period=axis == 2) for axis in range(3))
+                              period_cap=None if axis == 2 else HORIZONTAL_PERIOD_CAP)
+            for axis in range(3))
         self.restarts = 0  #: filter restarts after dropouts
         self.reacquisitions = 0  #: dropouts re-acquired from new data (no warm-up)
         self.faults = 0  #: frame, gravity, implausible, diverged or drift faults
@@ -1375,13 +1377,12 @@ class HeaveEstimator:
     def _check_drift(self, dt: float, zl: list[float], vl: list[float]) -> bool:
         """Step every axis' drift monitor on the estimate of one sample; on a drift (the heave's
         first, then surge, then sway) the fault (:meth:`_drift`). True on a drift."""
-        heave = self.drift_axes[2]
         period = self.wave_period()
         found: tuple[int, Drift] | None = None
         for axis in (2, 0, 1):
             drift = self.drift_axes[axis].update(dt, zl[axis], vl[axis], period)
-            if axis == 2 and heave.period > 0.0:  # the horizontal axes on the heave's T_z
-                period = heave.period
+            if axis == 2 and self.drift.period > 0.0:  # the horizontal axes capped on the heave's
+                period = self.drift.period
             if drift is not None and found is None:
                 found = (axis, drift)
         if found is None:
