@@ -162,6 +162,26 @@ def test_sim_time_lockstep_one_state_per_setpoint(probe: Probe) -> None:
     assert proc.returncode == 0, proc.stdout.read().decode() if proc.stdout else ""
 
 
+def _feed_until(probe: Probe, until: Callable[[], bool], position: float,
+                load: Callable[[int], float | None], timeout: float) -> bool:
+    """Every 20 ms for up to ``timeout`` s: a ``/tow/angle`` whose effort (top tension, N) is
+    ``load(k)`` for the k-th round (none when it gives None), then a setpoint of ``position`` m;
+    True once ``until()`` holds."""
+    end, k = time.monotonic() + timeout, 0
+    msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
+    while time.monotonic() < end:
+        tension = load(k)
+        if tension is not None:
+            msg.header.stamp = seconds_to_stamp(time.time())
+            msg.effort = [tension]
+            probe.pub_angle.publish(msg)
+        probe.setpoint(position, stamp=time.time())
+        k += 1
+        if probe.spin_until(until, 0.02):
+            return True
+    return until()
+
+
 def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Probe) -> None:
     """preliminary_winch_undersized's drive on wall time with the tension feed-forward: the load cell
     (/tow/angle effort) feeds it (``tension`` OK); a 4 m catch-up saturates the 2 m/s drive
@@ -177,18 +197,10 @@ def test_drive_reports_saturation_and_a_stale_tension_on_diagnostics(probe: Prob
 
     def run(position: float, until: Callable[[], bool], angle: bool, timeout: float = 20.0,
             frozen: bool = False, tension: float = 950.0) -> bool:
-        end = time.monotonic() + timeout
-        msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
-        while time.monotonic() < end:
-            if angle:
-                msg.header.stamp = seconds_to_stamp(time.time())
-                # a load cell has noise (0.5 N here); a frozen one repeats its value to the bit
-                msg.effort = [tension if frozen else tension + noise.gauss(0.0, 0.5)]
-                probe.pub_angle.publish(msg)
-            probe.setpoint(position, stamp=time.time())
-            if probe.spin_until(until, 0.02):
-                return True
-        return until()
+        # a load cell has noise (0.5 N here); a frozen one repeats its value to the bit
+        def load(_: int) -> float | None:
+            return None if not angle else tension if frozen else tension + noise.gauss(0.0, 0.5)
+        return _feed_until(probe, until, position, load, timeout)
 
     with driver("scenario:=preliminary_winch_undersized", "winch.tension_feedforward:=true") as proc:
         assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
@@ -242,17 +254,9 @@ def test_a_load_cell_spike_is_replaced_and_a_burst_is_warned(probe: Probe) -> No
     noise = random.Random(5)
 
     def run(until: Callable[[], bool], burst: int = 0, at: int = 30, timeout: float = 20.0) -> bool:
-        end, k = time.monotonic() + timeout, 0
-        msg = JointState(name=["tow_line"], position=[0.5], effort=[950.0])
-        while time.monotonic() < end:
-            msg.header.stamp = seconds_to_stamp(time.time())
-            msg.effort = [(950.0 + noise.gauss(0.0, 0.5)) * (5.0 if at <= k < at + burst else 1.0)]
-            probe.pub_angle.publish(msg)
-            probe.setpoint(0.0, stamp=time.time())
-            k += 1
-            if probe.spin_until(until, 0.02):
-                return True
-        return until()
+        def load(k: int) -> float:
+            return (950.0 + noise.gauss(0.0, 0.5)) * (5.0 if at <= k < at + burst else 1.0)
+        return _feed_until(probe, until, 0.0, load, timeout)
 
     with driver("scenario:=preliminary_winch_undersized", "winch.tension_feedforward:=true") as proc:
         assert probe.spin_until(lambda: len(probe.states) > 5, 20.0), "no /winch/state from the node"
