@@ -131,12 +131,9 @@ def test_an_angle_spike_leaves_the_rigorous_setpoint_as_it_was(burst: int) -> No
     assert off.max() < np.abs(np.diff(clean)).max()
     assert all(max(int(h.level) for h in hs) == Level.OK for hs in health)
     assert _angle_status(health[-1])[2]["spikes_replaced"] == str(burst)
-    saved = compensator_module.ANGLE_GUARD
-    compensator_module.ANGLE_GUARD = False
-    try:
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(compensator_module, "ANGLE_GUARD", False)
         free, _ = _rigorous_run(burst)
-    finally:
-        compensator_module.ANGLE_GUARD = saved
     assert np.abs(free - clean).max() > 1.0, "the unguarded reference: metres off with status OK"
 
 
@@ -195,12 +192,9 @@ def _winch_run(burst: int, *, factor: float = 5.0, n: int = 300,
 def test_a_tension_spike_does_not_reach_the_drum(burst: int) -> None:
     clean, _ = _winch_run(0)
     guarded, statuses = _winch_run(burst)
-    saved = winch_module.TENSION_GUARD
-    winch_module.TENSION_GUARD = False
-    try:
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setattr(winch_module, "TENSION_GUARD", False)
         free, free_statuses = _winch_run(burst)
-    finally:
-        winch_module.TENSION_GUARD = saved
     unguarded = np.abs(free - clean).max()
     assert unguarded > 1e-3, "the unguarded reference: the feed-forward pulls on a load not there"
     assert all(lv == Level.OK for lv, _ in free_statuses[140:])  # ... with status OK
